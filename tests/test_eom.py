@@ -789,3 +789,50 @@ def test_rigid_aerodynamic_instability_root():
     assert len(unstable) == 2                                 # pitch and yaw planes
     np.testing.assert_allclose(unstable, root, rtol=1e-6)
     assert abs(static - root) > 1e-2 * root
+
+
+# ------------------------------------------------------------------------------------------------ diagnostic outputs
+def test_aero_damping_and_slosh_elastic_outputs():
+    """The diagnostic outputs are what their names say: force.aero_damping is the aerodynamic force minus the
+    same force with the rotation rates and elastic velocities set to zero, force.aero_elastic_damping the same
+    with only the elastic velocities zeroed (both re-evaluated through force.aero at the modified state), and
+    slosh_elastic (at zero elastic velocities) is the mass-matrix coupling M[slosh, eta] times the elastic
+    accelerations (mass_matrix is dR/da, a different route through the same kinetic energy)."""
+    model = build_model(load_vehicle("default"), "rigid-elastic-slosh",
+                        n_modes={"bend_y": 2, "bend_z": 2, "torsion": 1, "axial": 1, "booster": 1}, times=[60.0])
+    L, nc = model.layout, len(model.layout.coords)
+    n, ns = L.n_modes, L.n_slosh
+    names = model.output_names
+    rng = np.random.default_rng(7)
+    x = random_state(model, rng, speed=20.0, t=60.0)
+    a = rng.normal(size=model.n_a)
+    u = np.zeros(model.n_u)
+
+    def y(xx):
+        return np.array(model.functions["outputs"](60.0, xx, a, u)).ravel()
+
+    def pick(vals, prefix):
+        return np.array([vals[names.index(f"{prefix}.{ax}")] for ax in "xyz"])
+
+    x_static = x.copy()
+    x_static[nc + 3:nc + 6 + n] = 0.0                       # omega_b and eta_dot
+    x_noel = x.copy()
+    x_noel[nc + 6:nc + 6 + n] = 0.0                         # eta_dot only
+    yx, ys, yn = y(x), y(x_static), y(x_noel)
+    for kind in ("force", "moment"):
+        full = pick(yx, f"{kind}.aero")
+        scale = np.abs(full).max()
+        damping = pick(yx, f"{kind}.aero_damping")
+        assert np.abs(damping).max() > 1e-4 * scale          # the state has rates: the part is not zero
+        np.testing.assert_allclose(damping, full - pick(ys, f"{kind}.aero"), atol=1e-9 * scale)
+        np.testing.assert_allclose(pick(yx, f"{kind}.aero_elastic_damping"), full - pick(yn, f"{kind}.aero"),
+                                   atol=1e-9 * scale)
+    # total excludes the diagnostic parts: it is the sum of the physical sources
+    sources = ("aero", "thrust", "gravity", "engine_inertia", "slosh_inertia")
+    np.testing.assert_allclose(pick(yx, "force.total"), sum(pick(yx, f"force.{s}") for s in sources), rtol=1e-12)
+
+    M = np.array(model.mass_matrix(60.0, x_noel, u, model.parameters_at(60.0))[0])
+    coupling = M[6 + n:6 + n + ns, 6:6 + n] @ a[6:6 + n]
+    el = np.array([yn[names.index(f"slosh_elastic.{s}.{ax}")] for s in L.slosh for ax in "yz"])
+    assert np.abs(coupling).max() > 0.0
+    np.testing.assert_allclose(el, coupling, rtol=1e-10, atol=1e-10 * np.abs(coupling).max())

@@ -49,6 +49,8 @@ VARIANTS = {
 TAIL_OFF = 0.5            # s, linear thrust tail-off centred on each cutoff time
 QUAT_GAIN = 1.0           # 1/s, quaternion norm stabilisation
 V_EPS = 1e-2              # m/s, smoothing of |V| at zero airspeed
+#: output force/moment sources that are parts of others (not summed into force.total / moment.total)
+DIAGNOSTIC_SOURCES = ("aero_elastic", "aero_damping", "aero_elastic_damping")
 
 
 @dataclass
@@ -405,6 +407,10 @@ def _build_functions(model: CoupledModel, params: ca.Function, particles: Partic
     M_aero = ca.SX.zeros(3)
     F_aero_rigid = ca.SX.zeros(3)
     M_aero_rigid = ca.SX.zeros(3)
+    # diagnostics: the loads without the rotation and elastic velocities (-> aerodynamic damping) and without
+    # the elastic velocities alone (-> aerodynamic damping caused by the elastic motion)
+    F_aero_static, M_aero_static = ca.SX.zeros(3), ca.SX.zeros(3)
+    F_aero_noel, M_aero_noel = ca.SX.zeros(3), ca.SX.zeros(3)
     ex = ca.DM([1, 0, 0])
 
     def strip_load(pj, vj, thj):
@@ -426,6 +432,12 @@ def _build_functions(model: CoupledModel, params: ca.Function, particles: Partic
             pj, vj, thj = cj, v + _cross(om, cj), ca.DM.zeros(3)
         f = cn[j] * strip_load(pj, vj, thj)
         f_rigid = cn[j] * strip_load(cj, v + _cross(om, cj), ca.DM.zeros(3))
+        f_static = cn[j] * strip_load(pj, v, thj)
+        f_noel = cn[j] * strip_load(pj, v + _cross(om, pj), thj)
+        F_aero_static += f_static
+        M_aero_static += _cross(pj, f_static)
+        F_aero_noel += f_noel
+        M_aero_noel += _cross(pj, f_noel)
         Q[0:3] += f
         Q[3:6] += _cross(pj, f)
         if n:
@@ -443,6 +455,10 @@ def _build_functions(model: CoupledModel, params: ca.Function, particles: Partic
     M_aero += _cross(nose, f_axial)
     F_aero_rigid += f_axial
     M_aero_rigid += _cross(P["nose.c"].T, f_axial)
+    F_aero_static += f_axial
+    M_aero_static += _cross(nose, f_axial)
+    F_aero_noel += f_axial
+    M_aero_noel += _cross(nose, f_axial)
 
     # ---------------------------------------------------------------- gravity on the structure
     m_struct = P["m"][0]
@@ -551,6 +567,8 @@ def _build_functions(model: CoupledModel, params: ca.Function, particles: Partic
     sources = {
         "aero": (F_aero, M_aero),
         "aero_elastic": (F_aero - F_aero_rigid, M_aero - M_aero_rigid),
+        "aero_damping": (F_aero - F_aero_static, M_aero - M_aero_static),
+        "aero_elastic_damping": (F_aero - F_aero_noel, M_aero - M_aero_noel),
         "thrust": (thrust_force_total, thrust_moment_origin),
         "gravity": (m_total * g_b, _cross(r_cg_b, m_total * g_b)),
     }
@@ -569,7 +587,7 @@ def _build_functions(model: CoupledModel, params: ca.Function, particles: Partic
         for a_i, ax in enumerate("xyz"):
             add(f"force.{label}.{ax}", "N", f_s[a_i])
             add(f"moment.{label}.{ax}", "N m", m_cg[a_i])
-        if label != "aero_elastic":
+        if label not in DIAGNOSTIC_SOURCES:
             total_f += f_s
             total_m += m_cg
     for a_i, ax in enumerate("xyz"):
@@ -580,6 +598,17 @@ def _build_functions(model: CoupledModel, params: ca.Function, particles: Partic
     for j, sname in enumerate(L.slosh):
         add(f"Q.slosh.{sname}.y", "N", Q[6 + n + 2 * j])
         add(f"Q.slosh.{sname}.z", "N", Q[6 + n + 2 * j + 1])
+    # the elastic terms of the slosh equations: the part of d/dt(dT/d sigma_dot) that comes from the elastic
+    # accelerations and velocities (the inertial forcing of the slosh mass by the bending of its tank station)
+    if n and ns:
+        d_w = ca.vertcat(ca.DM.zeros(6), acc[6:6 + n], ca.DM.zeros(acc.shape[0] - 6 - n))
+        d_q = ca.vertcat(etad, ca.DM.zeros(qe.shape[0] - n))
+        el = ca.jtimes(pw[6 + n:6 + n + ns], ca.vertcat(w, qe), ca.vertcat(d_w, d_q))
+    else:
+        el = ca.DM.zeros(ns)
+    for j, sname in enumerate(L.slosh):
+        add(f"slosh_elastic.{sname}.y", "N", el[2 * j])
+        add(f"slosh_elastic.{sname}.z", "N", el[2 * j + 1])
     # elastic displacement, rotation and internal loads at the output stations
     nout = len(model.output_stations)
     for k in range(nout):
