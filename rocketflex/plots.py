@@ -4,6 +4,8 @@
   tracked mode of a :class:`~rocketflex.analysis.flutter.FlutterSweep` against speed, boundaries marked.
 * :func:`root_locus`: tracked roots in the complex plane (``Re lambda`` vs ``Im lambda``), coloured by the
   sweep parameter.
+* :func:`time_histories`: stacked panels of time histories sharing the time axis, several cases (model
+  variants, with/without a term) overlaid in each with one consistent style per case.
 
 Figures are built with :class:`matplotlib.figure.Figure` (no pyplot state, no GUI backend needed); save
 them with ``fig.savefig(path)``.
@@ -16,7 +18,13 @@ from collections.abc import Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
-__all__ = ["vg_vf", "root_locus"]
+__all__ = ["vg_vf", "root_locus", "time_histories", "CASE_STYLES"]
+
+#: colour, line style, width of the four model variants (and reused in order for other case names)
+CASE_STYLES = {"rigid": ("k", "-", 2.2), "rigid-elastic": ("C0", "--", 1.6), "rigid-slosh": ("C1", "-.", 1.6),
+               "rigid-elastic-slosh": ("C3", ":", 2.0)}
+_EXTRA_STYLES = [("C2", "-", 1.6), ("C4", "--", 1.6), ("C5", "-.", 1.6), ("C6", ":", 2.0), ("C7", "-", 1.2),
+                 ("C8", "--", 1.2), ("C9", "-.", 1.2)]
 
 
 def _legend_labels(labels: Sequence[str], columns: Sequence[int]) -> list[str]:
@@ -193,5 +201,45 @@ def root_locus(eigs, labels: Sequence[str], param=None, *, ax=None, param_label:
     ax.set_ylabel(f"imaginary part Im \u03bb [rad/{time_unit}]")
     ax.grid(True, lw=0.4, alpha=0.6)
     ax.legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    return fig
+
+
+def _case_style(name: str, order: dict) -> tuple[str, str, float]:
+    if name in CASE_STYLES:
+        return CASE_STYLES[name]
+    k = order.setdefault(name, len(order))
+    return _EXTRA_STYLES[k % len(_EXTRA_STYLES)]
+
+
+def time_histories(panels, *, title: str | None = None, xlabel: str = "time of flight [s]", marks=(),
+                   width: float = 8.0, panel_height: float = 2.3, legend_panel: int | None = None) -> Figure:
+    """Stacked panels sharing the time axis.
+
+    ``panels``: a sequence of ``(ylabel, {case: (t, y)})``; the ylabel carries the unit (``"alpha [deg]"``). Each
+    case keeps one style over all panels (the model variants their :data:`CASE_STYLES`). ``marks``: ``(t, text)``
+    vertical reference lines (e.g. max q), labelled in the top panel. The legend is drawn in every panel, or only
+    in ``legend_panel`` if given.
+    """
+    panels = list(panels)
+    fig = Figure(figsize=(width, 1.0 + panel_height * len(panels)))
+    axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
+    order: dict = {}
+    for k, (ax, (ylabel, cases)) in enumerate(zip(axes, panels, strict=True)):
+        for name, (t, y) in cases.items():
+            c, ls, lw = _case_style(name, order)
+            ax.plot(t, y, color=c, ls=ls, lw=lw, label=name)
+        for tm, text in marks:
+            ax.axvline(tm, color="0.5", lw=0.8, ls=":")
+            if k == 0 and text:
+                ax.annotate(text, (tm, 1.0), xycoords=("data", "axes fraction"), xytext=(3, -10),
+                            textcoords="offset points", fontsize=8, color="0.35")
+        ax.set_ylabel(ylabel)
+        ax.grid(True, lw=0.4, alpha=0.6)
+        if cases and (legend_panel is None or legend_panel == k):
+            ax.legend(fontsize=8, loc="best")
+    axes[-1].set_xlabel(xlabel)
+    if title:
+        axes[0].set_title(title, fontsize=10)
     fig.tight_layout()
     return fig

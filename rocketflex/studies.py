@@ -85,3 +85,33 @@ def add_study_command(subparsers):
     sp.add_argument("--json", action="store_true", help="print the summary as JSON")
     sp.set_defaults(func=cmd_study)
     return sp
+
+
+# ------------------------------------------------------------------------------------------------ shared flights
+QUICK_HALF_WINDOW = 3.0      # s: quick-mode flights are max q +- this, from the nominal state there
+
+_FLIGHTS: dict = {}
+
+
+def nominal_flight(vehicle, variant: str, quick: bool, *, dt: float = 0.05):
+    """The study flight of one model variant: attitude hold on, through the vehicle's wind, shear and gust.
+
+    quick: a ``2 QUICK_HALF_WINDOW`` s window centred on max q, started from the nominal state there; full: the
+    whole burn from lift-off. Returns ``(model, result)``; memoised per process on (vehicle, variant, quick, dt)
+    so that the studies (and the report) that look at the same flight simulate it once.
+    """
+    from rocketflex.analysis.simulate import simulate
+    from rocketflex.control import attitude_hold
+    from rocketflex.eom.model import build_model
+
+    key = (id(vehicle), variant, bool(quick), float(dt))
+    hit = _FLIGHTS.get(key)
+    if hit is not None and hit[0] is vehicle:
+        return hit[1], hit[2]
+    model = build_model(vehicle, variant)
+    t_q = float(model.trajectory.time_of_max_q)
+    t_end = float(model.trajectory.times[-1])
+    t0, t1 = (max(t_q - QUICK_HALF_WINDOW, 0.0), min(t_q + QUICK_HALF_WINDOW, t_end)) if quick else (0.0, t_end)
+    result = simulate(model, t1, t0=t0, feedback=attitude_hold(model), dt=dt)
+    _FLIGHTS[key] = (vehicle, model, result)
+    return model, result
