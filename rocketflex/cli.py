@@ -325,6 +325,22 @@ def cmd_margins(args) -> int:
     return 0
 
 
+def cmd_report(args) -> int:
+    from rocketflex.report import build_report
+
+    v = _vehicle(args)
+    if args.workers < 1:
+        raise VehicleError("--workers", args.workers, "a positive number of processes")
+    out = Path(args.out)
+    log = None if args.json else (lambda line: print(line, flush=True))
+    summary = build_report(v, out, source=args.vehicle, quick=args.quick, workers=args.workers, log=log)
+    if args.json:
+        _dump(summary)
+    else:
+        print(f"wrote {out / 'report.md'} and {out / 'report.html'} ({summary['timings_s']['total']:.0f} s)")
+    return 0
+
+
 def _density(model, t: float) -> float:
     from rocketflex.atmosphere import us76
 
@@ -403,6 +419,10 @@ def build_parser() -> argparse.ArgumentParser:
     mg.add_argument("--time", type=float, default=None, help=time_help)
     mg.add_argument("--channel", default="pitch", help="pitch (default) or yaw")
     mg.add_argument("--variant", default="rigid-elastic-slosh", help=variant_help)
+    rp = add("report", cmd_report, "the whole chain on one vehicle: a Markdown and HTML report with figures")
+    rp.add_argument("--out", default="report", help="output folder (default ./report)")
+    rp.add_argument("--quick", action="store_true", help="the studies' quick modes (max q +- 3 s flights)")
+    rp.add_argument("--workers", type=int, default=2, help="processes for the four flights (default 2)")
     return p
 
 

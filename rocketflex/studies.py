@@ -97,16 +97,17 @@ def nominal_flight(vehicle, variant: str, quick: bool, *, dt: float = 0.05):
     """The study flight of one model variant: attitude hold on, through the vehicle's wind, shear and gust.
 
     quick: a ``2 QUICK_HALF_WINDOW`` s window centred on max q, started from the nominal state there; full: the
-    whole burn from lift-off. Returns ``(model, result)``; memoised per process on (vehicle, variant, quick, dt)
-    so that the studies (and the report) that look at the same flight simulate it once.
+    whole burn from lift-off. Returns ``(model, result)``; memoised per process on (vehicle data, variant, quick,
+    dt) so that the studies (and the report) that look at the same flight simulate it once. The result is shared:
+    treat it as read-only.
     """
     from rocketflex.analysis.simulate import simulate
     from rocketflex.control import attitude_hold
     from rocketflex.eom.model import build_model
 
-    key = (id(vehicle), variant, bool(quick), float(dt))
+    key = (vehicle, variant, bool(quick), float(dt))         # vehicles are frozen dataclasses: equal data, one hit
     hit = _FLIGHTS.get(key)
-    if hit is not None and hit[0] is vehicle:
+    if hit is not None:
         return hit[1], hit[2]
     model = build_model(vehicle, variant)
     t_q = float(model.trajectory.time_of_max_q)
@@ -115,3 +116,33 @@ def nominal_flight(vehicle, variant: str, quick: bool, *, dt: float = 0.05):
     result = simulate(model, t1, t0=t0, feedback=attitude_hold(model), dt=dt)
     _FLIGHTS[key] = (vehicle, model, result)
     return model, result
+
+
+def _flight_task(vehicle, variant: str, quick: bool, dt: float):
+    import os
+
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+    return nominal_flight(vehicle, variant, quick, dt=dt)[1]
+
+
+def prefetch_flights(vehicle, variants, quick: bool, *, dt: float = 0.05, workers: int = 2) -> None:
+    """Simulate the study flights of ``variants`` in ``workers`` processes (the slowest first) and keep them in
+    :func:`nominal_flight`'s cache (models rebuilt here: a few seconds each); ``workers <= 1`` runs them here."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from rocketflex.eom.model import build_model
+
+    todo = [v for v in variants if (vehicle, v, bool(quick), float(dt)) not in _FLIGHTS]
+    if workers <= 1 or len(todo) <= 1:
+        for v in todo:
+            nominal_flight(vehicle, v, quick, dt=dt)
+        return
+    cost = {"rigid-elastic-slosh": 4, "rigid-elastic": 3, "rigid-slosh": 2, "rigid": 1}
+    todo.sort(key=lambda v: -cost.get(v, 0))
+    with ProcessPoolExecutor(max_workers=min(workers, len(todo)),
+                             mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = {v: pool.submit(_flight_task, vehicle, v, quick, dt) for v in todo}
+        for v, fut in futures.items():
+            _FLIGHTS[(vehicle, v, bool(quick), float(dt))] = (vehicle, build_model(vehicle, v), fut.result())

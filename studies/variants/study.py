@@ -12,12 +12,9 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from rocketflex.analysis.simulate import simulate
 from rocketflex.cli import slosh_summary
-from rocketflex.control import attitude_hold
-from rocketflex.eom.model import VARIANTS, build_model
-
-HALF_WINDOW = 3.0       # s, quick mode: max q +- this
+from rocketflex.eom.model import VARIANTS
+from rocketflex.studies import nominal_flight
 
 
 def _bending_history(result) -> np.ndarray:
@@ -55,12 +52,9 @@ def run(vehicle, out, quick: bool = False) -> dict:
     rows, hist = [], {}
     t_mid = None
     for variant, (elastic, slosh) in VARIANTS.items():
-        model = build_model(vehicle, variant)
-        t_q = float(model.trajectory.time_of_max_q)
-        t_end = float(model.trajectory.times[-1])
-        t0, t1 = (max(t_q - HALF_WINDOW, 0.0), min(t_q + HALF_WINDOW, t_end)) if quick else (0.0, t_end)
-        t_mid = t_q
-        res = simulate(model, t1, t0=t0, feedback=attitude_hold(model), dt=0.1)
+        model, res = nominal_flight(vehicle, variant, quick)       # shared with the other flight studies
+        t_mid = float(model.trajectory.time_of_max_q)
+        t0 = float(res.times[0])
         s = res.summary()
         alpha = np.degrees(np.hypot(res.signal("alpha"), res.signal("beta")))
         alpha = np.where(res.signal("airspeed") > 50.0, alpha, np.nan)
@@ -70,7 +64,7 @@ def run(vehicle, out, quick: bool = False) -> dict:
                "max_bending_moment_nm": s["max_bending_moment_nm"],
                "max_slosh_displacement_m": s["max_slosh_displacement_m"],
                "n_elastic_modes": len(model.layout.modes), "n_slosh_modes": len(model.layout.slosh)}
-        row.update(_first_frequencies(model, t_q, elastic, slosh))
+        row.update(_first_frequencies(model, t_mid, elastic, slosh))
         rows.append(row)
     ref = rows[0]["max_alpha_deg"]
     spread = max(abs(r["max_alpha_deg"] - ref) / ref for r in rows) if ref > 0 else 0.0

@@ -1,0 +1,469 @@
+"""``rocketflex report``: the whole chain on one vehicle in one readable report, Markdown and HTML with figures.
+
+Sections: the vehicle and its nominal ascent; mass properties over the flight; free-free modes against time; slosh
+analogs; the nominal flight of the four model variants (the ``variants`` study, and the other flight studies that
+reuse the same four flights); labelled eigenvalues of the open-loop ``rigid-elastic-slosh`` model at lift-off,
+max dynamic pressure and burnout; flutter and divergence boundaries (the ``flutter_boundary`` study); attitude-loop
+margins of the shipped attitude hold against time of flight.
+
+The report is a list of blocks (heading, paragraph, table, figure) rendered twice, to ``report.md`` and
+``report.html`` (self-contained markup, figures as PNG files beside it); ``report.json`` holds the key numbers and
+the wall time of each section. The four whole-burn flights dominate the cost; they run in ``workers`` processes
+(:func:`rocketflex.studies.prefetch_flights`) and every flight study then reuses them.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from rocketflex.cli import mass_table, modes_summary, slosh_summary
+from rocketflex.eom.model import VARIANTS
+from rocketflex.studies import STUDIES, prefetch_flights, run_study
+from rocketflex.vehicle.schema import G0
+
+#: flight studies shown after ``variants`` when registered (they reuse the four cached flights)
+FLIGHT_STUDIES = ("rigid_vs_coupled", "aeroelasticity", "sloshing", "coupling")
+EIGEN_VARIANT = "rigid-elastic-slosh"
+EIGEN_F_MAX = 15.0          # Hz: eigenvalue tables list the roots below this frequency (and every unstable one)
+MARGIN_TIMES = 8            # number of flight times for the margins table
+
+
+@dataclass
+class _Report:
+    out: Path
+    blocks: list = field(default_factory=list)
+    numbers: dict = field(default_factory=dict)
+    timings: dict = field(default_factory=dict)
+
+    def h(self, level: int, text: str) -> None:
+        self.blocks.append(("h", level, text))
+
+    def p(self, text: str) -> None:
+        self.blocks.append(("p", text))
+
+    def table(self, header, rows) -> None:
+        self.blocks.append(("table", list(header), [list(r) for r in rows]))
+
+    def figure(self, path: Path, caption: str) -> None:
+        if Path(path).is_file():
+            self.blocks.append(("img", Path(path).relative_to(self.out).as_posix(), caption))
+
+
+def _fmt(v, spec: str = ".3g") -> str:
+    if v is None:
+        return "n/a"
+    if isinstance(v, str):
+        return v
+    return format(v, spec)
+
+
+# ------------------------------------------------------------------------------------------------ sections
+def _vehicle_section(r: _Report, vehicle, model) -> None:
+    from rocketflex.vehicle.mass import MassModel
+
+    traj = model.trajectory
+    mp = MassModel(vehicle).at(0.0)
+    thrust = float(traj.thrust[0])
+    i_q = int(np.argmax(traj.dynamic_pressure))
+    numbers = {"lift_off_mass_kg": mp.mass, "n_segments": len(vehicle.segments), "n_tanks": len(vehicle.tanks),
+               "n_engines": len(vehicle.engines), "n_boosters": len(vehicle.boosters),
+               "burn_time_s": float(traj.times[-1]), "time_of_max_q_s": float(traj.times[i_q]),
+               "max_q_pa": float(traj.dynamic_pressure[i_q]), "mach_at_max_q": float(traj.mach[i_q])}
+    r.numbers["vehicle"] = numbers
+    r.h(2, "Vehicle and nominal ascent")
+    text = (f"**{vehicle.name}**: {len(vehicle.segments)} segments, {len(vehicle.tanks)} tanks, "
+            f"{len(vehicle.engines)} engines, {len(vehicle.boosters)} boosters; lift-off mass {mp.mass / 1000:.1f} t")
+    if thrust > 0:
+        text += f", lift-off thrust-to-weight {thrust / (mp.mass * G0):.2f}"
+    r.p(text + ". Nominal 3-DOF ascent (gravity turn): maximum dynamic pressure "
+        f"{numbers['max_q_pa'] / 1000:.1f} kPa at {numbers['time_of_max_q_s']:.1f} s (Mach "
+        f"{numbers['mach_at_max_q']:.2f}); burn ends at {numbers['burn_time_s']:.1f} s.")
+    fig = Figure(figsize=(8.0, 5.0))
+    axes = fig.subplots(2, 2, sharex=True).ravel()
+    for ax, (y, label) in zip(axes, ((traj.altitude / 1000, "altitude [km]"), (traj.speed, "speed [m/s]"),
+                                     (traj.dynamic_pressure / 1000, "dynamic pressure [kPa]"),
+                                     (traj.mach, "Mach number [-]")), strict=True):
+        ax.plot(traj.times, y, lw=1.4)
+        ax.set_ylabel(label)
+        ax.grid(True, lw=0.4, alpha=0.6)
+    for ax in axes[2:]:
+        ax.set_xlabel("time of flight [s]")
+    fig.suptitle(f"{vehicle.name}: nominal ascent", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(r.out / "trajectory.png", dpi=100)
+    r.figure(r.out / "trajectory.png", "Nominal ascent: altitude, speed, dynamic pressure and Mach number.")
+
+
+def _mass_section(r: _Report, vehicle) -> None:
+    tab = mass_table(vehicle, step=2.0)
+    t = np.array(tab["times"])
+    m = np.array(tab["mass_kg"])
+    cg = np.array(tab["cg_station_m"])
+    inertia = np.array(tab["inertia_kgm2"])
+    r.numbers["mass"] = {"burnout_mass_kg": float(m[-1]), "cg_travel_m": float(cg.max() - cg.min())}
+    r.h(2, "Mass properties over the flight")
+    r.p(f"Frozen-liquid mass properties about the instantaneous CG (body axes; station measured aft from the nose). "
+        f"Mass falls from {m[0] / 1000:.1f} t to {m[-1] / 1000:.1f} t; the CG moves {cg.max() - cg.min():.2f} m.")
+    fig = Figure(figsize=(8.0, 6.0))
+    ax_m, ax_c, ax_i = fig.subplots(3, 1, sharex=True)
+    ax_m.plot(t, m / 1000, lw=1.4)
+    ax_m.set_ylabel("mass [t]")
+    ax_c.plot(t, cg, lw=1.4)
+    ax_c.set_ylabel("CG station [m]")
+    for k, name in enumerate(("I_xx (roll)", "I_yy", "I_zz")):
+        ax_i.plot(t, inertia[:, k] / 1e6, lw=1.4, ls=("-", "--", ":")[k], label=name)
+    ax_i.set_ylabel("inertia [10^6 kg m^2]")
+    ax_i.legend(fontsize=8)
+    ax_i.set_xlabel("time of flight [s]")
+    for ax in (ax_m, ax_c, ax_i):
+        ax.grid(True, lw=0.4, alpha=0.6)
+    fig.tight_layout()
+    fig.savefig(r.out / "mass.png", dpi=100)
+    r.figure(r.out / "mass.png", "Mass, CG station and moments of inertia against time of flight.")
+    pick = np.unique(np.concatenate([np.searchsorted(t, np.arange(0.0, t[-1], 20.0)), [len(t) - 1]]))
+    r.table(["t [s]", "mass [t]", "CG station [m]", "I_xx [kg m²]", "I_yy [kg m²]", "I_zz [kg m²]"],
+            [[f"{t[i]:.1f}", f"{m[i] / 1000:.2f}", f"{cg[i]:.3f}", f"{inertia[i, 0]:.4g}", f"{inertia[i, 1]:.4g}",
+              f"{inertia[i, 2]:.4g}"] for i in pick])
+
+
+def _key_times(model) -> dict[str, float]:
+    traj = model.trajectory
+    return {"lift-off": 0.0, "max q": float(traj.time_of_max_q), "burnout": float(traj.times[-1]) - 1.0}
+
+
+def _modes_section(r: _Report, vehicle, model) -> None:
+    traj = model.trajectory
+    times = np.linspace(0.0, float(traj.times[-1]) - 1.0, 13)
+    fams = ("bend_y", "bend_z", "torsion", "axial", "booster")
+    hist = {}
+    for t in times:
+        fam = modes_summary(vehicle, float(t))["families"]
+        for f in fams:
+            for md in fam.get(f, [])[:2]:
+                hist.setdefault(f"{f}.{md['index']}", []).append(md["frequency_hz"])
+    r.h(2, "Free-free structural modes")
+    r.p("Free-free modes of the beam model (liquid frozen into the structure) against time of flight: the first two "
+        "of each family (bending in the two planes, torsion, axial, booster modes on their attachment springs). The "
+        "y- and z-plane bending frequencies of the axisymmetric layout coincide.")
+    fig = Figure(figsize=(8.0, 4.5))
+    ax = fig.subplots()
+    styles = {"bend_y": "-", "bend_z": ":", "torsion": "--", "axial": "-.", "booster": (0, (1, 2))}
+    for k, (name, f) in enumerate(hist.items()):
+        if len(f) == len(times):
+            ax.plot(times, f, ls=styles[name.split(".")[0]], color=f"C{k % 10}", lw=1.5, label=name)
+    ax.set_xlabel("time of flight [s]")
+    ax.set_ylabel("frequency [Hz]")
+    ax.grid(True, lw=0.4, alpha=0.6)
+    ax.legend(fontsize=7, ncol=2, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(r.out / "modes.png", dpi=100)
+    r.figure(r.out / "modes.png", "Free-free modal frequencies against time of flight.")
+    key = _key_times(model)
+    sums = {k: modes_summary(vehicle, t)["families"] for k, t in key.items()}
+    rows = []
+    for f in fams:
+        for i in range(2):
+            vals = [sums[k].get(f, [])[i]["frequency_hz"] if len(sums[k].get(f, [])) > i else None for k in key]
+            if any(v is not None for v in vals):
+                rows.append([f"{f}.{i + 1}", *[_fmt(v, ".3f") for v in vals]])
+    r.table(["mode", *[f"{k} ({t:.0f} s) [Hz]" for k, t in key.items()]], rows)
+    r.numbers["modes"] = {k: {f"{f}.{md['index']}": md["frequency_hz"] for f in fams for md in sums[k].get(f, [])}
+                          for k in key}
+
+
+def _slosh_section(r: _Report, vehicle, model) -> None:
+    key = _key_times(model)
+    data = {k: {tk["name"]: tk for tk in slosh_summary(vehicle, t)["tanks"]} for k, t in key.items()}
+    r.h(2, "Propellant slosh")
+    r.p("First slosh mode of each tank (equivalent mechanical analog from potential theory): frequency and slosh "
+        "mass at lift-off, max q and burnout (empty tanks show n/a).")
+    rows = []
+    names = list(data["lift-off"])
+    for name in names:
+        row = [name]
+        for k in key:
+            tk = data[k].get(name)
+            md = tk["modes"][0] if tk and tk["modes"] and tk["liquid_mass_kg"] > 1.0 else None
+            row += [_fmt(md["frequency_hz"], ".3f") if md else "n/a",
+                    _fmt(md["slosh_mass_kg"] / 1000, ".2f") if md else "n/a"]
+        rows.append(row)
+    r.table(["tank", *[h for k in key for h in (f"{k}: f [Hz]", f"{k}: m_s [t]")]], rows)
+    r.numbers["slosh"] = {k: {n: (tk["modes"][0]["frequency_hz"] if tk["modes"] else None)
+                              for n, tk in d.items()} for k, d in data.items()}
+
+
+def _flight_section(r: _Report, vehicle, quick: bool, workers: int) -> None:
+    t0 = time.perf_counter()
+    prefetch_flights(vehicle, list(VARIANTS), quick, workers=workers)
+    r.timings["flights (prefetch)"] = time.perf_counter() - t0
+    s = run_study("variants", vehicle, r.out / "variants", quick)
+    r.h(2, "Nominal flight of the four model variants")
+    r.p(("A window of max q ± 3 s" if quick else "The whole burn") + ", each variant flown by the shipped rigid "
+        "attitude hold through the vehicle file's wind profile, shear and gust (the `variants` study).")
+    r.table(["variant", "status", "max total α [deg]", "max bending deflection [cm]", "max bending moment [kN m]",
+             "max slosh [cm]", "1st bending [Hz]", "1st slosh [Hz]"],
+            [[row["variant"], row["status"], _fmt(row["max_alpha_deg"], ".2f"),
+              _fmt(row["max_bending_deflection_m"] * 100, ".2f"), _fmt(row["max_bending_moment_nm"] / 1000, ".4g"),
+              _fmt(row["max_slosh_displacement_m"] * 100, ".2f"), _fmt(row["first_bending_hz"], ".3f"),
+              _fmt(row["first_slosh_hz"], ".3f")] for row in s["variants"]])
+    r.figure(r.out / "variants" / "variants_alpha_bending.png", "Total angle of attack and bending deflection.")
+    r.numbers["variants"] = s["variants"]
+    for name in FLIGHT_STUDIES:
+        if name not in STUDIES:
+            continue
+        t1 = time.perf_counter()
+        run_study(name, vehicle, r.out / name, quick)
+        r.timings[f"study {name}"] = time.perf_counter() - t1
+        r.h(3, f"Study `{name}`")
+        r.p(STUDIES[name][1] + f" (figures from `{name}/`; see `studies/{name}/README.md`).")
+        for png in sorted((r.out / name).glob("*.png")):
+            r.figure(png, f"{name}: {png.stem.replace('_', ' ')}")
+
+
+def _grouped(modes, rtol: float = 1e-5):
+    """Merge runs of (numerically) repeated roots into one row: ``(label, first mode)``, the label the common
+    dotted prefix of the members' labels with ``.* (×n)`` (e.g. the eight identical actuator roots)."""
+    out, k = [], 0
+    while k < len(modes):
+        j = k + 1
+        lam = modes[k].eigenvalue
+        while j < len(modes) and abs(modes[j].eigenvalue - lam) <= rtol * max(abs(lam), 1e-9):
+            j += 1
+        group = modes[k:j]
+        if len(group) == 1:
+            out.append((group[0].label, group[0]))
+        else:
+            parts = [m.label.split(".") for m in group]
+            common = []
+            for col in zip(*parts, strict=False):
+                if len(set(col)) > 1:
+                    break
+                common.append(col[0])
+            same = len(common) == min(len(p) for p in parts)
+            label = ".".join(common) if same else ".".join(common) + ".*"
+            out.append((f"{label or '*'} (×{len(group)})", group[0]))
+        k = j
+    return out
+
+
+def _eigen_section(r: _Report, vehicle) -> None:
+    from rocketflex.analysis.linearize import linearize, operating_point
+    from rocketflex.analysis.stability import eigenmodes
+    from rocketflex.eom.model import build_model
+
+    model = build_model(vehicle, EIGEN_VARIANT)
+    r.h(2, "Eigenvalues of the open-loop linear model")
+    r.p(f"Exact-Jacobian linearisation of the `{EIGEN_VARIANT}` model about the trimmed nominal state at three "
+        "flight times, open loop (no attitude control; actuator dynamics included). Roots labelled by their dominant "
+        f"state group; the table lists every root below {EIGEN_F_MAX:g} Hz with Im λ ≥ 0 and every unstable root. "
+        "`rigid.pitch`/`rigid.yaw` roots with Re λ > 0 are the static aerodynamic instability of a vehicle whose "
+        "centre of pressure is ahead of its CG.")
+    fig = Figure(figsize=(8.0, 4.5))
+    ax = fig.subplots()
+    record = {}
+    for k, (name, t) in enumerate(_key_times(model).items()):
+        lm = linearize(model, operating_point(model, t))
+        modes = eigenmodes(lm)
+        lam = np.array([m.eigenvalue for m in modes])
+        sel = [m for m in modes if m.eigenvalue.imag >= 0 and abs(m.eigenvalue) > 1e-6
+               and (m.frequency_hz < EIGEN_F_MAX or m.eigenvalue.real > 1e-9)]
+        r.h(3, f"{name} (t = {t:.1f} s)")
+        r.table(["label", "Re λ [1/s]", "Im λ [rad/s]", "f [Hz]", "ζ [-]"],
+                [[label, f"{m.eigenvalue.real:.4g}", f"{m.eigenvalue.imag:.4g}", f"{m.frequency_hz:.3f}",
+                  f"{m.damping_ratio:.4f}"] for label, m in _grouped(sel)])
+        unstable = [m for m in modes if m.eigenvalue.real > 1e-9]
+        record[name] = {"time": t, "n_states": len(lam),
+                        "unstable": [{"label": m.label, "eigenvalue_re": m.eigenvalue.real,
+                                      "eigenvalue_im": m.eigenvalue.imag} for m in unstable]}
+        show = (np.abs(lam.imag) < 2 * np.pi * EIGEN_F_MAX) & (lam.real > -15.0)
+        ax.scatter(lam.real[show], lam.imag[show], s=14, marker="ox+"[k], color=f"C{k}", label=f"{name} ({t:.0f} s)")
+    ax.axvline(0.0, color="k", lw=0.8)
+    ax.set_xlabel("Re λ [1/s]")
+    ax.set_ylabel("Im λ [rad/s]")
+    ax.grid(True, lw=0.4, alpha=0.6)
+    ax.legend(fontsize=8)
+    ax.set_title(f"open-loop roots below {EIGEN_F_MAX:g} Hz, Re λ > -15 1/s", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(r.out / "eigenvalues.png", dpi=100)
+    r.figure(r.out / "eigenvalues.png", "Open-loop roots at lift-off, max q and burnout.")
+    r.numbers["eigenvalues"] = record
+
+
+def _flutter_section(r: _Report, vehicle, quick: bool) -> None:
+    s = run_study("flutter_boundary", vehicle, r.out / "flutter_boundary", quick)
+    r.h(2, "Flutter and divergence boundaries")
+    sp = s["speed_sweep"]
+    flutter = sp.get("elastic_flutter_speed_mps")
+    text = (f"Open-loop `{s['variant']}` model, frozen at max q (t = {s['time_of_max_q']:.1f} s, nominal speed "
+            f"{s['nominal_speed_mps']:.0f} m/s), swept in speed, time of flight and fill (the `flutter_boundary` "
+            "study). ")
+    text += (f"Elastic flutter speed: {flutter:.0f} m/s ({flutter / s['nominal_speed_mps']:.2f} × nominal)."
+             if flutter else "No elastic flutter or divergence boundary in the speed range swept (up to 3 × the "
+             "nominal speed); the damping trends are in the V-g diagram.")
+    r.p(text)
+    rows = []
+    for key in ("speed_sweep", "time_sweep", "fill_sweep"):
+        for b in s[key]["elastic_boundaries"]:
+            rows.append([key.replace("_sweep", ""), b.get("kind", ""), b.get("label", ""), _fmt(b.get("value"), ".4g"),
+                         _fmt(b.get("frequency_hz"), ".3f"), b.get("unstable_side", "")])
+    if rows:
+        r.table(["sweep", "kind", "mode", "value", "f [Hz]", "unstable side"], rows)
+    for png in sorted((r.out / "flutter_boundary").glob("*.png")):
+        r.figure(png, f"flutter_boundary: {png.stem.replace('_', ' ')}")
+    r.numbers["flutter_boundary"] = {"elastic_flutter_speed_mps": flutter,
+                                     "elastic_boundary_found": s["elastic_boundary_found"]}
+
+
+def _margins_section(r: _Report, vehicle, quick: bool) -> None:
+    from rocketflex.analysis.linearize import linearize
+    from rocketflex.control import attitude_hold
+    from rocketflex.design.margins import loop_margins
+    from rocketflex.eom.model import build_model
+
+    model = build_model(vehicle, "rigid-elastic-slosh")
+    law = attitude_hold(model)
+    t_cut = max((e.cutoff_time for e in vehicle.engines if e.gimballed), default=float(model.trajectory.times[-1]))
+    times = np.linspace(10.0, min(t_cut, float(model.trajectory.times[-1])) - 2.0, 2 if quick else MARGIN_TIMES)
+    times = np.unique(np.append(times, model.trajectory.time_of_max_q))
+    rows, rec = [], []
+    for t in times:
+        m = loop_margins(linearize(model, float(t)), law, channel="pitch").to_dict()
+        rec.append(m)
+        worst = min((md for md in m["modes"] if md["stabilisation"] == "gain" and md["gain_margin_db"] is not None),
+                    key=lambda md: md["gain_margin_db"], default=None)
+        rows.append([f"{t:.1f}", _fmt(m["rigid"]["gain_margin_db"], ".1f"), _fmt(m["rigid"]["phase_margin_deg"], ".1f"),
+                     _fmt(m["rigid"]["aero_gain_margin_db"], ".1f"),
+                     f"{worst['label']}: {worst['gain_margin_db']:.1f}" if worst else "n/a"])
+    r.h(2, "Attitude-loop margins (shipped attitude hold)")
+    r.p("Pitch loop of the `rigid-elastic-slosh` model broken at the actuator command, with the shipped rigid "
+        "attitude hold (`rocketflex/control.py`), from state space on frequency grids refined near the lightly damped "
+        "modes (`rocketflex margins`). Rigid gain and phase margins, the aerodynamic (low-frequency) gain margin, and "
+        "the smallest attenuation of the gain-stabilised flex/slosh modes.")
+    r.table(["t [s]", "rigid GM [dB]", "rigid PM [deg]", "aero GM [dB]", "least flex/slosh attenuation [dB]"], rows)
+    fig = Figure(figsize=(8.0, 4.0))
+    ax_g, ax_p = fig.subplots(1, 2)
+    t = np.array([m["time"] for m in rec])
+    for key, label, ax in (("gain_margin_db", "rigid GM", ax_g), ("aero_gain_margin_db", "aero GM", ax_g),
+                           ("phase_margin_deg", "rigid PM", ax_p)):
+        y = [np.nan if m["rigid"][key] is None else m["rigid"][key] for m in rec]
+        ax.plot(t, y, "o-", lw=1.4, ms=4, label=label)
+    ax_g.set_ylabel("gain margin [dB]")
+    ax_p.set_ylabel("phase margin [deg]")
+    for ax in (ax_g, ax_p):
+        ax.set_xlabel("time of flight [s]")
+        ax.grid(True, lw=0.4, alpha=0.6)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(r.out / "margins.png", dpi=100)
+    r.figure(r.out / "margins.png", "Rigid-body margins of the pitch loop against time of flight.")
+    r.numbers["margins"] = rec
+
+
+# ------------------------------------------------------------------------------------------------ rendering
+def _inline_html(text: str) -> str:
+    out, parts = [], html.escape(text).split("`")
+    for i, part in enumerate(parts):
+        if i % 2:
+            out.append(f"<code>{part}</code>")
+        else:
+            bold = part.split("**")
+            out.append("".join(f"<b>{b}</b>" if j % 2 else b for j, b in enumerate(bold)))
+    return "".join(out)
+
+
+def to_markdown(blocks) -> str:
+    lines = []
+    for b in blocks:
+        if b[0] == "h":
+            lines += ["#" * b[1] + " " + b[2], ""]
+        elif b[0] == "p":
+            lines += [b[1], ""]
+        elif b[0] == "table":
+            lines.append("| " + " | ".join(b[1]) + " |")
+            lines.append("|" + "|".join("---" for _ in b[1]) + "|")
+            lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in b[2]]
+            lines.append("")
+        elif b[0] == "img":
+            lines += [f"![{b[2]}]({b[1]})", "", f"*{b[2]}*", ""]
+    return "\n".join(lines)
+
+
+def to_html(blocks, title: str) -> str:
+    body = []
+    for b in blocks:
+        if b[0] == "h":
+            body.append(f"<h{b[1]}>{_inline_html(b[2])}</h{b[1]}>")
+        elif b[0] == "p":
+            body.append(f"<p>{_inline_html(b[1])}</p>")
+        elif b[0] == "table":
+            head = "".join(f"<th>{_inline_html(h)}</th>" for h in b[1])
+            rows = "".join("<tr>" + "".join(f"<td>{_inline_html(str(c))}</td>" for c in row) + "</tr>" for row in b[2])
+            body.append(f"<table><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>")
+        elif b[0] == "img":
+            body.append(f'<figure><img src="{html.escape(b[1])}" alt="{html.escape(b[2])}">'
+                        f"<figcaption>{_inline_html(b[2])}</figcaption></figure>")
+    style = ("body{font-family:sans-serif;max-width:60em;margin:2em auto;padding:0 1em;line-height:1.4}"
+             "table{border-collapse:collapse;margin:1em 0;font-size:90%}td,th{border:1px solid #bbb;padding:2px 6px;"
+             "text-align:right}th{background:#eee}td:first-child{text-align:left}img{max-width:100%}"
+             "figcaption{font-style:italic;font-size:90%}code{background:#f4f4f4}")
+    return (f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{html.escape(title)}</title>"
+            f"<style>{style}</style></head>\n<body>\n" + "\n".join(body) + "\n</body></html>\n")
+
+
+# ------------------------------------------------------------------------------------------------ driver
+def build_report(vehicle, out, *, source: str = "default", quick: bool = False, workers: int = 2,
+                 log=None) -> dict:
+    """Write ``report.md``, ``report.html``, ``report.json`` and the figures into ``out``; return the numbers.
+
+    ``quick``: the studies' quick modes (flights of max q ± 3 s, coarse sweeps) — for tests; the default is the
+    whole burn. ``workers``: processes for the four flights. ``log``: a callable taking one progress line.
+    """
+    from importlib.metadata import PackageNotFoundError, version
+
+    from rocketflex.eom.model import build_model
+
+    try:
+        __version__ = version("rocketflex")
+    except PackageNotFoundError:
+        __version__ = "(not installed)"
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    r = _Report(out)
+    start = time.perf_counter()
+    r.h(1, f"rocketflex report: {vehicle.name}")
+    r.p(f"Vehicle `{source}`, rocketflex {__version__}, {'quick' if quick else 'full'} mode, "
+        f"generated {time.strftime('%Y-%m-%d %H:%M')}. Every number and figure below comes from this run; "
+        "the numbers are also in `report.json`.")
+    rigid = build_model(vehicle, "rigid")
+    sections = [("vehicle", lambda: _vehicle_section(r, vehicle, rigid)),
+                ("mass", lambda: _mass_section(r, vehicle)),
+                ("modes", lambda: _modes_section(r, vehicle, rigid)),
+                ("slosh", lambda: _slosh_section(r, vehicle, rigid)),
+                ("flights", lambda: _flight_section(r, vehicle, quick, workers)),
+                ("eigenvalues", lambda: _eigen_section(r, vehicle)),
+                ("flutter", lambda: _flutter_section(r, vehicle, quick)),
+                ("margins", lambda: _margins_section(r, vehicle, quick))]
+    for name, fn in sections:
+        t0 = time.perf_counter()
+        if log:
+            log(f"report: {name} ...")
+        fn()
+        r.timings[name] = time.perf_counter() - t0
+    total = time.perf_counter() - start
+    r.timings["total"] = total
+    r.h(2, "Run time")
+    r.table(["section", "wall time [s]"], [[k, f"{v:.1f}"] for k, v in r.timings.items()])
+    (out / "report.md").write_text(to_markdown(r.blocks))
+    (out / "report.html").write_text(to_html(r.blocks, f"rocketflex report: {vehicle.name}"))
+    summary = {"vehicle": vehicle.name, "source": source, "quick": quick, "numbers": r.numbers,
+               "timings_s": r.timings}
+    (out / "report.json").write_text(json.dumps(summary, indent=2, default=float))
+    return summary
