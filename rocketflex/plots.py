@@ -6,6 +6,8 @@
   sweep parameter.
 * :func:`time_histories`: stacked panels of time histories sharing the time axis, several cases (model
   variants, with/without a term) overlaid in each with one consistent style per case.
+* :func:`mode_shapes`: the first few mode shapes of each family (bending y/z, torsion, axial, booster) against
+  station, normalised, with booster centres of gravity marked and the frequencies in the legend.
 
 Figures are built with :class:`matplotlib.figure.Figure` (no pyplot state, no GUI backend needed); save
 them with ``fig.savefig(path)``.
@@ -18,7 +20,7 @@ from collections.abc import Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
-__all__ = ["vg_vf", "root_locus", "time_histories", "CASE_STYLES"]
+__all__ = ["vg_vf", "root_locus", "time_histories", "mode_shapes", "CASE_STYLES"]
 
 #: colour, line style, width of the four model variants (and reused in order for other case names)
 CASE_STYLES = {"rigid": ("k", "-", 2.2), "rigid-elastic": ("C0", "--", 1.6), "rigid-slosh": ("C1", "-.", 1.6),
@@ -241,5 +243,98 @@ def time_histories(panels, *, title: str | None = None, xlabel: str = "time of f
     axes[-1].set_xlabel(xlabel)
     if title:
         axes[0].set_title(title, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+#: component plotted by :func:`mode_shapes` for each family: (index into [u_x, u_y, u_z, th_x, th_y, th_z], label)
+_MODE_COMPONENT = {"bend_y": (1, "u_y"), "bend_z": (2, "u_z"), "torsion": (3, "\u03b8_x"), "axial": (0, "u_x")}
+
+
+def _mode_curve(basis, j: int, family: str, stations: np.ndarray) -> tuple[np.ndarray, float, int, str]:
+    """Core curve, booster-CG value (of the booster where it is largest), that booster's index and the component
+    label of mode ``j``, scaled to a largest magnitude of 1 over the core and the booster CGs."""
+    if family in _MODE_COMPONENT:
+        c, name = _MODE_COMPONENT[family]
+    else:   # booster modes: the translation component with the largest amplitude on the core or a booster CG
+        amp = np.concatenate([np.abs(basis.shapes[j, :, :3]), np.abs(basis.booster_shapes[j, :, :3])]).max(axis=0)
+        c = int(np.argmax(amp))
+        name = "u_" + "xyz"[c]
+    curve = basis.displacement(stations)[j, :, c] if c < 3 else basis.rotation(stations)[j, :, c - 3]
+    boost = basis.booster_shapes[j, :, c]
+    b_idx = int(np.argmax(np.abs(boost))) if boost.size else -1
+    b_val = float(boost[b_idx]) if boost.size else 0.0
+    scale = max(float(np.abs(curve).max()), abs(b_val))
+    if scale == 0:
+        return curve, b_val, b_idx, name
+    return curve / scale, b_val / scale, b_idx, name
+
+
+def mode_shapes(basis, families: Sequence[str] = ("bend_y", "bend_z", "torsion", "axial", "booster"), n: int = 4,
+                *, title: str | None = None, n_stations: int = 400) -> Figure:
+    """The first ``n`` mode shapes of each family against station, one panel per family.
+
+    Each panel shows the family's characteristic component along the core (``u_y`` for ``bend_y``, ``u_z`` for
+    ``bend_z``, ``theta_x`` for ``torsion``, ``u_x`` for ``axial``; for ``booster`` modes the translation
+    component with the largest amplitude, named in the legend), interpolated with the basis' shape functions and
+    scaled so that its largest magnitude over the core and the booster centres of gravity is 1. Booster-CG values
+    of that component are drawn as markers at the booster CG station (the booster with the largest value). The
+    legend gives each mode's index and frequency; line styles cycle so that coincident curves stay visible.
+
+    Parameters
+    ----------
+    basis : ModalBasis
+    families : sequence of str
+        Families to draw (one panel each, in this order); a family the basis lacks raises ``ValueError``.
+    n : int
+        Modes per family (the lowest ``n``, or all the family has if fewer).
+    title : str, optional
+        Figure title.
+    n_stations : int
+        Stations of the plotted curves, evenly spaced over the meshed core.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    families = list(families)
+    if n < 1:
+        raise ValueError(f"n must be at least 1, got {n}")
+    missing = [f for f in families if not basis.family(f)]
+    if missing:
+        raise ValueError(f"the modal basis has no {', '.join(missing)} modes")
+    stations = np.linspace(float(basis.nodes[0]), float(basis.nodes[-1]), int(n_stations))
+    ncol = 2 if len(families) > 1 else 1
+    nrow = (len(families) + ncol - 1) // ncol
+    fig = Figure(figsize=(10.0 if ncol == 2 else 6.0, 0.6 + 2.9 * nrow))
+    axes = fig.subplots(nrow, ncol, squeeze=False).ravel()
+    for ax, fam in zip(axes, families, strict=False):
+        comps = []
+        for k, j in enumerate(basis.family(fam)[:n]):
+            curve, b_val, b_idx, comp = _mode_curve(basis, j, fam, stations)
+            comps.append(comp)
+            colour = f"C{k % 10}"
+            m = basis.modes[j]
+            what = "" if fam in _MODE_COMPONENT else f" ({comp})"
+            ax.plot(stations, curve, color=colour, lw=1.5, ls=("-", "--", "-.", ":")[k % 4],
+                    label=f"{fam}.{m.index}{what}: {m.frequency_hz:.2f} Hz")
+            if b_idx >= 0 and np.isfinite(basis.booster_stations[b_idx]) and abs(b_val) > 1e-3:
+                ax.plot([basis.booster_stations[b_idx]], [b_val], ls="none", marker="o", ms=6, mfc="none",
+                        mec=colour, mew=1.4)
+        comp = comps[0] if len(set(comps)) == 1 else "largest translation"
+        ax.axhline(0.0, color="0.6", lw=0.6)
+        ax.set_ylim(-1.15, 1.15)
+        ax.set_title(fam, fontsize=10)
+        ax.set_ylabel(f"normalised {comp} [-]")
+        ax.set_xlabel("station s, aft from the nose [m]")
+        ax.grid(True, lw=0.4, alpha=0.6)
+        ax.legend(fontsize=7, loc="lower left")
+    for ax in axes[len(families):]:
+        ax.set_visible(False)
+    if basis.n_boosters:
+        fig.text(0.99, 0.005, "o: booster centre of gravity (same component)", ha="right", va="bottom",
+                 fontsize=7, color="0.35")
+    if title:
+        fig.suptitle(title, fontsize=11)
     fig.tight_layout()
     return fig
