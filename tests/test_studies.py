@@ -62,7 +62,25 @@ def test_variants(vehicle, tmp_path):
 
 
 def test_flutter_with_slosh(vehicle, tmp_path):
-    s = _run("flutter_with_slosh", vehicle, tmp_path, ["vgvf_synthetic.png", "vgvf_vehicle.png"])
+    s = _run("flutter_with_slosh", vehicle, tmp_path, ["vgvf_synthetic.png", "vgvf_vehicle.png",
+                                                          "reduced_vs_full.png", "flutter_response.png"])
+    # reduced (flutter4) against the full linearised model at max q: every kept mode found in the full model,
+    # frequencies within 3 % and lower (flutter4 frees one tank's slosh, the full model all ten: a lighter beam)
+    rows = {r["mode"]: r for r in s["reduced_vs_full"]["roots"]}
+    assert {"bend_y.1", "bend_z.1", "torsion.1", "slosh.core_lox.1.y"} <= set(rows)
+    for r in rows.values():
+        assert r["full_frequency_hz"] is not None
+        assert abs(r["relative_frequency_difference"]) < 0.03
+    assert rows["bend_y.1"]["relative_frequency_difference"] < 0
+    osc = s["reduced_vs_full"]["response"]["bend_y.1_oscillation"]
+    assert osc["reduced_frequency_hz"] == pytest.approx(rows["bend_y.1"]["reduced_frequency_hz"], rel=2e-3)
+    assert osc["reduced_decay_rate_1ps"] == pytest.approx(osc["full_decay_rate_1ps"], rel=0.05)
+    # between the two flutter speeds: with slosh the y bending grows, frozen it decays; torsion is unaffected
+    fr = s["flutter_response"]
+    assert fr["with_slosh"]["growth_second_half_over_first"]["eta.bend_y.1"] > 10
+    assert fr["frozen_liquid"]["growth_second_half_over_first"]["eta.bend_y.1"] < 1
+    tors = [fr[k]["growth_second_half_over_first"]["eta.torsion.1"] for k in ("with_slosh", "frozen_liquid")]
+    assert tors[0] == pytest.approx(tors[1], rel=1e-9)
     syn = s["synthetic"]
     assert syn["frozen_liquid"]["kind"] == syn["with_slosh"]["kind"] == "flutter"
     assert syn["frozen_liquid"]["flutter_speed_mps"] == pytest.approx(2231.9, rel=5e-3)
