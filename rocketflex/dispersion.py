@@ -1,0 +1,527 @@
+r"""Monte Carlo dispersions of the linearised vehicle: reproducible samples, per-sample margins and flutter metrics.
+
+Samples. Sample ``i`` of a run with seed ``S`` draws its values from its own generator,
+``numpy.random.default_rng(SeedSequence(S).spawn(n)[i])``, knob after knob in the fixed order of
+:data:`KNOBS`; a sample's values therefore depend only on (S, i), never on the worker count or the order in
+which the samples are evaluated.
+
+Knobs (each a :class:`Spread`: normal with a 1-sigma, uniform over a range, or fixed). All but the aero knob act
+on the vehicle data vector p(t) of the built model at the analysed time (the modes, slosh analogs and mass
+invariants of the nominal vehicle, then changed), so the model is built and differentiated once per worker:
+
+* ``stiffness_scale`` s: every modal stiffness K_k times s and every modal damping coefficient times sqrt(s),
+  so the in-vacuo modal frequencies are sqrt(s) times nominal and the modal damping ratios are unchanged (the
+  ``stiffness_scale`` sweep of :mod:`rocketflex.analysis.stability` scales K alone). The geometric stiffness
+  of the axial load is a load, not a material property, and is not scaled.
+* ``slosh_damping_scale``: every slosh damping ratio times the scale.
+* ``slosh_frequency_scale`` f: every slosh analog's natural frequency times f at any axial acceleration:
+  spring-mass stiffness per unit acceleration times f^2; pendulum length divided by f^2 with the hinge moved so
+  that the slosh mass keeps its station (the hinge's modal shape is the nominal one's: a small shift). Slosh
+  masses, their stations and damping ratios are unchanged.
+* ``cg_shift_m`` d [m, positive aft, i.e. increasing station]: the structure's mass (dry structure, fixed
+  liquid, boosters: everything but the slosh masses and the gimballed engines) is translated along the body
+  axis by d m_total/m_structure relative to the body frame, its engines, aero strips, tanks and sensors, so the
+  vehicle's centre of mass moves aft by d; first and second mass moments are updated exactly (parallel axes);
+  the modes and the axial-load distribution are the nominal ones.
+* ``aero_cn_scale`` c: the normal-force coefficient of every aerodynamic strip times c (the axial force is
+  unchanged). The equations are affine in the strip coefficients, so a second model with zero normal force is
+  built once per worker and every residual, Jacobian block and output is blended,
+  (1 - c) [no normal force] + c [nominal], which is exact.
+* ``thrust_misalignment_deg`` (drawn twice: pitch and yaw): a fixed angle of the gimballed engines' thrust lines
+  relative to their gimbal readings. The engine (mass and thrust) is taken to turn with its thrust line, so
+  the trimmed motion and the linear model are the nominal ones and the misalignment only offsets the trim
+  command: trim gimbal angle = nominal trim - misalignment (the gimbal-authority metric). The misalignment of
+  fixed (booster) engines, which would add a disturbance moment, is not modelled.
+
+Per-sample evaluation (:func:`evaluate_sample`): trim at the analysed time (default max q) with the dispersed
+data, exact linearisation, the pitch-loop margins of the shipped attitude hold
+(:func:`rocketflex.design.margins.loop_margins`: rigid GM, PM, aero GM, the first pitch-plane bending mode's
+attenuation), and, on the closed loop, the least damping ratio of the elastic and of the slosh modes and the
+largest real part of all roots. The flutter metric is the closed-loop least elastic damping ratio: on the
+default vehicle no elastic flutter exists up to three times the flight speed (``studies/flutter_boundary``), so
+a flutter speed would be "none" for every sample, whereas the damping ratio is cheap (one eigen-decomposition)
+and says how far the elastic modes are from flutter. A flutter speed is computed when asked for
+(``flutter_speeds`` > 0): closed-loop roots on a grid of air speeds from the nominal to ``flutter_max_factor``
+times it, at the sample's frozen condition (as the ``speed`` sweep), the first speed where the least elastic
+damping ratio changes sign, interpolated linearly between grid points, NaN when there is none on the grid.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from rocketflex.errors import AnalysisError, VehicleError
+
+#: knob order of the draws (do not reorder: it fixes which random numbers each knob gets)
+KNOBS = ("stiffness_scale", "slosh_damping_scale", "slosh_frequency_scale", "cg_shift_m", "aero_cn_scale",
+         "thrust_misalignment_pitch_deg", "thrust_misalignment_yaw_deg")
+ELASTIC = ("bend_", "torsion", "axial", "booster")
+
+
+@dataclass(frozen=True)
+class Spread:
+    """One knob's distribution: ``normal`` (a = mean, b = 1-sigma), ``uniform`` (a = low, b = high), ``fixed``."""
+
+    kind: str
+    a: float
+    b: float = 0.0
+
+    def __post_init__(self):
+        if self.kind not in ("normal", "uniform", "fixed"):
+            raise VehicleError("kind", self.kind, "'normal', 'uniform' or 'fixed'")
+        for name in ("a", "b"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v)):
+                raise VehicleError(name, v, "a finite number")
+        if self.kind == "normal" and self.b < 0:
+            raise VehicleError("sigma", self.b, "a 1-sigma >= 0")
+        if self.kind == "uniform" and not self.b >= self.a:
+            raise VehicleError("high", self.b, f"a value >= low = {self.a}")
+
+    def draw(self, rng: np.random.Generator) -> float:
+        """One value (always consumes exactly one random number, so knobs never shift each other's draws)."""
+        u = rng.standard_normal() if self.kind == "normal" else rng.random()
+        if self.kind == "normal":
+            return float(self.a + self.b * u)
+        if self.kind == "uniform":
+            return float(self.a + (self.b - self.a) * u)
+        return float(self.a)
+
+
+def normal(mean: float, sigma: float) -> Spread:
+    return Spread("normal", mean, sigma)
+
+
+def uniform(low: float, high: float) -> Spread:
+    return Spread("uniform", low, high)
+
+
+def fixed(value: float) -> Spread:
+    return Spread("fixed", value)
+
+
+@dataclass(frozen=True)
+class Dispersion:
+    """The knobs' distributions (see the module docstring for what each changes). Defaults: a typical
+    launch-vehicle uncertainty set (5 % 1-sigma on modal frequency, i.e. 10 % on stiffness; slosh damping a
+    factor 0.5 to 2; 5 % on slosh frequency; 5 cm on the CG; 10 % on C_N_alpha; 0.25 deg per axis)."""
+
+    stiffness_scale: Spread = field(default_factory=lambda: normal(1.0, 0.10))
+    slosh_damping_scale: Spread = field(default_factory=lambda: uniform(0.5, 2.0))
+    slosh_frequency_scale: Spread = field(default_factory=lambda: normal(1.0, 0.05))
+    cg_shift_m: Spread = field(default_factory=lambda: normal(0.0, 0.05))
+    aero_cn_scale: Spread = field(default_factory=lambda: normal(1.0, 0.10))
+    thrust_misalignment_deg: Spread = field(default_factory=lambda: normal(0.0, 0.25))
+
+    def spread_of(self, knob: str) -> Spread:
+        return self.thrust_misalignment_deg if knob.startswith("thrust_misalignment") else getattr(self, knob)
+
+    @classmethod
+    def none(cls) -> Dispersion:
+        """Every knob fixed at its nominal value."""
+        return cls(fixed(1.0), fixed(1.0), fixed(1.0), fixed(0.0), fixed(1.0), fixed(0.0))
+
+
+def draw_samples(dispersion: Dispersion, n: int, seed: int) -> list[dict[str, float]]:
+    """The ``n`` samples of a run: sample i from ``default_rng(SeedSequence(seed).spawn(n)[i])``."""
+    if not isinstance(n, int) or isinstance(n, bool) or n < 1:
+        raise VehicleError("samples", n, "a positive integer")
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise VehicleError("seed", seed, "a non-negative integer")
+    out = []
+    for child in np.random.SeedSequence(seed).spawn(n):
+        rng = np.random.default_rng(child)
+        out.append({k: dispersion.spread_of(k).draw(rng) for k in KNOBS})
+    for i, s in enumerate(out):
+        for k in ("stiffness_scale", "slosh_damping_scale", "slosh_frequency_scale", "aero_cn_scale"):
+            if not s[k] > 0:
+                raise VehicleError(f"sample {i}: {k}", s[k], "a positive scale (reduce the spread of this knob)")
+    return out
+
+
+# ------------------------------------------------------------------------------------------------ dispersed data
+def _get(packer, p: np.ndarray, name: str) -> np.ndarray:
+    k = packer.names.index(name)
+    off, shape = packer.offsets[k], packer.shapes[k]
+    return p[off:off + shape[0] * shape[1]].reshape(shape, order="F").copy()
+
+
+def _set(packer, p: np.ndarray, name: str, value: np.ndarray) -> None:
+    k = packer.names.index(name)
+    off, shape = packer.offsets[k], packer.shapes[k]
+    p[off:off + shape[0] * shape[1]] = np.asarray(value, dtype=float).reshape(shape).ravel(order="F")
+
+
+def dispersed_parameters(model, p: np.ndarray, sample: dict[str, float]) -> np.ndarray:
+    """The vehicle data vector ``p`` with the p-level knobs of ``sample`` applied (module docstring)."""
+    pk = model.packer
+    p = np.array(p, dtype=float, copy=True)
+    s = sample.get("stiffness_scale", 1.0)
+    if s != 1.0 and "K" in pk.names:
+        _set(pk, p, "K", _get(pk, p, "K") * s)
+        _set(pk, p, "Dm", _get(pk, p, "Dm") * math.sqrt(s))
+    zs, fs = sample.get("slosh_damping_scale", 1.0), sample.get("slosh_frequency_scale", 1.0)
+    for name in model.layout.slosh:
+        key = f"slosh.{name}"
+        if zs != 1.0:
+            _set(pk, p, key + ".zeta", _get(pk, p, key + ".zeta") * zs)
+        if fs != 1.0:
+            if model.options["slosh_kinds"][name.rsplit(".", 1)[0]] == "spring-mass":
+                _set(pk, p, key + ".k_per_a", _get(pk, p, key + ".k_per_a") * fs**2)
+            else:
+                length = _get(pk, p, key + ".L")
+                new = length / fs**2
+                c = _get(pk, p, key + ".c")
+                c[0] += (new - length).ravel()[0]      # hinge at body x c; the mass at c - L stays put
+                _set(pk, p, key + ".L", new)
+                _set(pk, p, key + ".c", c)
+    d = sample.get("cg_shift_m", 0.0)
+    if d != 0.0:
+        m = float(_get(pk, p, "m")[0, 0])
+        m_total = float(_get(pk, p, "m_total")[0, 0])
+        shift = np.array([-d * m_total / m, 0.0, 0.0])      # body x = s_ref - s: aft is -x
+        S0 = _get(pk, p, "S0").ravel()
+        P0 = _get(pk, p, "P0")
+        _set(pk, p, "P0", P0 + np.outer(S0, shift) + np.outer(shift, S0) + m * np.outer(shift, shift))
+        _set(pk, p, "S0", S0 + m * shift)
+        if "Seta" in pk.names and pk.shapes[pk.names.index("Seta")][1] > 0:
+            Seta = _get(pk, p, "Seta")                          # (3, n): sum m A
+            C1 = _get(pk, p, "C1")                              # (9, n): row a + 3 b of sum m c_a A_b
+            for b in range(3):
+                C1[3 * b] += shift[0] * Seta[b]
+            _set(pk, p, "C1", C1)
+    return p
+
+
+# ------------------------------------------------------------------------------------------------ worker state
+@dataclass(frozen=True)
+class Setup:
+    """What every sample shares (hashable: it keys the per-process model cache)."""
+
+    vehicle: object
+    variant: str = "rigid-elastic-slosh"
+    time: float | None = None
+    n_modes: tuple[tuple[str, int], ...] | None = None
+    channel: str = "pitch"
+    aero: bool = True                    # build the zero-normal-force model for the aero knob
+    flutter_speeds: int = 0
+    flutter_max_factor: float = 3.0
+
+
+_WORKER: dict = {}
+CACHE_SIZE = 4
+LIN_OUTPUTS = ("alpha", "beta", "att_err.", "omega_b.")
+
+
+class _Prepared:
+    """The models, gains, linearisation Functions and nominal time of a :class:`Setup`, built once per process."""
+
+    def __init__(self, setup: Setup):
+        from rocketflex.analysis.linearize import _select, linear_function
+        from rocketflex.control import attitude_hold
+        from rocketflex.eom.model import _build_functions, build_model
+
+        n_modes = dict(setup.n_modes) if setup.n_modes is not None else None
+        self.model = build_model(setup.vehicle, setup.variant, n_modes=n_modes)
+        m = self.model
+        self.time = float(m.trajectory.time_of_max_q if setup.time is None else setup.time)
+        t_end = float(m.trajectory.times[-1])
+        if not 0.0 <= self.time <= t_end:
+            raise VehicleError("time", self.time, f"a time of flight in [0, {t_end:g}] s")
+        self.gains = attitude_hold(m)
+        self.out_idx = _select(m, LIN_OUTPUTS)
+        self.lin = linear_function(m, self.out_idx)
+        self.model0 = self.lin0 = None
+        if setup.aero and np.any(m.strips.cn_alpha != 0):
+            strips0 = dataclasses.replace(m.strips, cn_alpha=np.zeros_like(m.strips.cn_alpha))
+            m0 = dataclasses.replace(m, strips=strips0, functions={"params": m.functions["params"]}, _symbols={},
+                                     _cache={})
+            _build_functions(m0, m.functions["params"], None)
+            self.model0, self.lin0 = m0, linear_function(m0, self.out_idx)
+        self.p_nominal = m.parameters_at(self.time)
+        self.trim = None
+
+
+def prepared(setup: Setup) -> _Prepared:
+    """The per-process cache of :class:`_Prepared` (a worker builds each setup's models once)."""
+    hit = _WORKER.pop(setup, None)
+    if hit is None:
+        hit = _Prepared(setup)
+    _WORKER[setup] = hit                      # most recently used last; keep a few
+    while len(_WORKER) > CACHE_SIZE:
+        _WORKER.pop(next(iter(_WORKER)))
+    return hit
+
+
+class _Blend:
+    """The model at dispersed data p and aero scale c: residual (1 - c) R_0 + c R (R_0: no normal force)."""
+
+    def __init__(self, pr: _Prepared, c: float, p: np.ndarray):
+        self._pr, self._c, self._p = pr, c, p
+
+    def accelerations(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Solve M a = f exactly (the mass matrix has no aerodynamic part; f is blended)."""
+        M, f1 = (np.array(v) for v in self._pr.model.mass_matrix(t, x, u, self._p))
+        f = f1.ravel()
+        if self._c != 1.0 and self._pr.model0 is not None:
+            f0 = np.array(self._pr.model0.mass_matrix(t, x, u, self._p)[1]).ravel()
+            f = (1 - self._c) * f0 + self._c * f
+        return np.linalg.solve(M, f)
+
+    def blocks(self, t: float, x: np.ndarray, a: np.ndarray, u: np.ndarray) -> list[np.ndarray]:
+        """The exact Jacobian blocks of :func:`rocketflex.analysis.linearize.linear_function`, blended."""
+        b1 = [np.array(b) for b in self._pr.lin(t, x, a, u, self._p)]
+        if self._c == 1.0 or self._pr.lin0 is None:
+            return b1
+        b0 = [np.array(b) for b in self._pr.lin0(t, x, a, u, self._p)]
+        return [(1 - self._c) * z + self._c * o for z, o in zip(b0, b1, strict=True)]
+
+
+class _Trim:
+    """The trim of :func:`rocketflex.analysis.linearize.operating_point` (same unknowns, equations and checks:
+    gimbal commands and static modal and slosh deflections that zero the angular, modal and slosh accelerations,
+    translational accelerations free) from the nominal reference state at the setup's time, with the data p and
+    the aero scale c as parameters of one Newton rootfinder built once per process (operating_point builds its
+    symbolic system at every call, as long as the rest of a sample's evaluation)."""
+
+    def __init__(self, pr: _Prepared, tol: float = 1e-10):
+        from rocketflex.analysis.linearize import reference_state
+        from rocketflex.eom.model import _mixing
+
+        m, t = pr.model, pr.time
+        L = m.layout
+        n, ns = L.n_modes, L.n_slosh
+        gimballed = [e for e in m.vehicle.engines if e.gimballed]
+        mix = _mixing(m.vehicle)
+        channels = [c for c in range(3) if gimballed and (c < 2 or any(e.radial_offset > 0 for e in gimballed))]
+        axis_of = {0: 2, 1: 1, 2: 0}
+        free_axes = sorted(axis_of[c] for c in range(3) if c not in channels)
+        n_cmd = len(channels)
+        n_z = n_cmd + n + ns + 3 + len(free_axes)
+        self.x0 = reference_state(m, t)
+        self.u0 = np.zeros(m.n_u)
+        z = ca.SX.sym("z", n_z)
+        p = ca.SX.sym("p", m.packer.size)
+        c = ca.SX.sym("c")
+        x = ca.SX(ca.DM(self.x0))
+        a = ca.SX.zeros(m.n_a)
+        u = ca.SX(ca.DM(self.u0))
+        cmd = ca.SX.zeros(3)
+        for j, ch in enumerate(channels):
+            cmd[ch] = z[j]
+        u[0:3] = cmd
+        for k, e in enumerate(gimballed):
+            d = ca.mtimes(ca.DM(mix[e.name]), cmd)
+            x[L.sl_delta.start + 2 * k] = d[0]
+            x[L.sl_delta.start + 2 * k + 1] = d[1]
+        i = n_cmd
+        x[L.sl_eta] = z[i:i + n]
+        x[L.sl_slosh] = z[i + n:i + n + ns]
+        i += n + ns
+        a[0:3] = z[i:i + 3]
+        for j, ax in enumerate(free_axes):
+            a[3 + ax] = z[i + 3 + j]
+        r = m.functions["residual_p"](t, x, a, u, p)
+        if pr.model0 is not None:
+            r = (1 - c) * pr.model0.functions["residual_p"](t, x, a, u, p) + c * r
+        rows = r[0:6 + n + ns]
+        self.g = ca.Function("trim_g", [z, p, c], [rows])
+        mass_scale = max(1.0, float(m.packer.unpack(pr.p_nominal)["m"][0, 0]))
+        self.solver = ca.rootfinder("trim", "newton", self.g,
+                                    {"abstol": tol * mass_scale, "max_iter": 50, "error_on_fail": False})
+        self.xs = ca.Function("xs", [z], [x])
+        self.us = ca.Function("us", [z], [u])
+        self.n_z, self.i_acc, self.t = n_z, n_cmd + n + ns, t
+        self.limit = min((np.radians(e.actuator.angle_limit_deg) for e in gimballed), default=None)
+        self.sl_delta = L.sl_delta
+
+    def __call__(self, blend: _Blend) -> tuple[np.ndarray, np.ndarray]:
+        p, c, t = blend._p, blend._c, self.t
+        z0 = np.zeros(self.n_z)
+        z0[self.i_acc:self.i_acc + 3] = blend.accelerations(t, self.x0, self.u0)[0:3]
+        sol = np.array(self.solver(z0, p, c)).ravel()
+        res = np.array(self.g(sol, p, c)).ravel()
+        scale = float(np.max(np.abs(np.array(self.g(np.zeros(self.n_z), p, c)).ravel()))) or 1.0
+        if not self.solver.stats()["success"] and np.max(np.abs(res)) > 1e-8 * scale:
+            raise AnalysisError(f"trim failed at t = {t:g} s: residual {np.max(np.abs(res)):.3g} after Newton; "
+                                "the dispersed vehicle may lack control authority")
+        xs, us = np.array(self.xs(sol)).ravel(), np.array(self.us(sol)).ravel()
+        if self.limit is not None and np.max(np.abs(xs[self.sl_delta])) > self.limit:
+            raise AnalysisError(f"trim failed at t = {t:g} s: gimbal angle "
+                                f"{np.degrees(np.max(np.abs(xs[self.sl_delta]))):.2f} deg exceeds the limit "
+                                f"{np.degrees(self.limit):.2f} deg")
+        return xs, us
+
+
+def dispersed_linear_model(setup: Setup, sample: dict[str, float], *, trim: bool = True):
+    """Trimmed operating point and exact linear model (outputs alpha, beta, att_err.*, omega_b.*) of one sample.
+
+    Returns ``(linear_model, blend)``."""
+    from rocketflex.analysis.linearize import LinearModel, OperatingPoint, assemble, reference_state, state_labels
+
+    pr = prepared(setup)
+    m, t = pr.model, pr.time
+    c = sample.get("aero_cn_scale", 1.0)
+    if c != 1.0 and pr.model0 is None:
+        raise VehicleError("aero_cn_scale", c, "1 for a vehicle without normal force (or Setup.aero false)")
+    p = dispersed_parameters(m, pr.p_nominal, sample)
+    blend = _Blend(pr, c, p)
+    if trim:
+        if pr.trim is None:
+            pr.trim = _Trim(pr)
+        x, u = pr.trim(blend)
+    else:
+        x, u = reference_state(m, t), np.zeros(m.n_u)
+    a = blend.accelerations(t, x, u)
+    y = np.array(m.functions["outputs_p"](t, x, a, u, p)).ravel()
+    names = m.output_names
+    cond = {k: float(y[names.index(k)]) for k in ("altitude", "airspeed", "mach", "dynamic_pressure", "alpha",
+                                                   "beta", "mass", "cg_station")}
+    op = OperatingPoint(t, x, a, u, p, cond, trim)
+    A, B, C, D = assemble(blend.blocks(t, x, a, u))
+    lm = LinearModel(A, B, C, D, state_labels(m), m.layout.inputs.names,
+                     tuple(names[i] for i in pr.out_idx), t, op)
+    return lm, blend
+
+
+def _least_damping(modes, prefixes) -> float:
+    z = [e.damping_ratio for e in modes if e.label.startswith(prefixes) and e.eigenvalue.imag >= 0]
+    return float(min(z)) if z else float("nan")
+
+
+def _flutter_speed(setup: Setup, pr: _Prepared, lm, blend) -> float:
+    """First air speed (nominal to flutter_max_factor x nominal) where the least closed-loop elastic damping
+    ratio changes sign, at the sample's frozen condition; NaN if none on the grid."""
+    from rocketflex.analysis.linearize import LinearModel, assemble, reference_state
+    from rocketflex.analysis.stability import closed_loop, eigenmodes
+
+    m, t, op = pr.model, pr.time, lm.op
+    v_nom = op.conditions["airspeed"]
+    nc = len(m.layout.coords)
+    wind = op.x[nc:nc + 3] - reference_state(m, t, v_nom)[nc:nc + 3]
+    v_air = op.x[nc:nc + 3] - wind
+    speeds = np.linspace(v_nom, setup.flutter_max_factor * v_nom, setup.flutter_speeds)
+    zmin = []
+    for v in speeds:
+        x = op.x.copy()
+        x[nc:nc + 3] = wind + v * v_air / np.linalg.norm(v_air)
+        a = blend.accelerations(t, x, op.u)
+        A, B, C, D = assemble(blend.blocks(t, x, a, op.u))
+        lv = LinearModel(A, B, C, D, lm.states, lm.inputs, lm.outputs, t, dataclasses.replace(
+            op, x=x, a=a, conditions={**op.conditions, "airspeed": float(v)}))
+        zmin.append(_least_damping(eigenmodes(closed_loop(lv, m, pr.gains)), ELASTIC))
+    zmin = np.array(zmin)
+    for k in range(1, len(speeds)):
+        if zmin[k - 1] > 0 >= zmin[k]:
+            return float(speeds[k - 1] + (speeds[k] - speeds[k - 1]) * zmin[k - 1] / (zmin[k - 1] - zmin[k]))
+    return float("nan")
+
+
+def evaluate_sample(job: tuple[Setup, int, dict[str, float]]) -> dict[str, float]:
+    """One row of the result table: the sample's index, drawn values and metrics (see the module docstring).
+
+    Metrics: ``rigid_gm_db``, ``rigid_pm_deg``, ``aero_gm_db`` (the lower gain margin of the statically
+    unstable vehicle), ``bend1_gm_db`` (attenuation of the first bending mode of the channel's plane; negative:
+    phase-stabilised), ``min_slosh_gm_db``, ``cl_elastic_zeta_min``, ``cl_slosh_zeta_min``, ``cl_max_real``
+    [1/s] (> 0: closed loop unstable), ``trim_gimbal_pitch_deg``, ``trim_gimbal_yaw_deg``, ``cg_station_m``,
+    ``flutter_speed_mps`` (NaN: none found or not asked for); NaN where a margin does not exist.
+    """
+    from rocketflex.analysis.stability import closed_loop, eigenmodes
+    from rocketflex.design.margins import loop_margins
+
+    setup, index, sample = job
+    pr = prepared(setup)
+    row: dict[str, float] = {"sample": int(index), "time_s": pr.time, **{k: float(sample[k]) for k in KNOBS}}
+    try:
+        lm, blend = dispersed_linear_model(setup, sample)
+    except AnalysisError as err:          # e.g. trim beyond the gimbal limit: recorded, not fatal to the run
+        row["error"] = str(err)
+        return row
+    modes = eigenmodes(lm)
+    mg = loop_margins(lm, pr.gains, channel=setup.channel, modes=modes)
+
+    def num(v):
+        return float("nan") if v is None else float(v)
+
+    plane = "bend_y" if setup.channel == "pitch" else "bend_z"
+    bend = [md for md in mg.modes if md["label"].startswith(plane)]
+    bend1 = min(bend, key=lambda md: int(md["label"].rsplit(".", 1)[1])) if bend else None
+    slosh = [md["gain_margin_db"] for md in mg.modes if md["label"].startswith("slosh.")]
+    cl = eigenmodes(closed_loop(lm, pr.model, pr.gains))
+    mis = (np.radians(sample["thrust_misalignment_pitch_deg"]), np.radians(sample["thrust_misalignment_yaw_deg"]))
+    row.update({
+        "rigid_gm_db": num(mg.rigid["gain_margin_db"]), "rigid_pm_deg": num(mg.rigid["phase_margin_deg"]),
+        "aero_gm_db": num(mg.rigid["aero_gain_margin_db"]),
+        "bend1_gm_db": num(bend1["gain_margin_db"]) if bend1 else float("nan"),
+        "min_slosh_gm_db": float(min(slosh)) if slosh else float("nan"),
+        "cl_elastic_zeta_min": _least_damping(cl, ELASTIC),
+        "cl_slosh_zeta_min": _least_damping(cl, ("slosh.",)),
+        "cl_max_real": float(max(e.eigenvalue.real for e in cl)),
+        "trim_gimbal_pitch_deg": float(np.degrees(lm.op.u[0] - mis[0])),
+        "trim_gimbal_yaw_deg": float(np.degrees(lm.op.u[1] - mis[1])),
+        "cg_station_m": lm.op.conditions["cg_station"],
+        "flutter_speed_mps": _flutter_speed(setup, pr, lm, blend) if setup.flutter_speeds > 1 else float("nan"),
+    })
+    return row
+
+
+# ------------------------------------------------------------------------------------------------ the run
+@dataclass
+class MonteCarloResult:
+    """The table of a run (one row per sample) and how it was made."""
+
+    table: object            # pandas.DataFrame
+    seed: int
+    setup: Setup
+    dispersion: Dispersion
+
+    def to_csv(self, path) -> None:
+        self.table.to_csv(path, index=False, float_format="%.17g")
+
+
+def monte_carlo(vehicle, n: int, *, seed: int = 0, dispersion: Dispersion | None = None, executor=None,
+                variant: str = "rigid-elastic-slosh", time: float | None = None, n_modes: dict | None = None,
+                channel: str = "pitch", flutter_speeds: int = 0, flutter_max_factor: float = 3.0,
+                progress: bool = False) -> MonteCarloResult:
+    """``n`` dispersed samples of ``vehicle`` at ``time`` (default max q) evaluated on ``executor`` (any
+    ``concurrent.futures.Executor``, see :func:`rocketflex.parallel.executor`; default in-process).
+
+    The same ``seed`` gives the same table on any number of workers (single-threaded BLAS in each)."""
+    import pandas as pd
+
+    from rocketflex.parallel import map_ordered
+
+    if channel not in ("pitch", "yaw"):
+        raise VehicleError("channel", channel, "pitch or yaw")
+    dispersion = Dispersion() if dispersion is None else dispersion
+    samples = draw_samples(dispersion, n, seed)
+    aero = dispersion.aero_cn_scale != fixed(1.0)
+    setup = Setup(vehicle, variant, None if time is None else float(time),
+                  None if n_modes is None else tuple(sorted(n_modes.items())), channel, aero, int(flutter_speeds),
+                  float(flutter_max_factor))
+    rows = map_ordered(evaluate_sample, [(setup, i, s) for i, s in enumerate(samples)], executor,
+                       progress=progress, description="Monte Carlo samples")
+    return MonteCarloResult(pd.DataFrame(rows), seed, setup, dispersion)
+
+
+def summarize(table, columns, *, thresholds: dict | None = None) -> dict:
+    """Mean, std, min, max, 1st and 99th percentiles of ``columns`` (NaN rows left out, counted), and the
+    fraction of samples meeting each ``thresholds`` entry {column: minimum}."""
+    out = {}
+    for col in columns:
+        v = np.asarray(table[col], dtype=float)
+        ok = v[np.isfinite(v)]
+        d = {"n": int(ok.size), "n_missing": int(v.size - ok.size)}
+        if ok.size:
+            d.update(mean=float(ok.mean()), std=float(ok.std(ddof=1)) if ok.size > 1 else 0.0, min=float(ok.min()),
+                     max=float(ok.max()), p01=float(np.percentile(ok, 1)), p99=float(np.percentile(ok, 99)))
+        if thresholds and col in thresholds:
+            d["threshold"] = float(thresholds[col])
+            d["fraction_meeting"] = float(np.mean(np.nan_to_num(v, nan=-np.inf) >= thresholds[col]))
+        out[col] = d
+    return out

@@ -1,0 +1,225 @@
+"""Executors (in-process, local processes, Dask) and Monte Carlo dispersions.
+
+* samples: sample i depends only on (seed, i): the same for any run length and evaluation order;
+* reproducibility: the same seed gives the same table to 1e-12 in-process, on 2 spawned processes and on a
+  Dask LocalCluster of 2 single-threaded worker processes (a small flexible vehicle with one tank, in air);
+* knobs: modal stiffness scale s multiplies the in-vacuo elastic roots by sqrt(s) (free-free uniform beam,
+  damping ratios kept); slosh frequency scale f gives the linear model of the tabulated analog with f times the
+  frequency and its mass at the same station, built from the vehicle data (pendulum and spring-mass);
+  the CG shift moves the model's own CG output by the drawn value; the aero scale c (a blend of two models)
+  equals a model built with every strip coefficient times c;
+* a bad scheduler address is one clear error; the quick study runs and its summary holds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from rocketflex.dispersion import (
+    KNOBS,
+    Dispersion,
+    Setup,
+    dispersed_linear_model,
+    draw_samples,
+    evaluate_sample,
+    fixed,
+    monte_carlo,
+    normal,
+    prepared,
+    uniform,
+)
+from rocketflex.errors import RocketflexError, VehicleError
+from rocketflex.parallel import SerialExecutor, executor, map_ordered
+from rocketflex.vehicle.io import load_vehicle
+
+MODES = {"bend_y": 1, "bend_z": 1, "torsion": 0, "axial": 0}
+NOMINAL = {k: (1.0 if "scale" in k else 0.0) for k in KNOBS}
+
+
+def small_vehicle():
+    """rigid-with-engine made flexible (first bending near 8 Hz; 16 beam elements, 8 strips: cheap), flying in air
+    with gravity, crossflow lift and a 10 m/s side wind (an angle of attack to trim)."""
+    from rocketflex.vehicle.schema import Wind
+
+    v = load_vehicle("rigid-with-engine")
+    segs = tuple(dataclasses.replace(s, ei_y=2e9, ei_z=2e9, gj=2e9, ea=1e11) for s in v.segments)
+    return dataclasses.replace(v, segments=segs, beam_elements=16,
+                               aero=dataclasses.replace(v.aero, cylinder_cn_alpha_per_length=0.05, strips=8),
+                               flight=dataclasses.replace(v.flight, atmosphere=True, gravity=True,
+                                                          wind=Wind(speed=(10.0, 10.0))))
+
+
+@pytest.fixture(scope="module")
+def vehicle():
+    return small_vehicle()
+
+
+def run(vehicle, ex, n=4, seed=11):
+    return monte_carlo(vehicle, n, seed=seed, executor=ex, time=5.0, n_modes=MODES).table
+
+
+@pytest.fixture(scope="module")
+def serial_table(vehicle):
+    return run(vehicle, None)
+
+
+def _same(a, b):
+    assert list(a.columns) == list(b.columns)
+    num = [c for c in a.columns if c != "error"]
+    np.testing.assert_allclose(a[num].to_numpy(float), b[num].to_numpy(float), rtol=1e-12, atol=1e-12)
+
+
+def test_samples_depend_only_on_seed_and_index():
+    d = Dispersion()
+    a, b = draw_samples(d, 6, 7), draw_samples(d, 6, 7)
+    assert a == b
+    assert draw_samples(d, 3, 7) == a[:3]          # a sample does not depend on the run length
+    assert draw_samples(d, 3, 8) != a[:3]
+    many = draw_samples(Dispersion(stiffness_scale=normal(1.0, 0.1), cg_shift_m=uniform(-0.2, 0.3)), 4000, 1)
+    s = np.array([m["stiffness_scale"] for m in many])
+    c = np.array([m["cg_shift_m"] for m in many])
+    assert abs(s.mean() - 1.0) < 4 * 0.1 / np.sqrt(4000) and abs(s.std() - 0.1) < 0.005
+    assert -0.2 <= c.min() and c.max() <= 0.3 and abs(c.mean() - 0.05) < 4 * 0.5 / np.sqrt(12 * 4000)
+    assert all(m["aero_cn_scale"] == 1.0 for m in draw_samples(Dispersion.none(), 3, 0))
+    with pytest.raises(VehicleError, match="positive scale"):
+        draw_samples(Dispersion(stiffness_scale=fixed(-1.0)), 2, 0)
+
+
+def test_results_independent_of_evaluation_order(vehicle, serial_table):
+    """map_ordered returns in input order; evaluating the samples in reverse gives the same rows."""
+    setup = Setup(vehicle, time=5.0, n_modes=tuple(sorted(MODES.items())))
+    samples = draw_samples(Dispersion(), 4, 11)
+    jobs = [(setup, i, s) for i, s in enumerate(samples)][::-1]
+    rows = map_ordered(evaluate_sample, jobs, SerialExecutor())
+    assert [r["sample"] for r in rows] == [3, 2, 1, 0]
+    back = serial_table.iloc[::-1]
+    for r, (_, ref) in zip(rows, back.iterrows(), strict=True):
+        assert all(r[k] == ref[k] or (np.isnan(r[k]) and np.isnan(ref[k])) for k in serial_table.columns)
+
+
+def test_two_processes_match_serial(vehicle, serial_table):
+    with executor(2) as ex:
+        table = run(vehicle, ex)
+    _same(serial_table, table)
+    # the dispersions did something: margins differ between samples
+    assert np.ptp(serial_table["bend1_gm_db"]) > 1e-3 and np.ptp(serial_table["rigid_pm_deg"]) > 1e-6
+
+
+def test_dask_local_cluster_matches_serial(vehicle, serial_table):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+        with executor(scheduler=cl.scheduler_address) as ex:
+            table = run(vehicle, ex)
+    _same(serial_table, table)
+
+
+def test_bad_scheduler_address_is_one_clear_error():
+    with pytest.raises(RocketflexError, match="cannot connect to the Dask scheduler at 'tcp://127.0.0.1:9'") as e:
+        with executor(scheduler="tcp://127.0.0.1:9", timeout=1.0):
+            pass
+    assert "\n" not in str(e.value)
+    with pytest.raises(VehicleError, match="scheduler"):
+        with executor(scheduler=""):
+            pass
+    with pytest.raises(VehicleError, match="workers"):
+        with executor(0):
+            pass
+
+
+def _roots(lm, prefixes):
+    from rocketflex.analysis.stability import eigenmodes
+
+    lam = np.array([e.eigenvalue for e in eigenmodes(lm) if e.label.startswith(prefixes) and e.eigenvalue.imag > 0])
+    return lam[np.argsort(lam.imag)]
+
+
+def test_stiffness_scale_multiplies_elastic_roots_by_sqrt_s():
+    """Free-free uniform beam in vacuum at rest: the elastic modes are decoupled damped oscillators; K s and
+    D sqrt(s) scale each root exactly by sqrt(s) (frequencies by sqrt(s), damping ratios kept)."""
+    setup = Setup(load_vehicle("uniform-beam"), "rigid-elastic", 0.0, (("axial", 1), ("bend_y", 2), ("bend_z", 1),
+                                                                      ("torsion", 1)), aero=False)
+    lam1 = _roots(dispersed_linear_model(setup, NOMINAL, trim=False)[0], ("bend_", "torsion", "axial"))
+    s = 1.7
+    lams = _roots(dispersed_linear_model(setup, {**NOMINAL, "stiffness_scale": s}, trim=False)[0],
+                  ("bend_", "torsion", "axial"))
+    assert len(lam1) == 5
+    np.testing.assert_allclose(lams, np.sqrt(s) * lam1, rtol=1e-9)
+
+
+def _tank_with_table(kind: str, length: float):
+    from rocketflex.vehicle.schema import SloshTable
+
+    v = load_vehicle("rigid-with-tank")
+    table = SloshTable(fill=(0.01, 1.0), mass_fraction=(0.4, 0.4), pendulum_length=(length, length),
+                       height=(1.5, 1.5), damping_ratio=(0.02, 0.02))
+    return dataclasses.replace(v, tanks=(dataclasses.replace(v.tanks[0], slosh_model=kind, slosh_table=table),))
+
+
+@pytest.mark.parametrize("kind", ["pendulum", "spring-mass"])
+def test_slosh_frequency_scale_equals_an_analog_with_f_times_the_frequency(kind):
+    """rigid-with-tank (fixed engine, vacuum) with a tabulated analog, rigid-slosh: the knob f on an analog of
+    length L gives the same linear model as the analog of length L/f^2 (frequency sqrt(a/L) times f) with its
+    mass at the same station and the same damping ratio, built directly from the vehicle data."""
+    f, length = 1.3, 0.8
+    lm, _ = dispersed_linear_model(Setup(_tank_with_table(kind, length), "rigid-slosh", 2.0, aero=False),
+                                   {**NOMINAL, "slosh_frequency_scale": f})
+    ref, _ = dispersed_linear_model(Setup(_tank_with_table(kind, length / f**2), "rigid-slosh", 2.0, aero=False),
+                                    NOMINAL)
+    lam, lam_ref = _roots(lm, ("slosh.",)), _roots(ref, ("slosh.",))
+    assert len(lam) == 2 and np.all(lam.imag > 0.1)
+    np.testing.assert_allclose(lam, lam_ref, rtol=1e-9)
+    np.testing.assert_allclose(lm.A, ref.A, rtol=1e-9, atol=1e-9 * np.max(np.abs(ref.A)))
+
+
+def test_cg_shift_moves_the_models_cg(vehicle):
+    setup = Setup(vehicle, time=5.0, n_modes=tuple(sorted(MODES.items())))
+    cg0 = dispersed_linear_model(setup, NOMINAL)[0].op.conditions["cg_station"]
+    cg1 = dispersed_linear_model(setup, {**NOMINAL, "cg_shift_m": 0.3})[0].op.conditions["cg_station"]
+    assert cg1 - cg0 == pytest.approx(0.3, abs=1e-9)
+
+
+def test_aero_scale_blend_equals_a_model_with_scaled_strips(vehicle):
+    """The blend (1 - c) [no normal force] + c [nominal] against the same model rebuilt with c x every strip's
+    normal-force coefficient: same trim and the same linear model."""
+    from rocketflex.analysis.linearize import linearize, operating_point
+    from rocketflex.eom.model import _build_functions
+
+    c = 1.6
+    setup = Setup(vehicle, time=5.0, n_modes=tuple(sorted(MODES.items())))
+    lm, _ = dispersed_linear_model(setup, {**NOMINAL, "aero_cn_scale": c})
+    m = prepared(setup).model
+    mc = dataclasses.replace(m, strips=dataclasses.replace(m.strips, cn_alpha=c * m.strips.cn_alpha),
+                             functions={"params": m.functions["params"]}, _symbols={}, _cache={})
+    _build_functions(mc, m.functions["params"], None)
+    ref = linearize(mc, operating_point(mc, 5.0), outputs=("alpha", "beta", "att_err.", "omega_b."))
+    assert np.max(np.abs(ref.op.u)) > 1e-6                   # the aero moment needs a trim: it is exercised
+    nominal = dispersed_linear_model(setup, NOMINAL)[0]
+    assert np.max(np.abs(nominal.A - ref.A)) > 1e-6 * np.max(np.abs(ref.A))     # and the scale changes A
+    np.testing.assert_allclose(lm.op.x, ref.op.x, rtol=1e-9, atol=1e-12)
+    for got, want in ((lm.A, ref.A), (lm.B, ref.B), (lm.C, ref.C)):
+        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * np.max(np.abs(want)))
+
+
+def test_quick_study(tmp_path):
+    import importlib.util
+
+    from rocketflex.studies import STUDIES_DIR
+
+    spec = importlib.util.spec_from_file_location("mc_study", STUDIES_DIR / "monte_carlo" / "study.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    s = mod.run(load_vehicle("default"), tmp_path, quick=True)
+    for name in ("samples.csv", "summary.json", "margins_histograms.png", "flutter_metric.png"):
+        assert (tmp_path / name).is_file()
+    assert json.loads((tmp_path / "summary.json").read_text()) == s
+    assert s["failed_samples"] == 0 and s["all_closed_loop_stable"]
+    m = s["metrics"]
+    # the shipped attitude hold keeps its rigid margins under the dispersions (README: about 29 dB, 44 deg, 14 dB)
+    for key, lo in (("rigid_gm_db", 6.0), ("rigid_pm_deg", 30.0), ("aero_gm_db", 6.0), ("bend1_gm_db", 6.0)):
+        assert m[key]["fraction_meeting"] == 1.0 and m[key]["min"] > lo
+    assert m["bend1_gm_db"]["std"] > 0.1                     # the stiffness knob moves the bending attenuation
+    assert 0 < m["cl_elastic_zeta_min"]["min"]
