@@ -5,7 +5,8 @@
   Dask LocalCluster of 2 single-threaded worker processes (a small flexible vehicle with one tank, in air);
 * knobs: modal stiffness scale s multiplies the in-vacuo elastic roots by sqrt(s) (free-free uniform beam,
   damping ratios kept); slosh frequency scale f gives the linear model of the tabulated analog with f times the
-  frequency and its mass at the same station, built from the vehicle data (pendulum and spring-mass);
+  frequency and its mass at the same station, built from the vehicle data (pendulum and spring-mass), and the
+  slosh damping scale that of the analog with the scaled damping ratio;
   the CG shift moves the model's own CG output by the drawn value; the aero scale c (a blend of two models)
   equals a model built with every strip coefficient times c;
 * a bad scheduler address is one clear error; the quick study runs and its summary holds.
@@ -150,12 +151,12 @@ def test_stiffness_scale_multiplies_elastic_roots_by_sqrt_s():
     np.testing.assert_allclose(lams, np.sqrt(s) * lam1, rtol=1e-9)
 
 
-def _tank_with_table(kind: str, length: float):
+def _tank_with_table(kind: str, length: float, zeta: float = 0.02):
     from rocketflex.vehicle.schema import SloshTable
 
     v = load_vehicle("rigid-with-tank")
     table = SloshTable(fill=(0.01, 1.0), mass_fraction=(0.4, 0.4), pendulum_length=(length, length),
-                       height=(1.5, 1.5), damping_ratio=(0.02, 0.02))
+                       height=(1.5, 1.5), damping_ratio=(zeta, zeta))
     return dataclasses.replace(v, tanks=(dataclasses.replace(v.tanks[0], slosh_model=kind, slosh_table=table),))
 
 
@@ -173,6 +174,16 @@ def test_slosh_frequency_scale_equals_an_analog_with_f_times_the_frequency(kind)
     assert len(lam) == 2 and np.all(lam.imag > 0.1)
     np.testing.assert_allclose(lam, lam_ref, rtol=1e-9)
     np.testing.assert_allclose(lm.A, ref.A, rtol=1e-9, atol=1e-9 * np.max(np.abs(ref.A)))
+
+
+def test_slosh_damping_scale_equals_an_analog_with_scaled_damping():
+    lm, _ = dispersed_linear_model(Setup(_tank_with_table("spring-mass", 0.8), "rigid-slosh", 2.0, aero=False),
+                                   {**NOMINAL, "slosh_damping_scale": 1.7})
+    ref, _ = dispersed_linear_model(Setup(_tank_with_table("spring-mass", 0.8, 0.034), "rigid-slosh", 2.0,
+                                          aero=False), NOMINAL)
+    np.testing.assert_allclose(lm.A, ref.A, rtol=1e-9, atol=1e-9 * np.max(np.abs(ref.A)))
+    assert not np.allclose(lm.A, dispersed_linear_model(Setup(_tank_with_table("spring-mass", 0.8), "rigid-slosh",
+                                                              2.0, aero=False), NOMINAL)[0].A, rtol=1e-6)
 
 
 def test_cg_shift_moves_the_models_cg(vehicle):

@@ -41,14 +41,19 @@ def _histograms(table, summary: dict, n: int, path: Path, title: str) -> None:
         v = v[np.isfinite(v)] * (100.0 if col == "cl_elastic_zeta_min" else 1.0)
         ax.hist(v, bins=max(5, min(30, len(v) // 4)), color="tab:blue", alpha=0.8)
         thr = THRESHOLDS.get(col)
-        if thr is not None and col != "cl_elastic_zeta_min":
-            ax.axvline(thr, color="tab:red", ls="--", label=f"requirement {thr:g}")
-            ax.legend(loc="upper left", fontsize=8)
+        if thr is not None and col != "cl_elastic_zeta_min" and v.size:
+            span = max(np.ptp(v), 1e-9)
+            if v.min() - span <= thr <= v.max() + span:        # draw it only where it does not squash the bars
+                ax.axvline(thr, color="tab:red", ls="--", label=f"requirement {thr:g}")
+                ax.legend(loc="upper left", fontsize=8)
+        ax.yaxis.get_major_locator().set_params(integer=True)
         ax.set_xlabel(label)
         ax.set_ylabel("samples")
         if v.size:
-            ax.set_title(f"mean {v.mean():.3g}, 1st-99th pct {np.percentile(v, 1):.3g} to {np.percentile(v, 99):.3g}",
-                         fontsize=9)
+            head = f"mean {v.mean():.3g}, 1st-99th pct {np.percentile(v, 1):.3g} to {np.percentile(v, 99):.3g}"
+            if thr is not None and col != "cl_elastic_zeta_min":
+                head += f"\nrequirement >= {thr:g}: {100 * summary[col]['fraction_meeting']:.0f} % of samples meet it"
+            ax.set_title(head, fontsize=9)
     fig.suptitle(title)
     fig.savefig(path, dpi=110)
 
@@ -75,8 +80,15 @@ def _flutter_figure(table, n_speeds: int, factor: float, path: Path) -> None:
                 ha="center", va="center", transform=a2.transAxes)
         a2.set_xticks([])
         a2.set_yticks([])
-    a2.set_title(f"flutter speed: {fin.size} of {v.size} samples have one")
+    a2.set_title(f"flutter speed: {fin.size} of {v.size} samples have one" if n_speeds > 1 else "flutter speed")
     fig.savefig(path, dpi=110)
+
+
+def figures(table, stats: dict, name: str, n_speeds: int, factor: float, out: Path) -> None:
+    """margins_histograms.png and flutter_metric.png from the sample table (also usable on a saved CSV)."""
+    _histograms(table, stats, len(table), out / "margins_histograms.png",
+                f"{name}: {len(table)} dispersed samples at max q, pitch loop of the shipped attitude hold")
+    _flutter_figure(table, n_speeds, factor, out / "flutter_metric.png")
 
 
 def run(vehicle, out, quick: bool = False) -> dict:
@@ -94,9 +106,7 @@ def run(vehicle, out, quick: bool = False) -> dict:
     ok = table[table["error"].isna()] if "error" in table else table
     stats = summarize(ok, METRICS, thresholds=THRESHOLDS)
     t_q = float(ok["time_s"].iloc[0]) if "time_s" in ok and len(ok) else None
-    _histograms(ok, stats, n, out / "margins_histograms.png",
-                f"{vehicle.name}: {len(ok)} dispersed samples at max q, pitch loop of the shipped attitude hold")
-    _flutter_figure(ok, n_speeds, factor, out / "flutter_metric.png")
+    figures(ok, stats, vehicle.name, n_speeds, factor, out)
     summary = {
         "vehicle": vehicle.name, "quick": bool(quick), "samples": n, "workers": workers, "seed": SEED,
         "time_s": t_q, "failed_samples": len(errors), "errors": errors[:5],

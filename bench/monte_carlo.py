@@ -1,0 +1,96 @@
+"""Benchmark: Monte Carlo throughput (margins + closed-loop flutter search per sample) on 1 and 2 local workers,
+and the per-sample cost against one linearisation.
+
+Prints:
+1. samples per second on 1 worker (in-process) and on 2 spawned worker processes (single-threaded BLAS), after a
+   warm-up that builds each worker's models, and their ratio (ideal 2 on two idle cores);
+2. in this process, the mean cost of one sample split into trim, linearisation (exact Jacobian blocks at the
+   dispersed data and numeric elimination), loop margins, closed-loop eigenvalues and the flutter search, against
+   one plain linearisation (``rocketflex.analysis.linearize.linearize`` at the nominal trimmed point, its
+   Jacobian Function already built).
+
+Usage: python bench/monte_carlo.py [--samples 8] [--flutter-speeds 8] [--vehicle default]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from rocketflex.dispersion import (
+    LIN_OUTPUTS,
+    Dispersion,
+    Setup,
+    _flutter_speed,
+    dispersed_linear_model,
+    draw_samples,
+    evaluate_sample,
+    prepared,
+)
+from rocketflex.parallel import executor, map_ordered
+from rocketflex.vehicle.io import load_vehicle
+
+
+def _throughput(setup: Setup, samples, workers: int) -> float:
+    jobs = [(setup, i, s) for i, s in enumerate(samples)]
+    with executor(workers) as ex:
+        map_ordered(evaluate_sample, jobs[:workers], ex)          # warm-up: every worker builds its models
+        t0 = time.perf_counter()
+        map_ordered(evaluate_sample, jobs, ex)
+        return len(jobs) / (time.perf_counter() - t0)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--samples", type=int, default=8)
+    ap.add_argument("--flutter-speeds", type=int, default=8)
+    ap.add_argument("--vehicle", default="default")
+    args = ap.parse_args()
+    vehicle = load_vehicle(args.vehicle)
+    setup = Setup(vehicle, flutter_speeds=args.flutter_speeds)
+    samples = draw_samples(Dispersion(), args.samples, 1)
+
+    rate = {w: _throughput(setup, samples, w) for w in (1, 2)}
+    print(f"{vehicle.name}: {args.samples} samples (margins + flutter search on {args.flutter_speeds} speeds each)")
+    for w, r in rate.items():
+        print(f"  {w} worker{'s' if w > 1 else ' '}: {r:.3f} samples/s ({1 / r:.2f} s per sample)")
+    print(f"  throughput ratio 2 workers / 1 worker = {rate[2] / rate[1]:.2f}")
+
+    from rocketflex.analysis.linearize import linearize, operating_point
+    from rocketflex.analysis.stability import closed_loop, eigenmodes
+    from rocketflex.design.margins import loop_margins
+
+    pr = prepared(setup)
+    op = operating_point(pr.model, pr.time)
+    linearize(pr.model, op, outputs=LIN_OUTPUTS)
+    t0 = time.perf_counter()
+    reps = 5
+    for _ in range(reps):
+        linearize(pr.model, op, outputs=LIN_OUTPUTS)
+    t_lin = (time.perf_counter() - t0) / reps
+    parts = {"trim + linearisation": [], "loop margins": [], "closed-loop eigenvalues": [], "flutter search": []}
+    for s in samples:
+        t0 = time.perf_counter()
+        lm, blend = dispersed_linear_model(setup, s)
+        t1 = time.perf_counter()
+        modes = eigenmodes(lm)
+        loop_margins(lm, pr.gains, modes=modes)
+        t2 = time.perf_counter()
+        eigenmodes(closed_loop(lm, pr.model, pr.gains))
+        t3 = time.perf_counter()
+        if args.flutter_speeds > 1:
+            _flutter_speed(setup, pr, lm, blend)
+        t4 = time.perf_counter()
+        for key, dt in zip(parts, (t1 - t0, t2 - t1, t3 - t2, t4 - t3), strict=True):
+            parts[key].append(dt)
+    total = sum(np.mean(v) for v in parts.values())
+    print(f"  one linearisation (nominal trimmed point, {lm.A.shape[0]} states): {1e3 * t_lin:.1f} ms")
+    print(f"  one sample: {total:.2f} s = {total / t_lin:.0f} linearisations")
+    for key, v in parts.items():
+        print(f"    {key:<26} {np.mean(v):7.3f} s  ({np.mean(v) / t_lin:6.0f} linearisations)")
+
+
+if __name__ == "__main__":
+    main()
