@@ -42,7 +42,7 @@ class SerialExecutor(Executor):
         future: Future = Future()
         try:
             result = fn(*args, **kwargs)
-        except BaseException as err:          # noqa: BLE001 - delivered through the future, like any executor
+        except Exception as err:              # delivered through the future, like any executor (Ctrl-C is not)
             future.set_exception(err)
         else:
             future.set_result(result)
