@@ -67,9 +67,9 @@ def attitude_hold(model, omega_c: float = 1.5, zeta: float = 0.7, omega_roll: fl
         m_delta = max(m_delta, 1e-6)
         m_roll = max(m_roll, 1e-6)
         mu_c, mu_r = m_delta / i_lat, m_roll / i_roll
-        cp = strips.center_of_pressure(nom["mach"])
         q_s_cn = nom["dynamic_pressure"] * strips.reference_area * strips.total(nom["mach"])
-        mu_a = q_s_cn * (mp.cg_station - cp) / i_lat
+        # no normal force (vacuum, or no aerodynamic data): no aerodynamic moment, and no centre of pressure
+        mu_a = q_s_cn * (mp.cg_station - strips.center_of_pressure(nom["mach"])) / i_lat if q_s_cn else 0.0
         kp_p = (omega_c**2 + max(mu_a, 0.0)) / mu_c
         kd_p = 2 * zeta * omega_c / mu_c
         kp.append([kp_p, kp_p, omega_roll**2 / mu_r])
