@@ -41,7 +41,7 @@ def flexible_slosh_vehicle(light_engine: bool = False):
 @pytest.fixture(scope="module")
 def coupled():
     model = build_model(flexible_slosh_vehicle(), "rigid-elastic-slosh", n_modes=PLANAR_ONE_MODE, times=[0.0, 10.0])
-    sol = pitch_manoeuvre(model, np.radians(3.0), 2.5, t0=0.0, x0=model.initial_state(0.0), n_intervals=16,
+    sol = pitch_manoeuvre(model, np.radians(3.0), 2.5, t0=0.0, x0=model.initial_state(0.0), n_intervals=20,
                           degree=5, slosh_bound=0.0025)
     return model, sol
 
@@ -77,9 +77,11 @@ def test_replay_through_simulate_matches_the_optimiser(coupled):
     """simulate (IDAS, rtol 1e-9) with the optimal command against the collocation states at the nodes.
 
     Tolerance: 0.5 % of each state's excursion over the manoeuvre (attitude, rates, bending, slosh, gimbal angle)
-    and 3 % for the gimbal rate. These are the collocation's own discretisation errors at h = 0.16 s, degree 5:
-    the least resolved dynamics are the actuator's (zeta wn h = 7) transients at each slope change of the
-    piecewise-linear command (measured: 1.6 % of the gimbal-rate excursion, below 0.3 % for every other state).
+    and 1 % for the gimbal rate. These are the collocation's own discretisation errors at h = 0.125 s, degree 5:
+    the least resolved dynamics are the actuator's (zeta wn h = 5.5) transients at each slope change of the
+    piecewise-linear command and the bending mode (omega h = 1.2) (measured: 0.35 % of the gimbal-rate
+    excursion, 0.2 % for the bending and slosh rates, below 0.1 % for the coordinates; at h = 0.19 s the bending
+    rate's error grows to 1.2 %).
     """
     model, sol = coupled
     rep = sol.replay(model)
@@ -92,7 +94,7 @@ def test_replay_through_simulate_matches_the_optimiser(coupled):
             continue
         err = np.max(np.abs(rep.states[:, i] - sol.states[:, i])) / span
         worst[name] = err
-        assert err < (0.03 if name.startswith("delta_dot.") else 5e-3), (name, err)
+        assert err < (0.01 if name.startswith("delta_dot.") else 5e-3), (name, err)
     print("\nreplay error / excursion: " + ", ".join(f"{k} {v:.1e}" for k, v in worst.items()))
     # the replayed manoeuvre reaches the target attitude
     q = rep.states[-1, 3:7]
@@ -106,7 +108,7 @@ def _rigid_minimum_energy(actuator_hz: float):
     model = build_model(v, "rigid", times=[0.0, 10.0])
     x0 = model.initial_state(0.0)
     sol = pitch_manoeuvre(model, np.radians(2.0), 4.0, t0=0.0, x0=x0, n_intervals=20, slosh_weight=0.0,
-                          moment_weight=0.0, rate_weight=0.0, command_weight=1.0, free_initial_command=True)
+                          moment_weight=0.0, rate_weight=0.0, command_weight=1.0, free_end_commands=True)
     assert sol.success, sol.message()
     i_d = model.layout.sl_delta.start
     eps = 1e-5

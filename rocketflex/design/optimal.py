@@ -2,7 +2,7 @@ r"""Optimal gimbal programs for a pitch manoeuvre on the coupled model (``casadi
 
 Problem. From the state x0 at time t0 (by default the trimmed operating point), turn the vehicle's pitch attitude
 by ``delta_theta`` relative to its free drift in ``duration`` seconds, with the pitch rate back to its initial
-value at the end:
+value and the command back at its initial value at the end:
 
     theta(t0 + T) - theta(t0) = omega_z(t0) T + delta_theta,      omega_z(t0 + T) = omega_z(t0),
 
@@ -25,7 +25,7 @@ penalty (``w_c`` = 0 by default: the command-energy term serves the closed-form 
 
 at every node and collocation point.
 
-Transcription: direct collocation, Radau IIA of degree d (default 3, order 2d - 1) on every interval. The
+Transcription: direct collocation, Radau IIA of degree d (default 5, order 2d - 1) on every interval. The
 coupled model is a semi-explicit index-1 DAE, dx/dt = xdot(t, x, a, u), 0 = R(t, x, a, u), with the
 accelerations a algebraic (as in the simulation); states and accelerations at every collocation point are
 decision variables, the kinematics are the collocation equations and the residual R = M(x) a - f is an equality
@@ -134,12 +134,12 @@ class ManoeuvreSolution:
 
 
 def pitch_manoeuvre(model: CoupledModel, delta_theta: float, duration: float, *, t0: float | None = None,
-                    x0: np.ndarray | None = None, u0: np.ndarray | None = None, n_intervals: int = 30,
-                    degree: int = 3, gimbal_limit: float | None = None, gimbal_rate_limit: float | None = None,
+                    x0: np.ndarray | None = None, u0: np.ndarray | None = None, n_intervals: int = 16,
+                    degree: int = 5, gimbal_limit: float | None = None, gimbal_rate_limit: float | None = None,
                     slosh_bound: float | None = None, moment_bound: float | None = None,
                     slosh_weight: float = 1.0, moment_weight: float = 1.0, rate_weight: float = 1.0,
                     command_weight: float = 0.0, slosh_scale: float = 0.05, moment_scale: float | None = None,
-                    free_initial_command: bool = False, warm_start: ManoeuvreSolution | None = None,
+                    free_end_commands: bool = False, warm_start: ManoeuvreSolution | None = None,
                     max_iter: int = 500, tol: float = 1e-6,
                     raise_on_failure: bool = False, ipopt_options: dict | None = None) -> ManoeuvreSolution:
     """Optimal ``delta_cmd.pitch`` program for a pitch manoeuvre (see the module docstring for the problem).
@@ -154,8 +154,9 @@ def pitch_manoeuvre(model: CoupledModel, delta_theta: float, duration: float, *,
     slosh_bound [m], moment_bound [N m] : optional bounds on |slosh.*| and |load.Mz.*| at every point.
     *_weight, slosh_scale [m], moment_scale [N m] : objective weights and normalisations (moment_scale default:
         the moment of the lateral thrust at 1 deg of gimbal over a quarter of the vehicle's length).
-    free_initial_command : let the command start anywhere (default: at u0's, so that the actuator starts
-        without a step, which the collocation would resolve poorly).
+    free_end_commands : let the command start and end anywhere (default: at u0's, so that the actuator starts
+        without a step, which the collocation would resolve poorly, and the vehicle ends in its initial
+        equilibrium of moments).
     warm_start : a previous solution (same N and d) whose trajectory, command and multipliers start IPOPT.
     raise_on_failure : raise a one-line :class:`~rocketflex.errors.RocketflexError` instead of returning a
         solution with ``success = False``.
@@ -230,9 +231,10 @@ def pitch_manoeuvre(model: CoupledModel, delta_theta: float, duration: float, *,
     opti = ca.Opti()
     Z = opti.variable(nx, n_pts - 1)
     Za = opti.variable(na, n_pts)
-    # the command starts at u0's (no step for the actuator to follow) unless free_initial_command
-    Zu = opti.variable(1, N + 1) if free_initial_command else ca.horzcat(ca.DM.zeros(1, 1), opti.variable(1, N))
-    zu_free = Zu if free_initial_command else Zu[1:]
+    # the command starts and ends at u0's (no step for the actuator to follow at the start, the vehicle left in
+    # its initial equilibrium at the end) unless free_end_commands
+    zu_free = opti.variable(1, N + 1 if free_end_commands else N - 1)
+    Zu = zu_free if free_end_commands else ca.horzcat(ca.DM.zeros(1, 1), zu_free, ca.DM.zeros(1, 1))
     X = ca.horzcat(ca.DM(x0), ca.DM(x_ref[:, 1:]) + ca.DM(sx) * Z)   # scaled deviations (x0 fixed)
     A = ca.DM(a_ref) + ca.DM(sa) * Za
     cmd_nodes = u0[0] + c_ref * Zu
@@ -313,7 +315,7 @@ def pitch_manoeuvre(model: CoupledModel, delta_theta: float, duration: float, *,
         # the warm start's attitude history rotated to this problem's start and stretched in rate
         opti.set_initial(Z, (xg[:, 1:] - x_ref[:, 1:]) / sx[:, None])
         opti.set_initial(Za, (w["A"] - a_ref) / sa[:, None])
-        opti.set_initial(zu_free, (w["U"][-zu_free.shape[1]:] - u0[0]) / c_ref)
+        opti.set_initial(zu_free, (w["U"] if free_end_commands else w["U"][1:-1]) / c_ref - u0[0] / c_ref)
         if w.get("lam_g") is not None and w["lam_g"].shape[0] == opti.ng:
             opti.set_initial(opti.lam_g, w["lam_g"])
             warm = {"warm_start_init_point": "yes", "warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6,
@@ -324,7 +326,7 @@ def pitch_manoeuvre(model: CoupledModel, delta_theta: float, duration: float, *,
         xg, ag, ug = _default_guess(model, x_ref, a_ref, t_pts, W, t0, T, delta_theta, b_est, u0[0], lim)
         opti.set_initial(Z, (xg[:, 1:] - x_ref[:, 1:]) / sx[:, None])
         opti.set_initial(Za, (ag - a_ref) / sa[:, None])
-        opti.set_initial(zu_free, (ug[-zu_free.shape[1]:] - u0[0]) / c_ref)
+        opti.set_initial(zu_free, ((ug if free_end_commands else ug[1:-1]) - u0[0]) / c_ref)
         warm = {}
     opts = {"print_level": 0, "max_iter": int(max_iter), "tol": tol, "constr_viol_tol": 1e-8,
             "sb": "yes", **warm, **(ipopt_options or {})}
