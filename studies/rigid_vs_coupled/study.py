@@ -6,7 +6,9 @@ Both flights are :func:`rocketflex.studies.nominal_flight` (quick: max q +- 3 s 
 the whole burn), so they share the time grid. The added oscillation is measured by the amplitude spectrum of the
 difference of the lateral body rates (coupled minus rigid; linear trend removed, Hann window, zero-padded), in the
 whole quick window or, in full mode, in max q +- 10 s; each spectral peak is matched to the nearest lightly damped
-eigenmode of the coupled model linearised (trimmed) at max q with the same attitude hold closed around it.
+eigenmode of the coupled model linearised (trimmed) at max q with the same attitude hold closed around it, and the
+largest peak near the first bending mode and in the slosh modes' frequency range (+- 5 %) is reported whatever its
+size.
 """
 
 from __future__ import annotations
@@ -62,6 +64,21 @@ def _closed_loop_modes(model) -> list[dict]:
                 and e.damping_ratio < MODE_DAMPING_MAX:
             modes.append({"label": e.label, "frequency_hz": e.frequency_hz, "damping_ratio": e.damping_ratio})
     return modes
+
+
+def _family_peak(f, amp, family: list[dict], pad: float = 0.05) -> dict | None:
+    """The largest spectral peak within ``pad`` of the frequency range of a family of modes, whatever its size
+    relative to the other peaks, with the family's nearest mode."""
+    if not family:
+        return None
+    fm = [m["frequency_hz"] for m in family]
+    hits = spectral_peaks(f, amp, band=(min(fm) * (1 - pad), max(fm) * (1 + pad)), rel_floor=0.0, n_max=1)
+    if not hits:
+        return None
+    fp, ap = hits[0]
+    m = min(family, key=lambda md: abs(md["frequency_hz"] - fp))
+    return {"frequency_hz": fp, "amplitude_deg_s": ap, "nearest_mode": m["label"],
+            "mode_frequency_hz": m["frequency_hz"], "relative_offset": (fp - m["frequency_hz"]) / m["frequency_hz"]}
 
 
 def _peak(x: np.ndarray) -> float:
@@ -143,10 +160,9 @@ def run(vehicle, out, quick: bool = False) -> dict:
     md = min(modes, key=lambda m: abs(m["frequency_hz"] - fd)) if modes else None
     damping_peak = {"frequency_hz": fd, "amplitude_kn": ad / 1e3, "nearest_mode": md["label"] if md else None,
                     "mode_frequency_hz": md["frequency_hz"] if md else None}
-    by_family = {}
-    for fam in ("bend", "slosh"):
-        hits = [p for p in found if p["nearest_mode"] and p["nearest_mode"].startswith(fam)]
-        by_family[fam] = max(hits, key=lambda p: p["amplitude_deg_s"]) if hits else None
+    by_family = {"bend": _family_peak(f, amp, [m for m in modes if m["label"].startswith("bend") and
+                                               m["label"].endswith(".1")]),
+                 "slosh": _family_peak(f, amp, [m for m in modes if m["label"].startswith("slosh")])}
     summary = {
         "study": "rigid_vs_coupled", "vehicle": vehicle.name, "quick": quick, "variants": [RIGID, COUPLED],
         "window_s": [float(t[0]), float(t[-1])], "time_of_max_q": t_q, "dt": float(t[1] - t[0]),

@@ -8,7 +8,8 @@ rest in the tanks; full: the whole burn from lift-off). ``force.slosh_inertia`` 
 masses' motion relative to the body frame (relative and Coriolis accelerations, tank elastic motion included),
 about the CG. The dominant frequency of a tank is the peak of the amplitude spectrum of its first slosh mode's
 lateral displacement (y and z together; linear trend removed, Hann window, zero-padded), in the whole quick window
-or, in full mode, in max q +- 10 s and in successive 10 s windows over the burn, searched between 0.5 and 2 times the
+or, in full mode, in max q +- 5 s and in successive 10 s windows over the burn (compared where the spectral
+amplitude is at least 1 mm), searched between 0.5 and 2 times the
 analog's first-mode frequency (:func:`rocketflex.cli.slosh_summary`) at the window's centre and compared with it
 (below that band the slosh masses follow the closed-loop rigid attitude motion, about 0.2 Hz: a forced response,
 not the slosh frequency).
@@ -28,7 +29,8 @@ from rocketflex.studies import nominal_flight
 
 VARIANT = "rigid-elastic-slosh"
 HALF_WINDOW = 5.0             # s, full mode: frequency windows of 2 x this
-MAXQ_HALF_WINDOW = 10.0       # s, full mode: spectrum window around max q
+MAXQ_HALF_WINDOW = 5.0        # s, full mode: spectrum window around max q
+MIN_AMPLITUDE_CM = 0.1        # frequency windows compared with the analog only where the slosh oscillates
 SLOSH_BAND = (0.5, 2.0)       # the dominant slosh frequency is searched in these multiples of the analog's
 
 
@@ -58,6 +60,12 @@ def dominant_frequency(t: np.ndarray, y: np.ndarray, z: np.ndarray | None, band)
 def _analog(vehicle, t: float) -> dict:
     """Tank name -> first slosh mode (frequency_hz, slosh_mass_kg, ...) of the analog at time t."""
     return {tk["name"]: tk["modes"][0] for tk in slosh_summary(vehicle, t)["tanks"] if tk["modes"]}
+
+
+def _intervals(t: np.ndarray, mask: np.ndarray) -> list[list[float]]:
+    """[start, end] times of the runs where mask is true."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(int), [0]])))
+    return [[float(t[a]), float(t[b - 1])] for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
 def _rms(x) -> float:
@@ -101,7 +109,9 @@ def run(vehicle, out, quick: bool = False) -> dict:
         for tc in centres:
             w = (t >= tc - HALF_WINDOW) & (t <= tc + HALF_WINDOW)
             an = _analog(vehicle, float(tc))
-            row = {"t_center_s": float(tc)}
+            lat = [np.hypot(res.signal(f"force.{src}.y")[w], res.signal(f"force.{src}.z")[w]).max()
+                   for src in ("slosh_inertia", "aero")]
+            row = {"t_center_s": float(tc), "slosh_to_aero_lateral_peak_ratio": float(lat[0] / max(lat[1], 1e-300))}
             for name in tanks:
                 if name not in an:          # tank empty or not sloshing at tc
                     row[name] = {"measured_hz": None, "amplitude_cm": None, "analog_hz": None}
@@ -113,8 +123,11 @@ def run(vehicle, out, quick: bool = False) -> dict:
                              "analog_hz": f_an}
             windows.append(row)
     for name in tanks:
-        offs = [abs(w[name]["measured_hz"] / w[name]["analog_hz"] - 1) for w in windows if w[name]["measured_hz"]]
-        per_tank[name]["max_relative_frequency_offset_over_windows"] = max(offs) if offs else None
+        offs = [w[name]["measured_hz"] / w[name]["analog_hz"] - 1 for w in windows
+                if w[name]["measured_hz"] and w[name]["amplitude_cm"] >= MIN_AMPLITUDE_CM]
+        per_tank[name]["windows_oscillating"] = len(offs)
+        per_tank[name]["max_abs_relative_frequency_offset_over_windows"] = max(map(abs, offs)) if offs else None
+        per_tank[name]["mean_relative_frequency_offset_over_windows"] = float(np.mean(offs)) if offs else None
     # forces and moments
     fs = {a: res.signal(f"force.slosh_inertia.{a}") for a in "yz"}
     fa = {a: res.signal(f"force.aero.{a}") for a in "yz"}
@@ -137,7 +150,7 @@ def run(vehicle, out, quick: bool = False) -> dict:
         "slosh_y_to_z_peak_displacement_ratio": {n: per_tank[n]["peak_displacement_cm"]["y"]
                                                  / per_tank[n]["peak_displacement_cm"]["z"] for n in tanks},
         "slosh_force_exceeds_aero_force": {"time_fraction": float(exceeds.mean()),
-                                           "last_time_s": float(t[exceeds][-1]) if exceeds.any() else None},
+                                           "intervals_s": _intervals(t, exceeds)},
         "frequency_windows": windows,
     }
     _plots(out, quick, t_q, res, tanks, per_tank, win_q, windows)
