@@ -25,6 +25,9 @@ STUDIES = {
                          "full-model (rigid-elastic) V-g/V-f and elastic stability against fill and time"),
     "gust_response": ("studies/gust_response/study.py",
                       "closed-loop flight through the shear and 1-cosine gust: do bending and slosh decay?"),
+    "optimal_manoeuvre": ("studies/optimal_manoeuvre/study.py",
+                          "optimal gimbal program for a pitch manoeuvre: peak slosh and bending moment against "
+                          "manoeuvre time"),
 }
 
 

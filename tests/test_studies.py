@@ -119,3 +119,13 @@ def test_gust_response(vehicle, tmp_path):
     assert 0 < s["bending_decay_ratio"] < 1.0
     assert s["max_nose_bending_deflection_m"] > 0 and s["max_alpha_deg"] > 0
     print("\ngust_response:", json.dumps(s, indent=1))
+
+
+def test_optimal_manoeuvre(vehicle, tmp_path):
+    s = _run("optimal_manoeuvre", vehicle, tmp_path, ["histories.png", "trade.png"])
+    assert s["all_converged"]
+    # a shorter manoeuvre costs more slosh and bending: halving the time (4 s -> 2 s) more than doubles both peaks
+    assert s["peak_slosh_ratio_shortest_to_longest"] > 2
+    assert s["peak_moment_ratio_shortest_to_longest"] > 2
+    # every optimal command replayed through simulate follows the optimiser's trajectory at the nodes
+    assert all(c["replay_status"] == "ok" and c["replay_error_max_rel"] < 0.02 for c in s["cases"])
