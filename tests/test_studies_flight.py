@@ -123,3 +123,11 @@ def test_sloshing(sloshing):
     assert s["slosh_force_exceeds_aero_force"]["time_fraction"] == 0.0
     # the slosh pitching moment dominates its roll moment by orders of magnitude
     assert s["peak_slosh_moment_knm"]["z"] > 100 * s["peak_slosh_moment_knm"]["x"]
+
+
+def test_sloshing_needs_two_tanks_one_line_error(tmp_path):
+    from rocketflex.errors import RocketflexError
+
+    # the validation vehicle has one tank: a one-line error before any flight is flown
+    with pytest.raises(RocketflexError, match="1 sloshing tank.*two needed"):
+        _study("sloshing").run(load_vehicle("rigid-with-tank"), tmp_path, quick=True)

@@ -22,6 +22,7 @@ from matplotlib.figure import Figure
 from rocketflex.analysis.linearize import linearize
 from rocketflex.analysis.stability import closed_loop, eigenmodes
 from rocketflex.control import attitude_hold
+from rocketflex.errors import RocketflexError
 from rocketflex.plots import time_histories
 from rocketflex.studies import nominal_flight
 
@@ -117,7 +118,7 @@ def run(vehicle, out, quick: bool = False) -> dict:
     model_c, res_c = nominal_flight(vehicle, COUPLED, quick)
     t = res_c.times
     if len(t) != len(res_r.times) or not np.allclose(t, res_r.times):
-        raise RuntimeError("rigid_vs_coupled: the two flights do not share their time grid")
+        raise RocketflexError("rigid_vs_coupled: the rigid and the coupled flight do not share their time grid")
     t_q = float(model_c.trajectory.time_of_max_q)
     peaks = {RIGID: _variant_peaks(res_r), COUPLED: _variant_peaks(res_c)}
     r, c = peaks[RIGID], peaks[COUPLED]
@@ -156,10 +157,11 @@ def run(vehicle, out, quick: bool = False) -> dict:
     # the aerodynamic damping force the coupled model adds (elastic velocities): its dominant frequency
     d_damp = [res_c.signal(f"force.aero_damping.{a}") - res_r.signal(f"force.aero_damping.{a}") for a in "yz"]
     amp_d = np.hypot(amplitude_spectrum(tw, d_damp[0][win])[1], amplitude_spectrum(tw, d_damp[1][win])[1])
-    fd, ad = spectral_peaks(f, amp_d, n_max=1)[0]
-    md = min(modes, key=lambda m: abs(m["frequency_hz"] - fd)) if modes else None
-    damping_peak = {"frequency_hz": fd, "amplitude_kn": ad / 1e3, "nearest_mode": md["label"] if md else None,
-                    "mode_frequency_hz": md["frequency_hz"] if md else None}
+    damping_peak = None
+    for fd, ad in spectral_peaks(f, amp_d, n_max=1):
+        md = min(modes, key=lambda m: abs(m["frequency_hz"] - fd)) if modes else None
+        damping_peak = {"frequency_hz": fd, "amplitude_kn": ad / 1e3, "nearest_mode": md["label"] if md else None,
+                        "mode_frequency_hz": md["frequency_hz"] if md else None}
     by_family = {"bend": _family_peak(f, amp, [m for m in modes if m["label"].startswith("bend") and
                                                m["label"].endswith(".1")]),
                  "slosh": _family_peak(f, amp, [m for m in modes if m["label"].startswith("slosh")])}

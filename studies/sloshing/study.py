@@ -24,8 +24,10 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from rocketflex.cli import slosh_summary
+from rocketflex.errors import RocketflexError
 from rocketflex.plots import time_histories
 from rocketflex.studies import nominal_flight
+from rocketflex.trajectory import nominal_trajectory
 
 VARIANT = "rigid-elastic-slosh"
 HALF_WINDOW = 5.0             # s, full mode: frequency windows of 2 x this
@@ -75,15 +77,14 @@ def _rms(x) -> float:
 def run(vehicle, out, quick: bool = False) -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    t_q = float(nominal_trajectory(vehicle).time_of_max_q)
+    at_q = _analog(vehicle, t_q)
+    if len(at_q) < 2:           # checked before the flight is flown
+        raise RocketflexError(f"study sloshing: the vehicle has {len(at_q)} sloshing tank(s) at max q; two needed")
     model, res = nominal_flight(vehicle, VARIANT, quick)
     t = res.times
-    t_q = float(model.trajectory.time_of_max_q)
-    at_q = _analog(vehicle, t_q)
     simulated = {s.rsplit(".", 1)[0] for s in model.layout.slosh}
-    ranked = sorted((n for n in at_q if n in simulated), key=lambda n: -at_q[n]["slosh_mass_kg"])
-    if len(ranked) < 2:
-        raise ValueError(f"sloshing: the vehicle has {len(ranked)} slosh tank(s) in flight at max q; two needed")
-    tanks = ranked[:2]
+    tanks = sorted((n for n in at_q if n in simulated), key=lambda n: -at_q[n]["slosh_mass_kg"])[:2]
     win_q = np.ones_like(t, bool) if quick else (t >= t_q - MAXQ_HALF_WINDOW) & (t <= t_q + MAXQ_HALF_WINDOW)
 
     def disp(tank, ax):
