@@ -17,6 +17,10 @@ STUDIES_DIR = Path(__file__).resolve().parent.parent / "studies"
 
 #: name -> (module path relative to the repo root, one-line description)
 STUDIES = {
+    "rigid_vs_coupled": ("studies/rigid_vs_coupled/study.py",
+                         "rigid vs rigid-elastic-slosh on one flight: alpha, loads, rates, aero damping (seed 5-8)"),
+    "sloshing": ("studies/sloshing/study.py",
+                 "slosh displacement, force and moment vs aero force, measured vs analog frequency (seed 13-15)"),
     "variants": ("studies/variants/study.py",
                  "the four model variants on the same flight: alpha, bending, slosh, first modal frequencies"),
     "flutter_with_slosh": ("studies/flutter_with_slosh/study.py",
