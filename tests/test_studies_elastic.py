@@ -92,8 +92,9 @@ def test_aeroelasticity(vehicle, tmp_path):
     assert g["bend_y"]["dominance_ratio"] > 1.5 and g["bend_z"]["dominance_ratio"] > 1.5
     # the pitch plane (gravity turn, wind) bends about three times more than the yaw plane
     assert g["bend_y"]["modes"]["1"]["rms"] > 2.0 * g["bend_z"]["modes"]["1"]["rms"]
-    # nothing drives roll: torsion stays below a microradian
-    assert max(m["peak"] for m in g["torsion"]["modes"].values()) < 1e-6
+    # nothing drives roll in this symmetric vehicle: torsion stays at the integrator's tolerance (atol 1e-6), against
+    # bending slopes of the order of 1e-3 rad
+    assert max(m["peak"] for m in g["torsion"]["modes"].values()) < 1e-5
     loads = s["elastic_aero_loads"]
     for kind, limit in (("force", 0.03), ("moment", 0.1)):
         lat = loads[kind]["lateral"]
@@ -120,7 +121,10 @@ def test_coupling(vehicle, tmp_path):
             # the elastic terms oscillate about zero (elastic accelerations and velocities), rms = standard deviation
             e = row["slosh_elastic_n"]
             assert e["std"] == pytest.approx(e["rms"], rel=0.02)
-            # they are as large as the oscillating part of the slosh generalized force
+            # quick window, started from the undeformed nominal state: the structure rings, the elastic terms peak in
+            # the first half second and are as large as the oscillating part of the slosh generalized force (in the
+            # full flight, after the lift-off transient, they are 5-20 % of it: see the README)
+            assert e["peak_time_s"] < s["window_s"][0] + 0.5
             assert 0.5 < row["elastic_rms_to_Q_oscillation_ratio"] < 3.0
             # the generalized force oscillates at the tank's slosh frequency; the elastic terms at bending frequencies
             q_spec, e_spec = row["Q_slosh_spectrum"], row["slosh_elastic_spectrum"]

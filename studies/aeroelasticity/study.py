@@ -140,13 +140,12 @@ def _plots(out: Path, basis, res, model, t_q: float, quick: bool) -> None:
     for kind, unit, scale, fname in (("force", "kN", 1e-3, "aeroelasticity_elastic_aero_force.png"),
                                      ("moment", "kN m", 1e-3, "aeroelasticity_elastic_aero_moment.png")):
         panels = []
-        for src, label in (("aero_elastic", f"elastic aero {kind}"),
-                           ("aero_elastic_damping", "elastic-velocity (damping) part of it")):
+        for src, label in (("aero_elastic", "elastic"), ("aero_elastic_damping", "elastic velocity"),
+                           ("aero", "whole")):
             panels.append((f"{label} [{unit}]",
                            {f"{ax} axis": (t, scale * res.signal(f"{kind}.{src}.{ax}")) for ax in "xyz"}))
-        panels.append((f"whole aero {kind} [{unit}]",
-                       {f"{ax} axis": (t, scale * res.signal(f"{kind}.aero.{ax}")) for ax in "xyz"}))
-        fig = time_histories(panels, title=f"aerodynamic {kind} caused by elastic deformation and motion, body axes"
-                             + (", about the CG" if kind == "moment" else "") + f" ({window})",
+        fig = time_histories(panels, title=f"aerodynamic {kind}" + (" about the CG" if kind == "moment" else "")
+                             + f", body axes ({window}): the part caused by elastic deformation and motion,\n"
+                             f"its elastic-velocity (damping) part, and the whole aerodynamic {kind}",
                              marks=marks, legend_panel=0, width=8.5)
         fig.savefig(out / fname, dpi=110)

@@ -9,7 +9,9 @@
 * the elastic terms of the slosh equations ``slosh_elastic.<tank>.<k>.y|z`` (the part of d/dt(dT/d sigma_dot) from
   the elastic accelerations and velocities: the inertial forcing of the slosh mass by the bending of its tank
   station) against those generalized forces: RMS and peak ratios per tank and direction, the ratio to the
-  oscillating part of the generalized force, and the frequency content of both (amplitude spectra of the
+  oscillating part of the generalized force (its deviation from a 4 s centred moving average, which removes the
+  slowly growing lateral component of gravity and keeps the 0.8-1 Hz slosh oscillation within 6 %), and the
+  frequency content of both (amplitude spectra of the
   detrended signals over a window around max q, with the first bending and the tank's slosh frequency marked).
 
 quick: the ``nominal_flight`` window (max q +- 3 s, from the nominal state there); full: the whole burn from lift-off.
@@ -33,10 +35,21 @@ DT = 0.01               # s, output step (Nyquist 50 Hz: above every modelled mo
 SPECTRUM_HALF_WINDOW_FULL = 10.0     # s, full mode: spectra over max q +- this
 BAND = 0.15             # relative half-width of the frequency bands around the bending and slosh frequencies
 VISIBLE = 0.1           # a band is "visible" in a spectrum when its peak is at least this fraction of the largest
+SLOW_WINDOW = 4.0       # s, centred moving average taken as the slow (non-oscillating) part of a signal
 
 
 def _stats(x: np.ndarray) -> dict:
     return {"rms": float(np.sqrt(np.mean(x ** 2))), "std": float(np.std(x)), "peak": float(np.max(np.abs(x)))}
+
+
+def _oscillation(x: np.ndarray, dt: float) -> np.ndarray:
+    """Deviation from a SLOW_WINDOW centred moving average; the ends are padded by odd reflection (which keeps a
+    linear trend linear, so a ramp has no oscillation)."""
+    n = max(1, int(round(SLOW_WINDOW / dt)))
+    h = min(n // 2, len(x) - 1)
+    xp = np.concatenate([2 * x[0] - x[h:0:-1], x, 2 * x[-1] - x[-2:-h - 2:-1]])
+    mean = np.convolve(xp, np.ones(2 * h + 1) / (2 * h + 1), mode="valid")
+    return x - mean
 
 
 def _spectrum(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -105,12 +118,15 @@ def run(vehicle, out, quick: bool = False) -> dict:
             q = r_sl.signal(f"Q.slosh.{sname}.{d}")
             e = r_sl.signal(f"slosh_elastic.{sname}.{d}")
             sq, se = _stats(q), _stats(e)
+            sq["oscillation_rms"] = float(np.sqrt(np.mean(_oscillation(q, dt) ** 2)))
+            se["peak_time_s"] = float(t[np.argmax(np.abs(e))])
             fq, aq = _spectrum(t[win], q[win])
             fe, ae = _spectrum(t[win], e[win])
             row[d] = {"Q_slosh_n": sq, "slosh_elastic_n": se,
                       "elastic_to_Q_rms_ratio": se["rms"] / sq["rms"] if sq["rms"] > 0 else None,
                       "elastic_to_Q_peak_ratio": se["peak"] / sq["peak"] if sq["peak"] > 0 else None,
-                      "elastic_rms_to_Q_oscillation_ratio": se["rms"] / sq["std"] if sq["std"] > 0 else None,
+                      "elastic_rms_to_Q_oscillation_ratio":
+                          se["rms"] / sq["oscillation_rms"] if sq["oscillation_rms"] > 0 else None,
                       "Q_slosh_spectrum": _content(fq, aq, f_bend["rigid-elastic-slosh"], f_slosh[tank]),
                       "slosh_elastic_spectrum": _content(fe, ae, f_bend["rigid-elastic-slosh"], f_slosh[tank])}
         tanks[sname] = row
@@ -127,12 +143,12 @@ def run(vehicle, out, quick: bool = False) -> dict:
         "first_bending_visible_in_Q_slosh": sorted(f"{k}.{d}" for k, r in tanks.items() for d in "yz"
                                                    if r[d]["Q_slosh_spectrum"]["first_bending_visible"]),
     }
-    _plots(out, r_el, r_sl, m_sl, t_q, win, f_bend["rigid-elastic-slosh"], f_slosh, quick)
+    _plots(out, r_el, r_sl, m_sl, t_q, win, f_bend["rigid-elastic-slosh"], f_slosh, quick, dt)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False))
     return summary
 
 
-def _plots(out: Path, r_el, r_sl, m_sl, t_q, win, f_bend, f_slosh, quick) -> None:
+def _plots(out: Path, r_el, r_sl, m_sl, t_q, win, f_bend, f_slosh, quick, dt) -> None:
     window = "max q \u00b1 3 s" if quick else "whole burn"
     marks = [(t_q, "max q")]
     panels = [(f"eta.{n} [mm]", {v: (r.times, 1e3 * r.signal(f"eta.{n}")) for v, r in
@@ -153,11 +169,13 @@ def _plots(out: Path, r_el, r_sl, m_sl, t_q, win, f_bend, f_slosh, quick) -> Non
     panels = []
     for s in core:
         for d in "yz":
-            panels.append((f"{s}.{d} [kN]", {"Q.slosh (generalized force)": (t, 1e-3 * r_sl.signal(f"Q.slosh.{s}.{d}")),
+            q_osc = _oscillation(r_sl.signal(f"Q.slosh.{s}.{d}"), dt)
+            panels.append((f"{s}.{d} [kN]", {"Q.slosh, oscillating part": (t, 1e-3 * q_osc),
                                             "slosh_elastic (elastic term)":
                                                 (t, 1e-3 * r_sl.signal(f"slosh_elastic.{s}.{d}"))}))
-    fig = time_histories(panels, title=f"elastic terms of the slosh equations against the slosh generalized forces "
-                         f"({window})", marks=marks, legend_panel=0, panel_height=2.0)
+    fig = time_histories(panels, title=f"elastic terms of the slosh equations against the oscillating part of the "
+                         f"slosh generalized forces\n(deviation from a {SLOW_WINDOW:g} s moving average; {window})",
+                         marks=marks, legend_panel=0, panel_height=2.0)
     fig.savefig(out / "coupling_slosh_elastic_terms.png", dpi=110)
 
     from matplotlib.figure import Figure
