@@ -134,3 +134,10 @@ def test_coupling(vehicle, tmp_path):
             assert e_spec["first_bending_visible"] and not q_spec["first_bending_visible"]
         # the pitch-plane generalized force carries the lateral component of gravity: far above the elastic terms
         assert s["tanks"][tank]["y"]["elastic_to_Q_rms_ratio"] < 0.3
+
+
+def test_coupling_needs_a_sloshing_tank(tmp_path):
+    from rocketflex.errors import RocketflexError
+
+    with pytest.raises(RocketflexError, match="no sloshing tank"):
+        _study("coupling").run(load_vehicle("uniform-beam"), tmp_path, quick=True)

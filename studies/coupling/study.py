@@ -27,9 +27,11 @@ from pathlib import Path
 import numpy as np
 
 from rocketflex.cli import slosh_summary
+from rocketflex.errors import RocketflexError
 from rocketflex.plots import time_histories
 from rocketflex.structure.build import modes_at
 from rocketflex.studies import nominal_flight
+from rocketflex.trajectory import nominal_trajectory
 
 DT = 0.01               # s, output step (Nyquist 50 Hz: above every modelled mode); the same in studies/aeroelasticity
 SPECTRUM_HALF_WINDOW_FULL = 10.0     # s, full mode: spectra over max q +- this
@@ -89,15 +91,17 @@ def run(vehicle, out, quick: bool = False) -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     dt = DT
-    m_el, r_el = nominal_flight(vehicle, "rigid-elastic", quick, dt=dt)
-    m_sl, r_sl = nominal_flight(vehicle, "rigid-elastic-slosh", quick, dt=dt)
-    traj = m_sl.trajectory
+    traj = nominal_trajectory(vehicle)
     t_q = float(traj.time_of_max_q)
+    f_slosh = {tk["name"]: tk["modes"][0]["frequency_hz"] for tk in slosh_summary(vehicle, t_q)["tanks"]
+               if tk["modes"]}
+    if not f_slosh:             # checked before the flights are flown
+        raise RocketflexError("study coupling: the vehicle has no sloshing tank (it compares slosh with bending)")
     a_x = float(np.interp(t_q, traj.times, traj.axial_accel))
     f_bend = {"rigid-elastic": _bending_hz(vehicle, t_q, a_x, False),
               "rigid-elastic-slosh": _bending_hz(vehicle, t_q, a_x, True)}
-    f_slosh = {tk["name"]: tk["modes"][0]["frequency_hz"] for tk in slosh_summary(vehicle, t_q)["tanks"]
-               if tk["modes"]}
+    m_el, r_el = nominal_flight(vehicle, "rigid-elastic", quick, dt=dt)
+    m_sl, r_sl = nominal_flight(vehicle, "rigid-elastic-slosh", quick, dt=dt)
 
     # ---- Fig. 16: the first generalized coordinate with and without slosh
     first = {}
