@@ -32,10 +32,12 @@ N_SHAPES = 4
 DT = 0.01               # s, output step (Nyquist 50 Hz: above every modelled mode); the same in studies/coupling
 
 
-def _frequencies(vehicle, t: float, a_x: float) -> tuple[dict, object]:
-    """First N_SHAPES frequencies [Hz] of each family at time t, and the basis."""
+def _frequencies(vehicle, model, t: float, a_x: float) -> tuple[dict, object]:
+    """Frequencies [Hz] of each family at time t (the first N_SHAPES, or as many as the model carries), and the
+    basis."""
     present = [f for f in SHAPE_FAMILIES if f != "booster" or vehicle.boosters]
-    basis = modes_at(vehicle, t, n_per_family={f: N_SHAPES for f in present}, slosh=True, axial_accel=a_x)
+    counts = {f: max(N_SHAPES, sum(1 for n in model.layout.modes if n.startswith(f + "."))) for f in present}
+    basis = modes_at(vehicle, t, n_per_family=counts, slosh=True, axial_accel=a_x)
     return {f: [float(x) for x in basis.frequencies_hz(f)] for f in present}, basis
 
 
@@ -93,7 +95,7 @@ def run(vehicle, out, quick: bool = False) -> dict:
     traj = model.trajectory
     t_q = float(traj.time_of_max_q)
     a_x = float(np.interp(t_q, traj.times, traj.axial_accel))
-    freqs, basis = _frequencies(vehicle, t_q, a_x)
+    freqs, basis = _frequencies(vehicle, model, t_q, a_x)
     coords = _coordinates(res, model, freqs)
     loads = _loads(res)
     summary = {
