@@ -385,16 +385,21 @@ REFERENCE = {"omega_c": 1.5, "zeta": 0.7, "rate_sensors": {"gyro_iu": 0.5, "gyro
 
 def reference_design(model, lms, **changes) -> ClassicalDesign:
     """The study's design: :data:`REFERENCE` (with ``changes``) and the notch scheduled on the first pitch
-    bending frequency of the linear models ``lms`` (times of flight in increasing order)."""
+    bending frequency of the linear models ``lms`` (times of flight in increasing order; no notch when the
+    models have no such mode)."""
     unknown = set(changes) - set(REFERENCE)
     if unknown:
         raise VehicleError("design parameter", sorted(unknown), "keys of REFERENCE: " + ", ".join(REFERENCE))
     r = {**REFERENCE, **changes}
-    times, f_b = mode_frequency_schedule(lms, r["notch_mode"])
-    filters = (Filter("lead", r["lead_hz"], phase_deg=r["lead_deg"]),
-               Filter("notch", f_b if len(f_b) > 1 else f_b[0], times if len(f_b) > 1 else None,
-                      depth=r["notch_depth_db"], width=r["notch_width"]),
-               Filter("lowpass", r["lowpass_hz"], zeta=r["lowpass_zeta"]))
+    filters = [Filter("lead", r["lead_hz"], phase_deg=r["lead_deg"])]
+    try:
+        times, f_b = mode_frequency_schedule(lms, r["notch_mode"])
+    except VehicleError:                       # no such mode (rigid variants): no notch
+        times = f_b = ()
+    if f_b:
+        filters.append(Filter("notch", f_b if len(f_b) > 1 else f_b[0], times if len(f_b) > 1 else None,
+                              depth=r["notch_depth_db"], width=r["notch_width"]))
+    filters.append(Filter("lowpass", r["lowpass_hz"], zeta=r["lowpass_zeta"]))
     sensors = {g: w for g, w in r["rate_sensors"].items() if g in {s.name for s in model.vehicle.sensors}}
     sensors = {g: w / sum(sensors.values()) for g, w in sensors.items()}
     return classical_design(model, omega_c=r["omega_c"], zeta=r["zeta"], rate_sensors=sensors or None,

@@ -4,7 +4,7 @@ Loop. The plant G maps ``delta_cmd.<channel>`` (actuator dynamics inside) to two
 rate); the controller K (a ``control.StateSpace`` with those two inputs and one output, the command) closes
 u = K m. Broken at the actuator command, the loop transfer is
 
-    L(jw) = -K(jw) G(jw) D_d(jw),    G(jw) = C (jwI - A)^-1 B + D   (one linear solve per frequency),
+    L(jw) = -K(jw) G(jw) D_d(jw),    G(jw) = C (jwI - A)^-1 B + D   (modal form or one solve per frequency),
 
 with D_d the optional delay (exact e^{-jw tau} or a Pade state space) and zero-order hold
 ((1 - e^{-jwT})/(jwT)); the margins are those of the negative-feedback loop 1 + L. No transfer-function
@@ -116,17 +116,32 @@ class Margins:
 
 # ---------------------------------------------------------------------------------------------------- evaluation
 class _Frd:
-    """Exact frequency response of a (complex) state space: one solve per frequency."""
+    """Exact frequency response of a (complex) state space: in modal form C V (jw - Lambda)^-1 V^-1 B + D when
+    the eigenvector matrix V is well enough conditioned (cond V < MODAL_COND, relative error <~ cond V * 1e-16:
+    O(n) per frequency), otherwise one linear solve per frequency (defective or nearly defective A)."""
+
+    MODAL_COND = 1e10
 
     def __init__(self, A, B, C, D):
         self.A, self.B, self.C, self.D = (np.atleast_2d(np.asarray(m, dtype=complex)) for m in (A, B, C, D))
+        self.modal = None
+        if self.A.shape[0] and self.A.size:
+            lam, V = np.linalg.eig(self.A)
+            if np.linalg.cond(V) < self.MODAL_COND:
+                self.modal = (lam, self.C @ V, np.linalg.solve(V, self.B))
 
     def __call__(self, w) -> np.ndarray:
         w = np.atleast_1d(np.asarray(w, dtype=float))
-        n = self.A.shape[0]
+        n = self.A.shape[0] if self.A.size else 0
         out = np.empty((len(w),) + self.D.shape, dtype=complex)
         if n == 0:
             out[:] = self.D
+            return out
+        if self.modal is not None:
+            lam, Cv, Bv = self.modal
+            for i0 in range(0, len(w), 512):
+                r = 1.0 / (1j * w[i0:i0 + 512, None] - lam[None, :])            # (n_w, n)
+                out[i0:i0 + 512] = (Cv[None, :, :] * r[:, None, :]) @ Bv + self.D
             return out
         eye = np.eye(n)
         for i0 in range(0, len(w), 256):

@@ -89,7 +89,7 @@ def _margins_figure(rows, out: Path):
     a1b.set_ylabel("phase margin [deg]")
     h1, l1 = a1.get_legend_handles_labels()
     h2, l2 = a1b.get_legend_handles_labels()
-    a1.legend(h1 + h2, l1 + l2, fontsize=8, loc="lower left")
+    a1.legend(h1 + h2, l1 + l2, fontsize=8, loc="upper center")
     a1.set_title("classical design: margins against time of flight (pitch loop at the actuator)")
     for ax, pref, title in ((a2, "bend_y.", "pitch bending"), (a3, "slosh.", "slosh (pitch plane)")):
         labels = []
@@ -122,8 +122,12 @@ def _margins_figure(rows, out: Path):
     fig.savefig(out / "margins_vs_time.png", dpi=110)
 
 
-def _mode(ms, label):
+def _mode(ms, label, near_hz=None):
+    """The mode ``label`` (upper half plane); with ``near_hz`` the one closest to that frequency (a label can
+    mark two closed-loop roots, e.g. a heavily damped slosh-control root besides the slosh mode)."""
     c = [m for m in ms if m.label == label and m.eigenvalue.imag > 0]
+    if near_hz is not None:
+        c.sort(key=lambda m: abs(m.frequency_hz - near_hz))
     return c[0] if c else None
 
 
@@ -154,6 +158,8 @@ def _lqr_comparison(design, lm, m_q, out: Path) -> dict:
     j = int(np.argmax(g))
     gust = cl.inputs[j]
     t = np.linspace(0.0, 12.0, 1201)
+    ol = eigenmodes(lm)
+    f_ol = (_mode(ol, f"{SLOSH}.y").frequency_hz, _mode(ol, "bend_y.1").frequency_hz)
     loads = [i for i, n in enumerate(cl.outputs) if n.startswith("load.Mz.")]
     ie = cl.outputs.index("att_err.z")
     res, summ = {}, {}
@@ -165,7 +171,7 @@ def _lqr_comparison(design, lm, m_q, out: Path) -> dict:
         res[name] = (y, x, states)
         ev = np.linalg.eigvals(A)
         ms = eigenmodes(type(lm)(A, B, C, D, tuple(states), tuple(cl.inputs), cl.outputs, lm.time, lm.op))
-        lox, b1 = _mode(ms, f"{SLOSH}.y"), _mode(ms, "bend_y.1")
+        lox, b1 = _mode(ms, f"{SLOSH}.y", f_ol[0]), _mode(ms, "bend_y.1", f_ol[1])
         summ[name] = {"max_real_part": float(ev.real.max()),
                       "peak_alpha_deg_per_mps": float(np.degrees(np.max(np.abs(y[:, ia])))),
                       "peak_bending_moment_nm_per_mps": float(np.max(np.abs(y[:, loads]))),
@@ -218,6 +224,7 @@ def _nonlinear(vehicle, model, design, quick: bool, out: Path) -> dict:
         res = simulate(model, t1, t0=t0, x0=np.concatenate([op.x, xc0]), dt=DT, feedback=law)
         runs[name] = res
     lm_g = linearize(model, 0.5 * (t_in + t_out))
+    f_ol = {m.label: m.frequency_hz for m in reversed(eigenmodes(lm_g)) if m.eigenvalue.imag > 0}
     after_c, end_c = t_out + 1.0, t1 - 1.0
     summ = {"t_start_s": t0, "t_end_s": t1, "gust_in_s": t_in, "gust_out_s": t_out, "runs": {}}
     panels = {}
@@ -233,9 +240,10 @@ def _nonlinear(vehicle, model, design, quick: bool, out: Path) -> dict:
         if cl is None:
             cl = closed_loop(lm_g, model, hold)
         ms = eigenmodes(cl)
-        pred = {}
+        pred, lin = {}, {}
         for key, label in (("bending", "bend_y.1"), ("slosh", f"{SLOSH}.y")):
-            m = _mode(ms, label)
+            m = _mode(ms, label, f_ol[label])
+            lin[key] = None if m is None else m.damping_ratio
             pred[key] = None if m is None else float(np.exp(m.eigenvalue.real * (end_c - after_c)))
         r = {"status": res.status, "max_alpha_deg": float(alpha.max()),
              "max_nose_bending_deflection_m": float(bend.max()),
@@ -243,9 +251,7 @@ def _nonlinear(vehicle, model, design, quick: bool, out: Path) -> dict:
              "bending_oscillation_at_end_m": float(np.abs(ob[end]).max()),
              "slosh_core_lox_oscillation_after_gust_m": float(np.abs(os_[after]).max()),
              "slosh_core_lox_oscillation_at_end_m": float(np.abs(os_[end]).max()),
-             "linear_bend_y1_damping": None if _mode(ms, "bend_y.1") is None else _mode(ms, "bend_y.1").damping_ratio,
-             "linear_core_lox_slosh_damping": None if _mode(ms, f"{SLOSH}.y") is None
-             else _mode(ms, f"{SLOSH}.y").damping_ratio,
+             "linear_bend_y1_damping": lin["bending"], "linear_core_lox_slosh_damping": lin["slosh"],
              "predicted_bending_decay_ratio": pred["bending"], "predicted_slosh_decay_ratio": pred["slosh"]}
         r["bending_decay_ratio"] = r["bending_oscillation_at_end_m"] / max(
             r["bending_oscillation_after_gust_m"], 1e-300)
@@ -276,12 +282,14 @@ def _slosh_scan(model, lms, lm) -> dict:
     """Closed-loop damping of the core LOX and fuel slosh at max q against the lead's phase (everything else as
     the reference design): how much damping the attitude loop can add by phase placement."""
     out = {"lead_deg": [], "core_lox_damping": [], "core_fuel_damping": []}
+    ol = eigenmodes(lm)
+    f_ol = {lab: _mode(ol, lab).frequency_hz for lab in (f"{SLOSH}.y", "slosh.core_fuel.1.y")}
     for ph in (-20.0, 0.0, 15.0, 30.0, 45.0):
         d = reference_design(model, lms, lead_deg=ph)
         ms = eigenmodes(d.closed_loop(lm))
         out["lead_deg"].append(ph)
         for key, lab in (("core_lox_damping", f"{SLOSH}.y"), ("core_fuel_damping", "slosh.core_fuel.1.y")):
-            m = _mode(ms, lab)
+            m = _mode(ms, lab, f_ol[lab])
             out[key].append(None if m is None else m.damping_ratio)
     return out
 
@@ -310,8 +318,8 @@ def run(vehicle, out, quick: bool = False) -> dict:
     fig = bode(m_q)
     fig.tight_layout()
     fig.savefig(out / "bode_max_q.png", dpi=110)
-    summary = {"design": {**REFERENCE, "notch_schedule_hz": list(design.filters[1].f_hz)
-                          if isinstance(design.filters[1].f_hz, tuple) else [design.filters[1].f_hz],
+    notch = [f for f in design.filters if f.kind == "notch"]
+    summary = {"design": {**REFERENCE, "notch_schedule_hz": [] if not notch else list(np.atleast_1d(notch[0].f_hz)),
                           "pade_order": design.pade_order, "times_s": times},
                "margins_at_max_q": m_q.to_dict(),
                "margins_vs_time": [{"time_s": r["time_s"], "gain_margin_db": r["gain_margin_db"],
