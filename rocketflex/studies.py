@@ -19,6 +19,10 @@ STUDIES_DIR = Path(__file__).resolve().parent.parent / "studies"
 STUDIES = {
     "rigid_vs_coupled": ("studies/rigid_vs_coupled/study.py",
                          "rigid vs rigid-elastic-slosh on one flight: alpha, loads, rates, aero damping (seed 5-8)"),
+    "aeroelasticity": ("studies/aeroelasticity/study.py",
+                       "mode shapes, generalized coordinates and elastic aero loads of the flight (seed Figs. 9-12)"),
+    "coupling": ("studies/coupling/study.py",
+                 "bending with/without slosh, slosh generalized forces against the elastic terms (seed Figs. 16-18)"),
     "sloshing": ("studies/sloshing/study.py",
                  "slosh displacement, force and moment vs aero force, measured vs analog frequency (seed 13-15)"),
     "variants": ("studies/variants/study.py",
@@ -96,11 +100,12 @@ def add_study_command(subparsers):
 
 # ------------------------------------------------------------------------------------------------ shared flights
 QUICK_HALF_WINDOW = 3.0      # s: quick-mode flights are max q +- this, from the nominal state there
+STUDY_DT = 0.01             # s: output step of the study flights (Nyquist 50 Hz, above every modelled mode)
 
 _FLIGHTS: dict = {}
 
 
-def nominal_flight(vehicle, variant: str, quick: bool, *, dt: float = 0.05):
+def nominal_flight(vehicle, variant: str, quick: bool, *, dt: float = STUDY_DT):
     """The study flight of one model variant: attitude hold on, through the vehicle's wind, shear and gust.
 
     quick: a ``2 QUICK_HALF_WINDOW`` s window centred on max q, started from the nominal state there; full: the
@@ -133,7 +138,7 @@ def _flight_task(vehicle, variant: str, quick: bool, dt: float):
     return nominal_flight(vehicle, variant, quick, dt=dt)[1]
 
 
-def prefetch_flights(vehicle, variants, quick: bool, *, dt: float = 0.05, workers: int = 2) -> None:
+def prefetch_flights(vehicle, variants, quick: bool, *, dt: float = STUDY_DT, workers: int = 2) -> None:
     """Simulate the study flights of ``variants`` in ``workers`` processes (the slowest first) and keep them in
     :func:`nominal_flight`'s cache (models rebuilt here: a few seconds each); ``workers <= 1`` runs them here."""
     import multiprocessing

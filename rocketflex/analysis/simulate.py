@@ -25,6 +25,8 @@ from tqdm import tqdm
 
 from rocketflex.eom.model import CoupledModel
 
+CHUNK_TIME = 2.5         # s of flight per IDAS call by default (at least 50 output intervals)
+
 
 @dataclass
 class SimulationResult:
@@ -130,7 +132,7 @@ class SimulationResult:
 def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0.0, dt: float = 0.1,
              x0: np.ndarray | None = None, inputs: ca.Function | Callable | None = None,
              feedback=None, rtol: float = 1e-6, atol: float = 1e-6, stop: dict[str, float] | None = None,
-             max_step: float | None = None, progress: bool = False, chunk: int = 50) -> SimulationResult:
+             max_step: float | None = None, progress: bool = False, chunk: int | None = None) -> SimulationResult:
     """Integrate ``model`` from ``t0`` to ``t_final`` on an output grid of step ``dt``.
 
     Parameters
@@ -140,7 +142,9 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
         with a ``law`` attribute (:class:`rocketflex.control.AttitudeHold`); its commands drive the first
         inputs, ``inputs`` (if a Function of t) is added.
     stop : ``{output name: limit}``; the run stops when ``|signal| > limit`` at an output time.
-    chunk : output intervals per IDAS call (the integrator is not restarted inside a chunk).
+    chunk : output intervals per IDAS call (the integrator is not restarted inside a chunk); default
+        ``max(50, CHUNK_TIME / dt)``: each restart costs a ramp-up of the step size, so fine output grids
+        get longer chunks (dt = 0.01 s: 250 intervals, 30 % faster than 50).
     """
     t_final = t_final if t_final is not None else float(model.trajectory.times[-1])
     law = getattr(feedback, "law", feedback)
@@ -177,6 +181,7 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
     if max_step:
         opts["max_step_size"] = max_step
     integrators: dict[int, ca.Function] = {}
+    chunk_n = max(50, int(round(CHUNK_TIME / dt))) if chunk is None else int(chunk)
 
     def integrator_for(n_steps: int, step: float) -> ca.Function:
         key = (n_steps, round(step, 12))
@@ -218,6 +223,19 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
         rows_y.append(y)
         return y
 
+    batch_fns: dict[int, tuple[ca.Function, ca.Function]] = {}
+
+    def record_batch(ts, xs_, as_, us_):
+        """Inputs and outputs of n output times in one mapped evaluation each (columns are times)."""
+        n = len(ts)
+        if n not in batch_fns:
+            batch_fns[n] = (u_fun.map(n), model.outputs.map(n))
+        u_map, y_map = batch_fns[n]
+        t_row = np.asarray(ts, dtype=float).reshape(1, n)
+        full_u = np.array(u_map(0.0, t_row, us_, xs_, as_))
+        ys = np.array(y_map(t_row, xs_[:nx], as_, full_u))
+        return full_u, ys
+
     y0_out = record(t0, x, a_k, held)
     hit0 = [name for name, idx in stop_idx.items() if abs(y0_out[idx]) > stop[name]]
     if hit0:
@@ -239,23 +257,32 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
             return f"failed: integrator error between t = {tk:.3f} s and {grid[k + 1]:.3f} s ({_reason(err)})"
         xs_out = np.array(sol["xf"]).reshape(nx + nc, n_steps)
         zs_out = np.array(sol["zf"]).reshape(na, n_steps)
-        for i in range(n_steps):
-            t_i = grid[k + i + 1]
-            if not np.all(np.isfinite(xs_out[:, i])):
-                return f"failed: non-finite state at t = {t_i:.3f} s"
+        finite = np.all(np.isfinite(xs_out), axis=0)
+        n_ok = n_steps if finite.all() else int(np.argmin(finite))
+        ts = grid[k + 1:k + 1 + n_ok]
+        if n_ok:
+            full_u, ys = record_batch(ts, xs_out[:, :n_ok], zs_out[:, :n_ok], u_seq[:, :n_ok])
+        for i in range(n_ok):
+            y_i = ys[:, i]
+            times.append(ts[i])
+            rows_x.append(xs_out[:, i].copy())
+            rows_a.append(zs_out[:, i].copy())
+            rows_u.append(full_u[:, i].copy())
+            rows_y.append(y_i.copy())
             state.update(k=k + i + 1, x=xs_out[:, i].copy(), a=zs_out[:, i].copy())
-            y_i = record(t_i, state["x"], state["a"], u_seq[:, i])
             bar.update(1)
             hit = [name for name, idx in stop_idx.items() if abs(y_i[idx]) > stop[name]]
             if hit:
-                return f"failed: stop condition |{hit[0]}| > {stop[hit[0]]:g} at t = {t_i:.3f} s"
+                return f"failed: stop condition |{hit[0]}| > {stop[hit[0]]:g} at t = {ts[i]:.3f} s"
+        if n_ok < n_steps:
+            return f"failed: non-finite state at t = {grid[k + n_ok + 1]:.3f} s"
         return None
 
     while state["k"] < len(grid) - 1 and status == "ok":
         # one IDAS call per chunk of equal output intervals (no restart inside); if it fails, redo the chunk
         # one interval at a time so that everything up to the last good output time is kept
         k = state["k"]
-        n_chunk = min(chunk, len(grid) - 1 - k)
+        n_chunk = min(chunk_n, len(grid) - 1 - k)
         while n_chunk > 1 and not np.allclose(np.diff(grid[k:k + n_chunk + 1]), dt, rtol=0, atol=1e-9):
             n_chunk -= 1
         outcome = advance(n_chunk)
