@@ -12,7 +12,7 @@ References, independent of the code under test:
   tau s^3 + s^2 + (K_d mu_c - tau mu_a) s + (K_p mu_c - mu_a) (derived here; mu_c = M_delta/I, mu_a = M_alpha/I).
 - The nonlinear law linearised at a time (CasADi Jacobians) must be the StateSpace used for the margins.
 - Nonlinear against linear: the closed-loop linear model's response from a perturbed slosh coordinate must
-  match the nonlinear simulation's (same design, small amplitude), frequency and decay alike.
+  match the nonlinear simulation's (same design, small amplitude).
 """
 
 from __future__ import annotations
@@ -275,7 +275,7 @@ t_final = 20.0
 
 def test_closed_loop_linear_poles_match_the_nonlinear_response(tmp_path):
     """Rigid-slosh vehicle, classical design (gyro, lead, low-pass, delay): the nonlinear response to a 2 cm slosh
-    displacement equals the linear closed loop's (eigenvalues and residues), within 1 % of its amplitude; the
+    displacement equals the linear closed loop's (eigenvalues and residues), within 0.5 % of its amplitude; the
     oscillation frequency from the nonlinear zero crossings is the closed-loop slosh pole's."""
     import scipy.signal
 
@@ -310,9 +310,9 @@ def test_closed_loop_linear_poles_match_the_nonlinear_response(tmp_path):
     _, y_lin, _ = scipy.signal.lsim(scipy.signal.StateSpace(cl.A, np.zeros((len(z0), 1)),
                                                             cl.C[[cl.outputs.index(name)]], np.zeros((1, 1))),
                                     np.zeros_like(t), t, X0=z0)
-    assert np.max(np.abs(y_nl - y_lin)) < 0.01 * amp
+    assert np.max(np.abs(y_nl - y_lin)) < 5e-3 * amp            # measured 1.1e-3
     slosh = [m for m in eigenmodes(cl) if m.label == name and m.eigenvalue.imag > 0]
     (mode,) = slosh
     zc = t[1:][np.diff(np.sign(y_nl)) != 0]
     f_nl = (len(zc) - 1) / (2 * (zc[-1] - zc[0]))
-    assert f_nl == pytest.approx(mode.frequency_hz, rel=5e-3)
+    assert f_nl == pytest.approx(mode.frequency_hz, rel=1e-3)
