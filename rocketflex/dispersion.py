@@ -427,7 +427,8 @@ def evaluate_sample(job: tuple[Setup, int, dict[str, float]]) -> dict[str, float
 
     Metrics: ``rigid_gm_db``, ``rigid_pm_deg``, ``aero_gm_db`` (the lower gain margin of the statically
     unstable vehicle), ``bend1_gm_db`` (attenuation of the first bending mode of the channel's plane; negative:
-    phase-stabilised), ``min_slosh_gm_db``, ``cl_elastic_zeta_min``, ``cl_slosh_zeta_min``, ``cl_max_real``
+    phase-stabilised), ``min_slosh_gm_db``, ``cl_elastic_zeta_min``, ``cl_bending_zeta_min``, ``cl_slosh_zeta_min``,
+    ``cl_max_real``
     [1/s] (> 0: closed loop unstable), ``trim_gimbal_pitch_deg``, ``trim_gimbal_yaw_deg``, ``cg_station_m``,
     ``flutter_speed_mps`` (NaN: none found or not asked for); NaN where a margin does not exist.
     """
@@ -460,6 +461,7 @@ def evaluate_sample(job: tuple[Setup, int, dict[str, float]]) -> dict[str, float
         "bend1_gm_db": num(bend1["gain_margin_db"]) if bend1 else float("nan"),
         "min_slosh_gm_db": float(min(slosh)) if slosh else float("nan"),
         "cl_elastic_zeta_min": _least_damping(cl, ELASTIC),
+        "cl_bending_zeta_min": _least_damping(cl, ("bend_",)),
         "cl_slosh_zeta_min": _least_damping(cl, ("slosh.",)),
         "cl_max_real": float(max(e.eigenvalue.real for e in cl)),
         "trim_gimbal_pitch_deg": float(np.degrees(lm.op.u[0] - mis[0])),

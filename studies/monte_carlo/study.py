@@ -4,7 +4,7 @@ the loop margins and of the closed-loop elastic damping, the sample table (CSV) 
 Knobs and their spreads: :class:`rocketflex.dispersion.Dispersion` defaults (modal stiffness 10 % 1-sigma, slosh
 damping factor uniform 0.5-2, slosh frequency 5 %, CG 5 cm, C_N_alpha 10 %, thrust misalignment 0.25 deg per
 axis). quick: 4 samples in this process (bend_y 2 and bend_z 1 elastic modes, no torsion, axial or booster
-modes; the process path is tested on a small vehicle in ``tests/test_parallel.py``); full: 200 samples with the
+modes; the process path is tested on a small vehicle in ``tests/test_parallel.py``); full: 100 samples with the
 default modes on 2 local worker processes, with a closed-loop flutter search from the nominal to 3 times the
 flight speed.
 """
@@ -26,10 +26,11 @@ QUICK_MODES = {"bend_y": 2, "bend_z": 1, "torsion": 0, "axial": 0, "booster": 0}
 THRESHOLDS = {"rigid_gm_db": 6.0, "rigid_pm_deg": 30.0, "aero_gm_db": 6.0, "bend1_gm_db": 6.0,
               "cl_elastic_zeta_min": 0.0}
 METRICS = ("rigid_gm_db", "rigid_pm_deg", "aero_gm_db", "bend1_gm_db", "min_slosh_gm_db", "cl_elastic_zeta_min",
-           "cl_slosh_zeta_min", "cl_max_real", "trim_gimbal_pitch_deg", "trim_gimbal_yaw_deg", "flutter_speed_mps")
+           "cl_bending_zeta_min", "cl_slosh_zeta_min", "cl_max_real", "trim_gimbal_pitch_deg", "trim_gimbal_yaw_deg",
+           "flutter_speed_mps")
 PANELS = (("rigid_gm_db", "rigid gain margin [dB]"), ("rigid_pm_deg", "rigid phase margin [deg]"),
           ("aero_gm_db", "aero (lower) gain margin [dB]"), ("bend1_gm_db", "bend_y.1 attenuation [dB]"),
-          ("cl_elastic_zeta_min", "closed-loop least elastic damping ratio [%]"),
+          ("cl_bending_zeta_min", "closed-loop least bending damping ratio [%]"),
           ("trim_gimbal_pitch_deg", "trim pitch gimbal command [deg]"))
 
 
@@ -38,10 +39,10 @@ def _histograms(table, summary: dict, n: int, path: Path, title: str) -> None:
     axes = fig.subplots(2, 3)
     for ax, (col, label) in zip(axes.ravel(), PANELS, strict=True):
         v = np.asarray(table[col], dtype=float)
-        v = v[np.isfinite(v)] * (100.0 if col == "cl_elastic_zeta_min" else 1.0)
+        v = v[np.isfinite(v)] * (100.0 if col.endswith("_zeta_min") else 1.0)
         ax.hist(v, bins=max(5, min(30, len(v) // 4)), color="tab:blue", alpha=0.8)
         thr = THRESHOLDS.get(col)
-        if thr is not None and col != "cl_elastic_zeta_min" and v.size:
+        if thr is not None and v.size:
             span = max(np.ptp(v), 1e-9)
             if v.min() - span <= thr <= v.max() + span:        # draw it only where it does not squash the bars
                 ax.axvline(thr, color="tab:red", ls="--", label=f"requirement {thr:g}")
@@ -51,7 +52,7 @@ def _histograms(table, summary: dict, n: int, path: Path, title: str) -> None:
         ax.set_ylabel("samples")
         if v.size:
             head = f"mean {v.mean():.3g}, 1st-99th pct {np.percentile(v, 1):.3g} to {np.percentile(v, 99):.3g}"
-            if thr is not None and col != "cl_elastic_zeta_min":
+            if thr is not None:
                 head += f"\nrequirement >= {thr:g}: {100 * summary[col]['fraction_meeting']:.0f} % of samples meet it"
             ax.set_title(head, fontsize=9)
     fig.suptitle(title)
@@ -61,12 +62,14 @@ def _histograms(table, summary: dict, n: int, path: Path, title: str) -> None:
 def _flutter_figure(table, n_speeds: int, factor: float, path: Path) -> None:
     fig = Figure(figsize=(10, 4), layout="constrained")
     a1, a2 = fig.subplots(1, 2)
-    z = np.asarray(table["cl_elastic_zeta_min"], dtype=float) * 100
     s = np.asarray(table["stiffness_scale"], dtype=float)
-    a1.scatter(s, z, s=12)
+    for col, label, mk in (("cl_bending_zeta_min", "least damped bending mode", "o"),
+                           ("cl_elastic_zeta_min", "least damped elastic mode (any family)", "x")):
+        a1.scatter(s, np.asarray(table[col], dtype=float) * 100, s=14, marker=mk, label=label)
     a1.set_xlabel("stiffness scale [-]")
-    a1.set_ylabel("closed-loop least elastic damping ratio [%]")
-    a1.set_title("least damped elastic mode at max q")
+    a1.set_ylabel("closed-loop damping ratio [%]")
+    a1.set_title("elastic damping at max q (flutter metric)")
+    a1.legend(fontsize=8)
     a1.grid(True)
     v = np.asarray(table["flutter_speed_mps"], dtype=float)
     fin = v[np.isfinite(v)]
@@ -94,7 +97,7 @@ def figures(table, stats: dict, name: str, n_speeds: int, factor: float, out: Pa
 def run(vehicle, out, quick: bool = False) -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    n, workers = (4, 1) if quick else (200, 2)
+    n, workers = (4, 1) if quick else (100, 2)
     n_speeds, factor = (0, 3.0) if quick else (8, 3.0)
     dispersion = Dispersion()
     with executor(workers) as ex:
