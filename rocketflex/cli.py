@@ -313,14 +313,23 @@ def cmd_margins(args) -> int:
     t = _time_or_max_q(model, args.time)
     if args.channel not in ("pitch", "yaw"):
         raise VehicleError("--channel", args.channel, "pitch or yaw")
+    if args.design not in ("hold", "classical"):
+        raise VehicleError("--design", args.design, "hold or classical")
     lm = linearize(model, t)
-    m = loop_margins(lm, attitude_hold(model), channel=args.channel)
+    if args.design == "classical":
+        from rocketflex.design.classical import reference_design
+
+        t_end = float(model.trajectory.times[-1])
+        lms = [lm if abs(x - t) < 1e-9 else linearize(model, x) for x in sorted({10.0, float(t), t_end - 10.0})]
+        m = reference_design(model, lms).margins(lm, channel=args.channel)
+    else:
+        m = loop_margins(lm, attitude_hold(model), channel=args.channel)
     out = m.to_dict()
     if args.json:
         _dump(out)
         return 0
-    print(f"{v.name} ({args.variant}): {args.channel} loop broken at the actuator command, shipped attitude hold, "
-          f"t = {t:.2f} s")
+    design = "shipped attitude hold" if args.design == "hold" else "classical reference design (docs/control-design.md)"
+    print(f"{v.name} ({args.variant}): {args.channel} loop broken at the actuator command, {design}, t = {t:.2f} s")
     print(m.table())
     return 0
 
@@ -419,6 +428,9 @@ def build_parser() -> argparse.ArgumentParser:
     mg.add_argument("--time", type=float, default=None, help=time_help)
     mg.add_argument("--channel", default="pitch", help="pitch (default) or yaw")
     mg.add_argument("--variant", default="rigid-elastic-slosh", help=variant_help)
+    mg.add_argument("--design", default="hold",
+                    help="hold (the shipped rigid attitude hold, default) or classical (the reference design with "
+                    "gyro blend, lead, notch, low-pass, delay and sampling)")
     rp = add("report", cmd_report, "the whole chain on one vehicle: a Markdown and HTML report with figures")
     rp.add_argument("--out", default="report", help="output folder (default ./report)")
     rp.add_argument("--quick", action="store_true", help="the studies' quick modes (max q +- 3 s flights)")

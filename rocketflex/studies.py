@@ -33,6 +33,9 @@ STUDIES = {
                          "full-model (rigid-elastic) V-g/V-f and elastic stability against fill and time"),
     "gust_response": ("studies/gust_response/study.py",
                       "closed-loop flight through the shear and 1-cosine gust: do bending and slosh decay?"),
+    "control_design": ("studies/control_design/study.py",
+                       "classical attitude design: margins against time, Nichols/Bode at max q, LQR, nonlinear gust "
+                       "check"),
     "optimal_manoeuvre": ("studies/optimal_manoeuvre/study.py",
                           "optimal gimbal program for a pitch manoeuvre: peak slosh and bending moment against "
                           "manoeuvre time"),

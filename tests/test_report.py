@@ -12,8 +12,8 @@ from rocketflex.studies import nominal_flight
 from rocketflex.vehicle.io import load_vehicle
 
 SECTIONS = ("Vehicle and nominal ascent", "Mass properties over the flight", "Free-free structural modes",
-            "Propellant slosh", "Nominal flight of the four model variants", "Eigenvalues of the open-loop linear model",
-            "Flutter and divergence boundaries", "Attitude-loop margins")
+            "Propellant slosh", "Nominal flight of the four model variants",
+            "Eigenvalues of the open-loop linear model", "Flutter and divergence boundaries", "Attitude-loop margins")
 
 
 @pytest.fixture(scope="module")

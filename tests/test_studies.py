@@ -129,3 +129,23 @@ def test_optimal_manoeuvre(vehicle, tmp_path):
     assert s["peak_moment_ratio_shortest_to_longest"] > 2
     # every optimal command replayed through simulate follows the optimiser's trajectory at the nodes
     assert all(c["replay_status"] == "ok" and c["replay_error_max_rel"] < 0.02 for c in s["cases"])
+
+
+def test_control_design(vehicle, tmp_path):
+    s = _run("control_design", vehicle, tmp_path, ["margins_vs_time.png", "nichols_max_q.png", "bode_max_q.png",
+                                                   "lqr_vs_classical.png", "nonlinear_gust.png"])
+    assert (tmp_path / "margins_vs_time.csv").is_file()
+    # the classical design keeps rigid margins of 30 deg and 6 dB (aero 6 dB) and gain-stabilises every flex mode
+    for r in s["margins_vs_time"]:
+        assert r["phase_margin_deg"] > 30 and r["gain_margin_db"] > 6 and r["aero_gain_margin_db"] > 6
+    assert s["min_flex_gain_margin_db"] > 3.0
+    assert all(v < 0 for t, v in s["closed_loop_max_real_part"]["classical"].items() if float(t) > 20)
+    # slosh phase stabilisation: a 30 deg lead more than doubles the core fuel slosh damping
+    sc = s["slosh_phase_scan"]
+    assert sc["core_fuel_damping"][sc["lead_deg"].index(30.0)] > 2 * sc["core_fuel_damping"][sc["lead_deg"].index(0.0)]
+    # the rigid-state LQR is stable on the full model; weighting the slosh states destabilises the actuator modes
+    lq = s["lqr_vs_classical"]
+    assert lq["LQR (pitch plane)"]["max_real_part"] < 0 < lq["lqr_with_slosh_states"]["full_model_max_real_part"]
+    # the nonlinear flights through the gust complete and their bending oscillation decays
+    for r in s["nonlinear_gust"]["runs"].values():
+        assert r["status"] == "ok" and 0 < r["bending_decay_ratio"] < 1

@@ -45,7 +45,8 @@ def _launch_panel(ax) -> None:
     _arrow(ax, base + 1.5 * ex, base + 1.5 * ex + 0.9 * ex, color="k", lw=1.2)
     ax.text(*(base + 2.6 * ex + (-0.6, 0.25)), "$x_b$", fontsize=10)
     ax.text(-0.3, -0.9, "launch frame L: fixed at the pad,\ngravity g = -g0 x_L; the pitch program\n"
-            "turns x_b from x_L toward y_L by θ(t);\nthe CG moves forward (toward the nose)\nas propellant drains", fontsize=8.5, va="top")
+            "turns x_b from x_L toward y_L by θ(t);\nthe CG moves forward (toward the nose)\nas propellant drains",
+            fontsize=8.5, va="top")
     ax.set_xlim(-0.6, 3.6)
     ax.set_ylim(-2.0, 4.2)
 
