@@ -286,3 +286,28 @@ def test_cli_margins_json_keys(capsys):
     for m in out["modes"]:
         assert set(m) == {"label", "gain_margin_db", "phase_margin_deg", "stabilisation"}
         assert m["stabilisation"] in ("gain", "phase")
+
+
+def test_cli_margins_classical_design_same_contract(capsys):
+    """`--design classical` keeps the JSON keys; its rigid margins are those of the reference design built directly
+    (rigid-slosh variant: fast); an unknown design is a one-line error."""
+    import json
+
+    from rocketflex.analysis.linearize import linearize
+    from rocketflex.cli import main
+    from rocketflex.design.classical import reference_design
+    from rocketflex.eom.model import build_model
+    from rocketflex.vehicle.io import load_vehicle
+
+    assert main(["margins", "--json", "--variant", "rigid-slosh", "--time", "60", "--design", "classical"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) == {"time", "rigid", "modes"}
+    assert all(set(m) == {"label", "gain_margin_db", "phase_margin_deg", "stabilisation"} for m in out["modes"])
+    model = build_model(load_vehicle("default"), "rigid-slosh")
+    t_end = float(model.trajectory.times[-1])
+    lms = [linearize(model, x) for x in (10.0, 60.0, t_end - 10.0)]
+    direct = reference_design(model, lms).margins(lms[1], channel="pitch").to_dict()
+    assert out["rigid"] == pytest.approx(direct["rigid"], rel=1e-9)
+    assert main(["margins", "--design", "pid"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--design" in err[0]
