@@ -4,7 +4,7 @@ Sections: the vehicle and its nominal ascent; mass properties over the flight; f
 analogs; the nominal flight of the four model variants (the ``variants`` study, and the other flight studies that
 reuse the same four flights); labelled eigenvalues of the open-loop ``rigid-elastic-slosh`` model at lift-off,
 max dynamic pressure and burnout; flutter and divergence boundaries (the ``flutter_boundary`` study); attitude-loop
-margins of the shipped attitude hold against time of flight.
+margins of the shipped attitude hold and of the classical reference design against time of flight.
 
 The report is a list of blocks (heading, paragraph, table, figure) rendered twice, to ``report.md`` and
 ``report.html`` (self-contained markup, figures as PNG files beside it); ``report.json`` holds the key numbers and
@@ -324,6 +324,7 @@ def _flutter_section(r: _Report, vehicle, quick: bool) -> None:
 def _margins_section(r: _Report, vehicle, quick: bool) -> None:
     from rocketflex.analysis.linearize import linearize
     from rocketflex.control import attitude_hold
+    from rocketflex.design.classical import reference_design
     from rocketflex.design.margins import loop_margins
     from rocketflex.eom.model import build_model
 
@@ -332,38 +333,57 @@ def _margins_section(r: _Report, vehicle, quick: bool) -> None:
     t_cut = max((e.cutoff_time for e in vehicle.engines if e.gimballed), default=float(model.trajectory.times[-1]))
     times = np.linspace(10.0, min(t_cut, float(model.trajectory.times[-1])) - 2.0, 2 if quick else MARGIN_TIMES)
     times = np.unique(np.append(times, model.trajectory.time_of_max_q))
-    rows, rec = [], []
-    for t in times:
-        m = loop_margins(linearize(model, float(t)), law, channel="pitch").to_dict()
-        rec.append(m)
-        worst = min((md for md in m["modes"] if md["stabilisation"] == "gain" and md["gain_margin_db"] is not None),
-                    key=lambda md: md["gain_margin_db"], default=None)
-        rows.append([f"{t:.1f}", _fmt(m["rigid"]["gain_margin_db"], ".1f"), _fmt(m["rigid"]["phase_margin_deg"], ".1f"),
-                     _fmt(m["rigid"]["aero_gain_margin_db"], ".1f"),
-                     f"{worst['label']}: {worst['gain_margin_db']:.1f}" if worst else "n/a"])
-    r.h(2, "Attitude-loop margins (shipped attitude hold)")
-    r.p("Pitch loop of the `rigid-elastic-slosh` model broken at the actuator command, with the shipped rigid "
-        "attitude hold (`rocketflex/control.py`), from state space on frequency grids refined near the lightly damped "
-        "modes (`rocketflex margins`). Rigid gain and phase margins, the aerodynamic (low-frequency) gain margin, and "
-        "the smallest attenuation of the gain-stabilised flex/slosh modes.")
-    r.table(["t [s]", "rigid GM [dB]", "rigid PM [deg]", "aero GM [dB]", "least flex/slosh attenuation [dB]"], rows)
+    lms = [linearize(model, float(t)) for t in times]
+    classical = reference_design(model, lms)
+    designs = {"hold": lambda lm: loop_margins(lm, law, channel="pitch"),
+               "classical": lambda lm: classical.margins(lm, channel="pitch")}
+    rec = {k: [fn(lm).to_dict() for lm in lms] for k, fn in designs.items()}
+
+    def least(m):
+        worst = min((md for md in m["modes"] if md["stabilisation"] == "gain" and md["gain_margin_db"] is not None
+                     and not md["label"].startswith("slosh")), key=lambda md: md["gain_margin_db"], default=None)
+        return f"{worst['label']}: {worst['gain_margin_db']:.1f}" if worst else "n/a"
+
+    rows = []
+    for k, t in enumerate(times):
+        row = [f"{t:.1f}"]
+        for name in designs:
+            m = rec[name][k]
+            row += [_fmt(m["rigid"]["gain_margin_db"], ".1f"), _fmt(m["rigid"]["phase_margin_deg"], ".1f"),
+                    _fmt(m["rigid"]["aero_gain_margin_db"], ".1f"), least(m)]
+        rows.append(row)
+    r.h(2, "Attitude-loop margins")
+    r.p("Pitch loop of the `rigid-elastic-slosh` model broken at the actuator command, from state space on frequency "
+        "grids refined near the lightly damped modes (`rocketflex margins`), for two controllers: the shipped rigid "
+        "attitude hold (`rocketflex/control.py`: PD on the rigid attitude and rate, first-order roll-off) and the "
+        "classical reference design (`--design classical`, `docs/control-design.md`: blended gyros, lead for slosh "
+        "phase stabilisation, notch scheduled on the first bending mode, 5 Hz low-pass, 20 ms delay, 100 Hz "
+        "sampling). Rigid gain and phase margins, the aerodynamic (low-frequency) gain margin, and the smallest "
+        "attenuation of the gain-stabilised bending, torsion and booster modes (slosh modes are listed by "
+        "`rocketflex margins`).")
+    r.table(["t [s]", "hold GM [dB]", "hold PM [deg]", "hold aero GM [dB]", "hold least flex att. [dB]",
+             "classical GM [dB]", "classical PM [deg]", "classical aero GM [dB]", "classical least flex att. [dB]"],
+            rows)
     fig = Figure(figsize=(8.0, 4.0))
     ax_g, ax_p = fig.subplots(1, 2)
-    t = np.array([m["time"] for m in rec])
-    for key, label, ax in (("gain_margin_db", "rigid GM", ax_g), ("aero_gain_margin_db", "aero GM", ax_g),
-                           ("phase_margin_deg", "rigid PM", ax_p)):
-        y = [np.nan if m["rigid"][key] is None else m["rigid"][key] for m in rec]
-        ax.plot(t, y, "o-", lw=1.4, ms=4, label=label)
+    for name, ls, mk in (("hold", "-", "o"), ("classical", "--", "s")):
+        for key, label, ax, c in (("gain_margin_db", "rigid GM", ax_g, "C0"), ("aero_gain_margin_db", "aero GM", ax_g,
+                                                                                  "C1"),
+                                  ("phase_margin_deg", "rigid PM", ax_p, "C0")):
+            y = [np.nan if m["rigid"][key] is None else m["rigid"][key] for m in rec[name]]
+            ax.plot(times, y, marker=mk, ls=ls, color=c, lw=1.4, ms=4, label=f"{label}, {name}")
     ax_g.set_ylabel("gain margin [dB]")
     ax_p.set_ylabel("phase margin [deg]")
     for ax in (ax_g, ax_p):
-        ax.set_xlabel("time of flight [s]")
+        ax.axvline(model.trajectory.time_of_max_q, color="0.5", lw=0.8, ls=":")
+        ax.set_xlabel("time of flight [s] (dotted: max q)")
         ax.grid(True, lw=0.4, alpha=0.6)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(r.out / "margins.png", dpi=100)
-    r.figure(r.out / "margins.png", "Rigid-body margins of the pitch loop against time of flight.")
-    r.numbers["margins"] = rec
+    r.figure(r.out / "margins.png", "Rigid-body margins of the pitch loop against time of flight, both controllers.")
+    r.numbers["margins"] = rec["hold"]
+    r.numbers["margins_classical"] = rec["classical"]
 
 
 # ------------------------------------------------------------------------------------------------ rendering
