@@ -215,6 +215,12 @@ def _flight_section(r: _Report, vehicle, quick: bool, workers: int) -> None:
               _fmt(row["first_slosh_hz"], ".3f")] for row in s["variants"]])
     r.figure(r.out / "variants" / "variants_alpha_bending.png", "Total angle of attack and bending deflection.")
     r.numbers["variants"] = s["variants"]
+    if quick:
+        names = [n for n in FLIGHT_STUDIES if n in STUDIES]
+        r.p("Quick mode leaves out the flight studies that compare the variants in detail (" +
+            ", ".join(f"`{n}`" for n in names) + "); the full report has them, or run one with "
+            "`rocketflex study NAME --quick`.")
+        return
     for name in FLIGHT_STUDIES:
         if name not in STUDIES:
             continue
