@@ -2,14 +2,14 @@
 and the per-sample cost against one linearisation.
 
 Prints:
-1. samples per second on 1 worker (in-process) and on 2 spawned worker processes (single-threaded BLAS), after a
-   warm-up that builds each worker's models, and their ratio (ideal 2 on two idle cores);
+1. samples per second in this process, on 1 and on 2 spawned worker processes (single-threaded BLAS), each after a
+   warm-up that builds every worker's models, and the 2-to-1 process ratio (ideal 2 on two idle cores);
 2. in this process, the mean cost of one sample split into trim, linearisation (exact Jacobian blocks at the
    dispersed data and numeric elimination), loop margins, closed-loop eigenvalues and the flutter search, against
    one plain linearisation (``rocketflex.analysis.linearize.linearize`` at the nominal trimmed point, its
    Jacobian Function already built).
 
-Usage: python bench/monte_carlo.py [--samples 8] [--flutter-speeds 8] [--vehicle default]
+Usage: python bench/monte_carlo.py [--samples 6] [--flutter-speeds 8] [--vehicle default]
 """
 
 from __future__ import annotations
@@ -33,9 +33,9 @@ from rocketflex.parallel import executor, map_ordered
 from rocketflex.vehicle.io import load_vehicle
 
 
-def _throughput(setup: Setup, samples, workers: int) -> float:
+def _throughput(setup: Setup, samples, workers: int, processes: bool) -> float:
     jobs = [(setup, i, s) for i, s in enumerate(samples)]
-    with executor(workers) as ex:
+    with executor(workers, processes=processes) as ex:
         map_ordered(evaluate_sample, jobs[:workers], ex)          # warm-up: every worker builds its models
         t0 = time.perf_counter()
         map_ordered(evaluate_sample, jobs, ex)
@@ -44,7 +44,7 @@ def _throughput(setup: Setup, samples, workers: int) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--samples", type=int, default=8)
+    ap.add_argument("--samples", type=int, default=6)
     ap.add_argument("--flutter-speeds", type=int, default=8)
     ap.add_argument("--vehicle", default="default")
     args = ap.parse_args()
@@ -52,11 +52,14 @@ def main() -> None:
     setup = Setup(vehicle, flutter_speeds=args.flutter_speeds)
     samples = draw_samples(Dispersion(), args.samples, 1)
 
-    rate = {w: _throughput(setup, samples, w) for w in (1, 2)}
+    configs = {"in this process (BLAS threads as loaded)": (1, False), "1 worker process": (1, True),
+               "2 worker processes": (2, True)}
+    rate = {k: _throughput(setup, samples, w, pr_) for k, (w, pr_) in configs.items()}
     print(f"{vehicle.name}: {args.samples} samples (margins + flutter search on {args.flutter_speeds} speeds each)")
-    for w, r in rate.items():
-        print(f"  {w} worker{'s' if w > 1 else ' '}: {r:.3f} samples/s ({1 / r:.2f} s per sample)")
-    print(f"  throughput ratio 2 workers / 1 worker = {rate[2] / rate[1]:.2f}")
+    for k, r in rate.items():
+        print(f"  {k:<42}: {r:.3f} samples/s ({1 / r:.2f} s per sample)")
+    print(f"  throughput ratio 2 worker processes / 1 worker process = "
+          f"{rate['2 worker processes'] / rate['1 worker process']:.2f} (ideal 2 on two idle cores)")
 
     from rocketflex.analysis.linearize import linearize, operating_point
     from rocketflex.analysis.stability import closed_loop, eigenmodes

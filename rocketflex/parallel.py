@@ -86,11 +86,13 @@ def _dask_client(scheduler: str, timeout: float):
 
 
 @contextlib.contextmanager
-def executor(workers: int | None = None, scheduler: str | None = None, *, timeout: float = 10.0
-             ) -> Iterator[Executor]:
+def executor(workers: int | None = None, scheduler: str | None = None, *, processes: bool | None = None,
+             timeout: float = 10.0) -> Iterator[Executor]:
     """An executor for :func:`map_ordered` (see the module docstring); shut down when the block ends.
 
     ``workers``: None or 1 -> in-process; N > 1 -> N local processes (spawn context, single-threaded BLAS).
+    ``processes``: True gives a process pool even for one worker (a single-threaded-BLAS reference), False
+    forbids more than one worker.
     ``scheduler``: address of a running Dask scheduler (``tcp://host:port``); ``workers`` is then ignored (the
     cluster has its own). ``timeout`` [s]: how long to wait for the scheduler.
     """
@@ -103,7 +105,9 @@ def executor(workers: int | None = None, scheduler: str | None = None, *, timeou
         finally:
             client.close()
         return
-    if workers is None or workers == 1:
+    if processes is False and workers not in (None, 1):
+        raise VehicleError("workers", workers, "1 (in-process execution was asked for)")
+    if (workers is None or workers == 1) and not processes:
         ex = SerialExecutor()
         try:
             yield ex
@@ -112,6 +116,7 @@ def executor(workers: int | None = None, scheduler: str | None = None, *, timeou
         return
     if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
         raise VehicleError("workers", workers, "a positive integer number of worker processes")
+    workers = 1 if workers is None else workers
     ctx = multiprocessing.get_context("spawn")
     with _single_thread_environment():
         pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_single_thread_worker)
