@@ -36,6 +36,9 @@ STUDIES = {
     "control_design": ("studies/control_design/study.py",
                        "classical attitude design: margins against time, Nichols/Bode at max q, LQR, nonlinear gust "
                        "check"),
+    "monte_carlo": ("studies/monte_carlo/study.py",
+                    "Monte Carlo dispersions at max q: histograms of loop margins and closed-loop elastic damping, "
+                    "sample table"),
     "optimal_manoeuvre": ("studies/optimal_manoeuvre/study.py",
                           "optimal gimbal program for a pitch manoeuvre: peak slosh and bending moment against "
                           "manoeuvre time"),
