@@ -52,7 +52,6 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
-import casadi as ca
 import numpy as np
 
 from rocketflex.errors import AnalysisError, VehicleError
@@ -282,80 +281,20 @@ class _Blend:
         return [(1 - self._c) * z + self._c * o for z, o in zip(b0, b1, strict=True)]
 
 
-class _Trim:
-    """The trim of :func:`rocketflex.analysis.linearize.operating_point` (same unknowns, equations and checks:
-    gimbal commands and static modal and slosh deflections that zero the angular, modal and slosh accelerations,
-    translational accelerations free) from the nominal reference state at the setup's time, with the data p and
-    the aero scale c as parameters of one Newton rootfinder built once per process (operating_point builds its
-    symbolic system at every call, as long as the rest of a sample's evaluation)."""
+def _trim_solver(pr: _Prepared):
+    """:class:`rocketflex.analysis.linearize.TrimSolver` (the trim of ``operating_point``) from the nominal reference
+    state at the setup's time, with the data p and the aero scale c as parameters, built once per process
+    (``operating_point`` builds its symbolic system at every call, as long as the rest of a sample's evaluation)."""
+    from rocketflex.analysis.linearize import TrimSolver, reference_state
 
-    def __init__(self, pr: _Prepared, tol: float = 1e-10):
-        from rocketflex.analysis.linearize import reference_state
-        from rocketflex.eom.model import _mixing
-
-        m, t = pr.model, pr.time
-        L = m.layout
-        n, ns = L.n_modes, L.n_slosh
-        gimballed = [e for e in m.vehicle.engines if e.gimballed]
-        mix = _mixing(m.vehicle)
-        channels = [c for c in range(3) if gimballed and (c < 2 or any(e.radial_offset > 0 for e in gimballed))]
-        axis_of = {0: 2, 1: 1, 2: 0}
-        free_axes = sorted(axis_of[c] for c in range(3) if c not in channels)
-        n_cmd = len(channels)
-        n_z = n_cmd + n + ns + 3 + len(free_axes)
-        self.x0 = reference_state(m, t)
-        self.u0 = np.zeros(m.n_u)
-        z = ca.SX.sym("z", n_z)
-        p = ca.SX.sym("p", m.packer.size)
-        c = ca.SX.sym("c")
-        x = ca.SX(ca.DM(self.x0))
-        a = ca.SX.zeros(m.n_a)
-        u = ca.SX(ca.DM(self.u0))
-        cmd = ca.SX.zeros(3)
-        for j, ch in enumerate(channels):
-            cmd[ch] = z[j]
-        u[0:3] = cmd
-        for k, e in enumerate(gimballed):
-            d = ca.mtimes(ca.DM(mix[e.name]), cmd)
-            x[L.sl_delta.start + 2 * k] = d[0]
-            x[L.sl_delta.start + 2 * k + 1] = d[1]
-        i = n_cmd
-        x[L.sl_eta] = z[i:i + n]
-        x[L.sl_slosh] = z[i + n:i + n + ns]
-        i += n + ns
-        a[0:3] = z[i:i + 3]
-        for j, ax in enumerate(free_axes):
-            a[3 + ax] = z[i + 3 + j]
-        r = m.functions["residual_p"](t, x, a, u, p)
-        if pr.model0 is not None:
-            r = (1 - c) * pr.model0.functions["residual_p"](t, x, a, u, p) + c * r
-        rows = r[0:6 + n + ns]
-        self.g = ca.Function("trim_g", [z, p, c], [rows])
-        mass_scale = max(1.0, float(m.packer.unpack(pr.p_nominal)["m"][0, 0]))
-        self.solver = ca.rootfinder("trim", "newton", self.g,
-                                    {"abstol": tol * mass_scale, "max_iter": 50, "error_on_fail": False})
-        self.xs = ca.Function("xs", [z], [x])
-        self.us = ca.Function("us", [z], [u])
-        self.n_z, self.i_acc, self.t = n_z, n_cmd + n + ns, t
-        self.limit = min((np.radians(e.actuator.angle_limit_deg) for e in gimballed), default=None)
-        self.sl_delta = L.sl_delta
-
-    def __call__(self, blend: _Blend) -> tuple[np.ndarray, np.ndarray]:
-        p, c, t = blend._p, blend._c, self.t
-        z0 = np.zeros(self.n_z)
-        z0[self.i_acc:self.i_acc + 3] = blend.accelerations(t, self.x0, self.u0)[0:3]
-        sol = np.array(self.solver(z0, p, c)).ravel()
-        res = np.array(self.g(sol, p, c)).ravel()
-        scale = float(np.max(np.abs(np.array(self.g(np.zeros(self.n_z), p, c)).ravel()))) or 1.0
-        if not self.solver.stats()["success"] and np.max(np.abs(res)) > 1e-8 * scale:
-            raise AnalysisError(f"trim failed at t = {t:g} s: residual {np.max(np.abs(res)):.3g} after Newton; "
-                                "the dispersed vehicle may lack control authority")
-        xs, us = np.array(self.xs(sol)).ravel(), np.array(self.us(sol)).ravel()
-        if self.limit is not None and np.max(np.abs(xs[self.sl_delta])) > self.limit:
-            raise AnalysisError(f"trim failed at t = {t:g} s: gimbal angle "
-                                f"{np.degrees(np.max(np.abs(xs[self.sl_delta]))):.2f} deg exceeds the limit "
-                                f"{np.degrees(self.limit):.2f} deg")
-        return xs, us
+    m, t = pr.model, pr.time
+    residual = None
+    if pr.model0 is not None:
+        def residual(t_, x, a, u, p, e):
+            return (1 - e[0]) * pr.model0.functions["residual_p"](t_, x, a, u, p) \
+                + e[0] * m.functions["residual_p"](t_, x, a, u, p)
+    return TrimSolver(m, t, reference_state(m, t), np.zeros(m.n_u), pr.p_nominal, residual=residual,
+                      n_extra=1 if pr.model0 is not None else 0, what="the dispersed vehicle")
 
 
 def dispersed_linear_model(setup: Setup, sample: dict[str, float], *, trim: bool = True):
@@ -373,8 +312,9 @@ def dispersed_linear_model(setup: Setup, sample: dict[str, float], *, trim: bool
     blend = _Blend(pr, c, p)
     if trim:
         if pr.trim is None:
-            pr.trim = _Trim(pr)
-        x, u = pr.trim(blend)
+            pr.trim = _trim_solver(pr)
+        x, u = pr.trim(p, [c] if pr.model0 is not None else [],
+                       accel_guess=blend.accelerations(t, pr.trim.x0, pr.trim.u0))
     else:
         x, u = reference_state(m, t), np.zeros(m.n_u)
     a = blend.accelerations(t, x, u)

@@ -80,61 +80,88 @@ def operating_point(model: CoupledModel, time: float | None = None, *, speed: fl
     return OperatingPoint(time, x, a, u, p, cond, trim)
 
 
+class TrimSolver:
+    """Newton trim at a frozen time: the gimbal commands and the static modal and slosh deflections that zero the
+    angular, modal and slosh accelerations, the translational accelerations (and the angular ones of channels
+    without authority) left free, from the state ``x0`` and inputs ``u0``.
+
+    The vehicle data p (and ``n_extra`` further parameters of a custom ``residual(t, x, a, u, p, e)``, e.g. an
+    aerodynamic blend factor) are parameters of one rootfinder, so one solver serves many data vectors
+    (:mod:`rocketflex.dispersion`); ``p_scale`` (a data vector) sets the absolute tolerance from the structure's
+    mass (the residual rows are forces and moments).
+    """
+
+    def __init__(self, model: CoupledModel, time: float, x0: np.ndarray, u0: np.ndarray, p_scale: np.ndarray, *,
+                 residual=None, n_extra: int = 0, tol: float = 1e-10, what: str = "the vehicle"):
+        L = model.layout
+        n, ns = L.n_modes, L.n_slosh
+        self.model, self.time, self.x0, self.u0, self.what = model, float(time), x0, u0, what
+        gimballed = [e for e in model.vehicle.engines if e.gimballed]
+        mix = _mixing(model.vehicle)
+        # channels with authority: pitch and yaw with any gimballed engine, roll only with off-axis ones; the
+        # angular accelerations of the others are left free, like the translational ones
+        channels = [c for c in range(3) if gimballed and (c < 2 or any(e.radial_offset > 0 for e in gimballed))]
+        free_rot = [c for c in range(3) if c not in channels]
+        # command channel c balances the moment about body axis: pitch -> z (row 5), yaw -> y (4), roll -> x (3)
+        axis_of = {0: 2, 1: 1, 2: 0}
+        free_axes = sorted(axis_of[c] for c in free_rot)
+        n_cmd = len(channels)
+        self.n_z = n_cmd + n + ns + 3 + len(free_axes)
+        self.i_acc = n_cmd + n + ns
+        z = ca.SX.sym("z", self.n_z)
+        p = ca.SX.sym("p", model.packer.size)
+        e = ca.SX.sym("e", n_extra)
+        x = ca.SX(ca.DM(x0))
+        a = ca.SX.zeros(model.n_a)
+        u = ca.SX(ca.DM(u0))
+        cmd = ca.SX.zeros(3)
+        for j, c in enumerate(channels):
+            cmd[c] = z[j]
+        u[0:3] = cmd
+        for k, eng in enumerate(gimballed):
+            d = ca.mtimes(ca.DM(mix[eng.name]), cmd)
+            x[L.sl_delta.start + 2 * k] = d[0]
+            x[L.sl_delta.start + 2 * k + 1] = d[1]
+        i = n_cmd
+        x[L.sl_eta] = z[i:i + n]
+        x[L.sl_slosh] = z[i + n:i + n + ns]
+        i += n + ns
+        a[0:3] = z[i:i + 3]
+        for j, ax in enumerate(free_axes):
+            a[3 + ax] = z[i + 3 + j]
+        r = model.functions["residual_p"](time, x, a, u, p) if residual is None else residual(time, x, a, u, p, e)
+        self.g = ca.Function("trim_g", [z, p, e], [r[0:6 + n + ns]])
+        mass_scale = max(1.0, float(model.packer.unpack(np.asarray(p_scale))["m"][0, 0]))
+        self.solver = ca.rootfinder("trim", "newton", self.g,
+                                    {"abstol": tol * mass_scale, "max_iter": 50, "error_on_fail": False})
+        self.xs = ca.Function("xs", [z], [x])
+        self.us = ca.Function("us", [z], [u])
+        self.limit = min((np.radians(eng.actuator.angle_limit_deg) for eng in gimballed), default=None)
+
+    def __call__(self, p: np.ndarray, extra=(), accel_guess: np.ndarray | None = None):
+        """Trimmed ``(x, u)`` at data p (and extra parameters); ``accel_guess`` starts the free accelerations."""
+        t, L = self.time, self.model.layout
+        e = np.asarray(extra, dtype=float).ravel()
+        z0 = np.zeros(self.n_z)
+        if accel_guess is not None:
+            z0[self.i_acc:self.i_acc + 3] = np.asarray(accel_guess)[0:3]
+        sol = np.array(self.solver(z0, p, e)).ravel()
+        res = np.array(self.g(sol, p, e)).ravel()
+        scale = float(np.max(np.abs(np.array(self.g(np.zeros(self.n_z), p, e)).ravel()))) or 1.0
+        if not self.solver.stats()["success"] and np.max(np.abs(res)) > 1e-8 * scale:
+            raise AnalysisError(f"trim failed at t = {t:g} s: residual {np.max(np.abs(res)):.3g} after Newton "
+                                f"({self.solver.stats().get('return_status', '')}); {self.what} may lack control "
+                                "authority")
+        xs, us = np.array(self.xs(sol)).ravel(), np.array(self.us(sol)).ravel()
+        if self.limit is not None and np.max(np.abs(xs[L.sl_delta])) > self.limit:
+            worst = np.degrees(np.max(np.abs(xs[L.sl_delta])))
+            raise AnalysisError(f"trim failed at t = {t:g} s: gimbal angle {worst:.2f} deg exceeds the limit "
+                                f"{np.degrees(self.limit):.2f} deg")
+        return xs, us
+
+
 def _trim(model: CoupledModel, time: float, x0: np.ndarray, u0: np.ndarray, p: np.ndarray, tol: float):
-    L = model.layout
-    n, ns = L.n_modes, L.n_slosh
-    gimballed = [e for e in model.vehicle.engines if e.gimballed]
-    mix = _mixing(model.vehicle)
-    # channels with authority: pitch and yaw with any gimballed engine, roll only with off-axis ones; the
-    # angular accelerations of the others are left free, like the translational ones
-    channels = [c for c in range(3) if gimballed and (c < 2 or any(e.radial_offset > 0 for e in gimballed))]
-    free_rot = [c for c in range(3) if c not in channels]
-    # command channel c balances the moment about body axis: pitch -> z (row 5), yaw -> y (4), roll -> x (3)
-    axis_of = {0: 2, 1: 1, 2: 0}
-    free_axes = sorted(axis_of[c] for c in free_rot)
-    n_cmd = len(channels)
-    n_z = n_cmd + n + ns + 3 + len(free_axes)
-    z = ca.SX.sym("z", n_z)
-    x = ca.SX(ca.DM(x0))
-    a = ca.SX.zeros(model.n_a)
-    u = ca.SX(ca.DM(u0))
-    cmd = ca.SX.zeros(3)
-    for j, c in enumerate(channels):
-        cmd[c] = z[j]
-    u[0:3] = cmd
-    for k, e in enumerate(gimballed):
-        d = ca.mtimes(ca.DM(mix[e.name]), cmd)
-        x[L.sl_delta.start + 2 * k] = d[0]
-        x[L.sl_delta.start + 2 * k + 1] = d[1]
-    i = n_cmd
-    x[L.sl_eta] = z[i:i + n]
-    x[L.sl_slosh] = z[i + n:i + n + ns]
-    i += n + ns
-    a[0:3] = z[i:i + 3]
-    for j, ax in enumerate(free_axes):
-        a[3 + ax] = z[i + 3 + j]
-    r = model.functions["residual_p"](time, x, a, u, ca.DM(p))
-    rows = r[0:6 + n + ns]
-    g = ca.Function("trim_g", [z], [rows])
-    # residual rows are forces and moments: tolerance relative to the structure's mass (the first datum of p)
-    mass_scale = max(1.0, float(model.packer.unpack(p)["m"][0, 0]))
-    solver = ca.rootfinder("trim", "newton", g, {"abstol": tol * mass_scale, "max_iter": 50, "error_on_fail": False})
-    z0 = np.zeros(n_z)
-    a_guess = model.accelerations(time, x0, u0)
-    z0[n_cmd + n + ns:n_cmd + n + ns + 3] = a_guess[0:3]
-    sol = np.array(solver(z0)).ravel()
-    res = np.array(g(sol)).ravel()
-    scale = float(np.max(np.abs(np.array(g(np.zeros(n_z))).ravel()))) or 1.0
-    if not solver.stats()["success"] and np.max(np.abs(res)) > 1e-8 * scale:
-        raise AnalysisError(f"trim failed at t = {time:g} s: residual {np.max(np.abs(res)):.3g} after Newton "
-                            f"({solver.stats().get('return_status', '')}); the vehicle may lack control authority")
-    xs = np.array(ca.Function("xs", [z], [x])(sol)).ravel()
-    us = np.array(ca.Function("us", [z], [u])(sol)).ravel()
-    lim = [np.radians(e.actuator.angle_limit_deg) for e in gimballed]
-    if gimballed and np.max(np.abs(xs[L.sl_delta])) > min(lim):
-        worst = np.degrees(np.max(np.abs(xs[L.sl_delta])))
-        raise AnalysisError(f"trim failed at t = {time:g} s: gimbal angle {worst:.2f} deg exceeds the limit "
-                            f"{np.degrees(min(lim)):.2f} deg")
+    xs, us = TrimSolver(model, time, x0, u0, p, tol=tol)(p, accel_guess=model.accelerations(time, x0, u0))
     return xs, model.accelerations(time, xs, us), us
 
 
