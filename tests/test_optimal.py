@@ -101,6 +101,12 @@ def test_replay_through_simulate_matches_the_optimiser(coupled):
     assert abs(2 * np.arctan2(q[3], q[0]) - np.radians(3.0)) < 1e-3 * np.radians(3.0)
 
 
+@pytest.fixture(scope="module")
+def rigid_light():
+    """The rigid model with a light engine (the double integrator's vehicle), shared by the failure tests."""
+    return build_model(flexible_slosh_vehicle(light_engine=True), "rigid", times=[0.0, 10.0])
+
+
 def _rigid_minimum_energy(actuator_hz: float):
     v = flexible_slosh_vehicle(light_engine=True)
     e = v.engines[0]
@@ -144,8 +150,8 @@ def test_rigid_minimum_energy_matches_double_integrator_closed_form():
     assert errors[40.0] < errors[10.0] / 2          # first order in the lag: 4x faster actuator, ~3-4x closer
 
 
-def test_impossible_manoeuvre_reports_failure_without_traceback():
-    model = build_model(flexible_slosh_vehicle(light_engine=True), "rigid", times=[0.0, 10.0])
+def test_impossible_manoeuvre_reports_failure_without_traceback(rigid_light):
+    model = rigid_light
     sol = pitch_manoeuvre(model, np.radians(20.0), 1.0, t0=0.0, x0=model.initial_state(0.0), n_intervals=10,
                           max_iter=150)
     print(f"\n{sol.message()}")
@@ -159,8 +165,8 @@ def test_impossible_manoeuvre_reports_failure_without_traceback():
     assert "\n" not in str(err.value) and sol.return_status in str(err.value)
 
 
-def test_bad_requests_are_one_line_errors():
-    model = build_model(flexible_slosh_vehicle(light_engine=True), "rigid", times=[0.0, 10.0])
+def test_bad_requests_are_one_line_errors(rigid_light):
+    model = rigid_light
     for kwargs in ({"duration": -1.0}, {"n_intervals": 1}, {"duration": float("nan")}):
         args = {"delta_theta": 0.01, "duration": 1.0, **kwargs}
         with pytest.raises(VehicleError):

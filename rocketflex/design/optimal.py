@@ -140,7 +140,7 @@ def pitch_manoeuvre(model: CoupledModel, delta_theta: float, duration: float, *,
                     slosh_weight: float = 1.0, moment_weight: float = 1.0, rate_weight: float = 1.0,
                     command_weight: float = 0.0, slosh_scale: float = 0.05, moment_scale: float | None = None,
                     free_end_commands: bool = False, warm_start: ManoeuvreSolution | None = None,
-                    max_iter: int = 500, tol: float = 1e-6,
+                    max_iter: int = 500, tol: float = 1e-6, expand: bool = True,
                     raise_on_failure: bool = False, ipopt_options: dict | None = None) -> ManoeuvreSolution:
     """Optimal ``delta_cmd.pitch`` program for a pitch manoeuvre (see the module docstring for the problem).
 
@@ -160,6 +160,11 @@ def pitch_manoeuvre(model: CoupledModel, delta_theta: float, duration: float, *,
     warm_start : a previous solution (same N and d) whose trajectory, command and multipliers start IPOPT.
     raise_on_failure : raise a one-line :class:`~rocketflex.errors.RocketflexError` instead of returning a
         solution with ``success = False``.
+    expand : expand the NLP to SX before IPOPT (default). False keeps the MX graph of the mapped SX Functions:
+        less construction with the exact Hessian (default vehicle, N = 4, d = 3: 5 s instead of 12 s) but slower
+        evaluations (8x); worth it only for very large grids with an exact Hessian.
+    ipopt_options : IPOPT options, over the defaults (METIS ordering for MUMPS, tol, print level); for large
+        models ``{"hessian_approximation": "limited-memory"}`` (docs/optimal-control.md, "Cost").
     """
     _check_inputs(model, delta_theta, duration, n_intervals, degree)
     L = model.layout
@@ -328,9 +333,12 @@ def pitch_manoeuvre(model: CoupledModel, delta_theta: float, duration: float, *,
         opti.set_initial(Za, (ag - a_ref) / sa[:, None])
         opti.set_initial(zu_free, ((ug if free_end_commands else ug[1:-1]) - u0[0]) / c_ref)
         warm = {}
+    # METIS ordering for MUMPS: with its default (automatic) choice the KKT factorisations of these banded
+    # collocation systems were inaccurate and slow (4x the iterations on the test model, minutes per iteration
+    # on the default vehicle)
     opts = {"print_level": 0, "max_iter": int(max_iter), "tol": tol, "constr_viol_tol": 1e-8,
-            "sb": "yes", **warm, **(ipopt_options or {})}
-    opti.solver("ipopt", {"print_time": False, "error_on_fail": False, "expand": True}, opts)
+            "mumps_pivot_order": 5, "sb": "yes", **warm, **(ipopt_options or {})}
+    opti.solver("ipopt", {"print_time": False, "error_on_fail": False, "expand": bool(expand)}, opts)
     t_start = time.perf_counter()
     try:
         sol = opti.solve_limited()

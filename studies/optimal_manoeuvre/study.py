@@ -10,7 +10,8 @@ nodes.
 quick: a planar reduced model, the built-in ``rigid-with-engine`` made flexible (EI 1e8 N m^2, first pitch bending
 mode 1.5 Hz) with a 60 %-full sloshing tank and a 10 Hz actuator (the vehicle argument is not used). full: the
 given vehicle (default: the built-in one) at max q from the trimmed state, rigid-elastic-slosh with the first
-pitch-plane bending mode and one slosh mode per tank (slow: minutes per solve).
+pitch-plane bending mode and one slosh mode per tank (no reduction: 71 states, 35 accelerations), T = 6, 4, 3 s
+on N = 32 intervals of Radau degree 3 with a limited-memory Hessian (0.5-1.5 min per solve, ~3 min in all).
 """
 
 from __future__ import annotations
@@ -29,6 +30,14 @@ from rocketflex.vehicle.io import load_vehicle
 
 DTHETA_DEG = 3.0
 PLANAR = {"bend_y": 1, "bend_z": 0, "torsion": 0, "axial": 0, "booster": 0}
+FULL_DURATIONS = (6.0, 4.0, 3.0)
+# N = 32: h = 0.19 s at T = 6 s (at N = 16 the open-loop replay drifted by up to 52 % of an excursion: the
+# vehicle is aerodynamically unstable at max q, 0.65 1/s, and the 2.8 Hz bending rate was not resolved)
+FULL_INTERVALS, FULL_DEGREE = 32, 3
+# the exact Hessian of the 71-state model costs a minute of SX construction and tens of seconds per KKT
+# factorisation; with L-BFGS and a larger MUMPS pivot tolerance (default 1e-6: Error_In_Step_Computation at
+# N = 16) each solve takes 10-40 iterations (docs/optimal-control.md, "Cost")
+FULL_IPOPT = {"hessian_approximation": "limited-memory", "mumps_pivtol": 1e-4}
 
 
 def reduced_vehicle():
@@ -46,13 +55,15 @@ def run(vehicle, out, quick: bool = False) -> dict:
     if quick:
         model = build_model(reduced_vehicle(), "rigid-elastic-slosh", n_modes=PLANAR, times=[0.0, 10.0])
         t0, x0, durations, n_int = 0.0, model.initial_state(0.0), (4.0, 3.0, 2.0), 12
+        solver = {}
         label = "reduced planar model (rigid-with-engine, flexible, sloshing tank), vacuum"
     else:
         model = build_model(vehicle, "rigid-elastic-slosh", n_modes=PLANAR)
-        t0, x0, durations, n_int = float(model.trajectory.time_of_max_q), None, (6.0, 5.0, 4.0, 3.0), 16
+        t0, x0, durations, n_int = float(model.trajectory.time_of_max_q), None, FULL_DURATIONS, FULL_INTERVALS
+        solver = {"degree": FULL_DEGREE, "ipopt_options": FULL_IPOPT}
         label = f"{vehicle.name} at max q (t = {t0:.1f} s), trimmed start"
     start = time.perf_counter()
-    sols = duration_sweep(model, np.radians(DTHETA_DEG), durations, t0=t0, x0=x0, n_intervals=n_int)
+    sols = duration_sweep(model, np.radians(DTHETA_DEG), durations, t0=t0, x0=x0, n_intervals=n_int, **solver)
     cases = []
     for sol in sols:
         rep = sol.replay(model)
@@ -66,7 +77,9 @@ def run(vehicle, out, quick: bool = False) -> dict:
                       "replay_error_max_rel": float(err[other].max()) if rep.ok else None,
                       "replay_error_gimbal_rate_rel": float(err[gim].max()) if rep.ok and gim else None})
     summary = {"model": label, "variant": model.variant, "delta_theta_deg": DTHETA_DEG, "durations_s": list(durations),
-               "n_intervals": n_int, "wall_time_s": time.perf_counter() - start, "cases": cases,
+               "n_intervals": n_int, "degree": solver.get("degree", 5),
+               "ipopt_options": solver.get("ipopt_options", {}), "wall_time_s": time.perf_counter() - start,
+               "cases": cases,
                "all_converged": all(c["success"] for c in cases)}
     ok = [c for c in cases if c["success"]]
     if len(ok) >= 2:
