@@ -73,7 +73,10 @@ def run(vehicle, out, quick: bool = False) -> dict:
         names = np.array(sol.state_names)[keep]
         gim = [i for i, n in enumerate(names) if n.startswith("delta_dot.")]
         other = [i for i in range(len(names)) if i not in gim]
+        alpha = np.degrees(rep.signal("alpha") - rep.signal("alpha")[0]) if rep.ok else np.array([np.nan])
         cases.append({**sol.summary(), "replay_status": rep.status,
+                      "alpha_increment_end_deg": float(alpha[-1]),
+                      "alpha_increment_max_deg": float(np.max(np.abs(alpha))),
                       "replay_error_max_rel": float(err[other].max()) if rep.ok else None,
                       "replay_error_gimbal_rate_rel": float(err[gim].max()) if rep.ok and gim else None})
     summary = {"model": label, "variant": model.variant, "delta_theta_deg": DTHETA_DEG, "durations_s": list(durations),
@@ -136,8 +139,10 @@ def _figures(out: Path, sols, label: str) -> None:
     ax2.plot(T, [s.peaks["max_bending_moment_increment_nm"] / 1000 for s in ok], "s--", color="tab:red",
              label="peak bending moment")
     ax2.set_ylabel("peak bending-moment increment [kN m]", color="tab:red")
+    ax.set_ylim(bottom=0.0)                     # from zero: the dependence on T at its true size
+    ax2.set_ylim(bottom=0.0)
     ax.grid(True, lw=0.4, alpha=0.6)
     ax.set_title(f"trade: {DTHETA_DEG:g} deg manoeuvre, peak loads against time", fontsize=9)
-    fig.legend(loc="upper right", bbox_to_anchor=(0.86, 0.86), fontsize=8)
+    fig.legend(loc="lower center", bbox_to_anchor=(0.5, 0.16), fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "trade.png", dpi=110)
