@@ -11,7 +11,7 @@ quick: a planar reduced model, the built-in ``rigid-with-engine`` made flexible 
 mode 1.5 Hz) with a 60 %-full sloshing tank and a 10 Hz actuator (the vehicle argument is not used). full: the
 given vehicle (default: the built-in one) at max q from the trimmed state, rigid-elastic-slosh with the first
 pitch-plane bending mode and one slosh mode per tank (no reduction: 71 states, 35 accelerations), T = 6, 4, 3 s
-on N = 32 intervals of Radau degree 3 with a limited-memory Hessian (0.5-1.5 min per solve, ~3 min in all).
+on N = 32 intervals of Radau degree 3 with a limited-memory Hessian (0.5-1.5 min per solve, 2.5-3 min in all).
 """
 
 from __future__ import annotations
@@ -139,8 +139,8 @@ def _figures(out: Path, sols, label: str) -> None:
     ax2.plot(T, [s.peaks["max_bending_moment_increment_nm"] / 1000 for s in ok], "s--", color="tab:red",
              label="peak bending moment")
     ax2.set_ylabel("peak bending-moment increment [kN m]", color="tab:red")
-    ax.set_ylim(bottom=0.0)                     # from zero: the dependence on T at its true size
-    ax2.set_ylim(bottom=0.0)
+    ax.set_ylim(0.0, 1.15 * ax.get_ylim()[1])   # from zero: the dependence on T at its true size
+    ax2.set_ylim(0.0, 1.15 * ax2.get_ylim()[1])
     ax.grid(True, lw=0.4, alpha=0.6)
     ax.set_title(f"trade: {DTHETA_DEG:g} deg manoeuvre, peak loads against time", fontsize=9)
     fig.legend(loc="lower center", bbox_to_anchor=(0.5, 0.16), fontsize=8)
