@@ -38,7 +38,7 @@ def test_registry_and_cli(capsys):
 def test_unknown_study_is_a_one_line_error():
     from rocketflex.errors import RocketflexError
 
-    with pytest.raises(RocketflexError, match="one of variants"):
+    with pytest.raises(RocketflexError, match="one of .*variants"):
         run_study("nope")
 
 
