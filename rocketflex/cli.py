@@ -344,7 +344,7 @@ def cmd_report(args) -> int:
     log = None if args.json else (lambda line: print(line, flush=True))
     summary = build_report(v, out, source=args.vehicle, quick=args.quick, workers=args.workers, log=log)
     if args.json:
-        _dump(summary)
+        print((out / "report.json").read_text())
     else:
         print(f"wrote {out / 'report.md'} and {out / 'report.html'} ({summary['timings_s']['total']:.0f} s)")
     return 0
@@ -368,7 +368,8 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="rocketflex", description="Coupled rigid-elastic-slosh dynamics of liquid "
-                "rockets: vehicle data, modes, slosh, simulation, linearisation, stability.")
+                "rockets: vehicle data, modes, slosh, simulation, linearisation, stability, control margins, "
+                "studies and a report of the whole chain.")
     sub = p.add_subparsers(dest="command", required=True)
 
     def add(name, fn, help_, vehicle_required=False, json_=True, time_default=None):

@@ -56,6 +56,21 @@ class _Report:
             self.blocks.append(("img", Path(path).relative_to(self.out).as_posix(), caption))
 
 
+def _plain(obj):
+    """JSON-ready copy: numpy scalars to Python numbers, NaN and infinities to None (strict JSON)."""
+    if isinstance(obj, dict):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if np.isfinite(obj) else None
+    return obj
+
+
 def _fmt(v, spec: str = ".3g") -> str:
     if v is None:
         return "n/a"
@@ -491,5 +506,5 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
     (out / "report.html").write_text(to_html(r.blocks, f"rocketflex report: {vehicle.name}"))
     summary = {"vehicle": vehicle.name, "source": source, "quick": quick, "numbers": r.numbers,
                "timings_s": r.timings}
-    (out / "report.json").write_text(json.dumps(summary, indent=2, default=float))
+    (out / "report.json").write_text(json.dumps(_plain(summary), indent=2, allow_nan=False))
     return summary

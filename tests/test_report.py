@@ -34,7 +34,10 @@ def test_report_sections_figures_and_numbers(report):
     for img in images:
         assert (report / img).stat().st_size > 10_000, img
         assert f'src="{img}"' in page
-    numbers = json.loads((report / "report.json").read_text())["numbers"]
+    def no_nan(const):
+        raise AssertionError(f"report.json is not strict JSON: {const}")
+
+    numbers = json.loads((report / "report.json").read_text(), parse_constant=no_nan)["numbers"]
     assert numbers["vehicle"]["lift_off_mass_kg"] == pytest.approx(418_380, rel=1e-3)
     assert numbers["vehicle"]["time_of_max_q_s"] == pytest.approx(63.5, abs=0.5)
     assert numbers["modes"]["lift-off"]["bend_y.1"] == pytest.approx(2.28, abs=0.01)
