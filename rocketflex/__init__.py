@@ -9,36 +9,40 @@ The pipeline's verbs and nouns (``import rocketflex as rf``)::
     rf.nominal_trajectory(vehicle)                  # point-mass nominal ascent
     model = rf.build_model(vehicle, variant)        # CoupledModel: CasADi equations of motion
     rf.simulate(model, t_final, feedback=rf.attitude_hold(model))
+    lm = rf.linearize(model, t)                     # exact LinearModel at a trimmed operating_point
+    rf.sweep(model, "speed", speeds, time=t)        # tracked eigenvalues, flutter/divergence boundaries
+    rf.loop_margins(lm, rf.attitude_hold(model))    # attitude-loop margins with flex and slosh
+    rf.classical_design(model, ...), rf.lqr_design(lm, Q, R), rf.pitch_manoeuvre(model, dtheta, T)
+    rf.monte_carlo(vehicle, n, seed=..., executor=...)   # dispersions on any concurrent.futures Executor
+    rf.run_study(name, vehicle, out), rf.build_report(vehicle, out)
 """
+
+from importlib import import_module
 
 from rocketflex.errors import AnalysisError, RocketflexError, VehicleError
 from rocketflex.vehicle.io import load_vehicle, save_vehicle
 from rocketflex.vehicle.mass import MassModel
 from rocketflex.vehicle.schema import Vehicle
 
-__all__ = [
-    "AnalysisError", "RocketflexError", "VehicleError", "Vehicle", "load_vehicle", "save_vehicle", "MassModel",
-    "modes_at", "modal_slices", "tank_states", "nominal_trajectory", "build_model", "simulate", "attitude_hold",
-]
+#: lazily imported names (``import rocketflex`` stays fast): name -> module
+_LAZY = {
+    "modes_at": "rocketflex.structure.build", "modal_slices": "rocketflex.structure.build",
+    "tank_states": "rocketflex.propellant", "nominal_trajectory": "rocketflex.trajectory",
+    "build_model": "rocketflex.eom.model", "simulate": "rocketflex.analysis.simulate",
+    "attitude_hold": "rocketflex.control", "operating_point": "rocketflex.analysis.linearize",
+    "linearize": "rocketflex.analysis.linearize", "sweep": "rocketflex.analysis.stability",
+    "eigenmodes": "rocketflex.analysis.stability", "flutter4_speed": "rocketflex.flutter4",
+    "loop_margins": "rocketflex.design.margins", "classical_design": "rocketflex.design.classical",
+    "reference_design": "rocketflex.design.classical", "lqr_design": "rocketflex.design.lqr",
+    "pitch_manoeuvre": "rocketflex.design.optimal", "monte_carlo": "rocketflex.dispersion",
+    "executor": "rocketflex.parallel", "run_study": "rocketflex.studies", "build_report": "rocketflex.report",
+}
+
+__all__ = ["AnalysisError", "RocketflexError", "VehicleError", "Vehicle", "load_vehicle", "save_vehicle",
+           "MassModel", *_LAZY]
 
 
-def __getattr__(name):  # lazy imports keep `import rocketflex` fast
-    if name in ("modes_at", "modal_slices"):
-        from rocketflex.structure import build
-        return getattr(build, name)
-    if name == "tank_states":
-        from rocketflex.propellant import tank_states
-        return tank_states
-    if name == "nominal_trajectory":
-        from rocketflex.trajectory import nominal_trajectory
-        return nominal_trajectory
-    if name == "build_model":
-        from rocketflex.eom.model import build_model
-        return build_model
-    if name == "simulate":
-        from rocketflex.analysis.simulate import simulate
-        return simulate
-    if name == "attitude_hold":
-        from rocketflex.control import attitude_hold
-        return attitude_hold
-    raise AttributeError(name)
+def __getattr__(name):
+    if name in _LAZY:
+        return getattr(import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'rocketflex' has no attribute {name!r}")

@@ -224,3 +224,19 @@ def test_bad_arguments_are_one_line_errors(capsys, argv, prog):
     assert exc.value.code == 2 and out == ""
     assert len(lines) == 1, err
     assert lines[0].startswith(f"{prog}: error: ") and "usage:" not in err
+
+
+def test_package_surface_resolves_every_public_name():
+    """Every name in ``rocketflex.__all__`` resolves to the object of the module that defines it (lazy imports),
+    and an unknown name is an AttributeError."""
+    import importlib
+
+    import rocketflex as rf
+
+    for name in rf.__all__:
+        obj = getattr(rf, name)
+        module = rf._LAZY.get(name)
+        if module is not None:
+            assert obj is getattr(importlib.import_module(module), name)
+    with pytest.raises(AttributeError, match="no_such_name"):
+        _ = rf.no_such_name
