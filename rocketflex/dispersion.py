@@ -5,7 +5,7 @@ Samples. Sample ``i`` of a run with seed ``S`` draws its values from its own gen
 :data:`KNOBS`; a sample's values therefore depend only on (S, i), never on the worker count or the order in
 which the samples are evaluated.
 
-Knobs (each a :class:`Spread`: normal with a 1-sigma, uniform over a range, or fixed). All but the aero knob act
+Knobs (each a :class:`Spread`: normal with a 1-sigma, uniform over a range, or fixed). All of them act
 on the vehicle data vector p(t) of the built model at the analysed time (the modes, slosh analogs and mass
 invariants of the nominal vehicle, then changed), so the model is built and differentiated once per worker:
 
@@ -24,9 +24,7 @@ invariants of the nominal vehicle, then changed), so the model is built and diff
   vehicle's centre of mass moves aft by d; first and second mass moments are updated exactly (parallel axes);
   the modes and the axial-load distribution are the nominal ones.
 * ``aero_cn_scale`` c: the normal-force coefficient of every aerodynamic strip times c (the axial force is
-  unchanged). The equations are affine in the strip coefficients, so a second model with zero normal force is
-  built once per worker and every residual, Jacobian block and output is blended,
-  (1 - c) [no normal force] + c [nominal], which is exact.
+  unchanged), through the datum ``cn_scale`` of p, which multiplies every strip's C_N_alpha in the model.
 * ``thrust_misalignment_deg`` (drawn twice: pitch and yaw): a fixed angle of the gimballed engines' thrust lines
   relative to their gimbal readings. The engine (mass and thrust) is taken to turn with its thrust line, so
   the trimmed motion and the linear model are the nominal ones and the misalignment only offsets the trim
@@ -179,6 +177,9 @@ def dispersed_parameters(model, p: np.ndarray, sample: dict[str, float]) -> np.n
                 c[0] += (new - length).ravel()[0]      # hinge at body x c; the mass at c - L stays put
                 _set(pk, p, key + ".L", new)
                 _set(pk, p, key + ".c", c)
+    c = sample.get("aero_cn_scale", 1.0)
+    if c != 1.0:
+        _set(pk, p, "cn_scale", _get(pk, p, "cn_scale") * c)
     d = sample.get("cg_shift_m", 0.0)
     if d != 0.0:
         m = float(_get(pk, p, "m")[0, 0])
@@ -207,7 +208,6 @@ class Setup:
     time: float | None = None
     n_modes: tuple[tuple[str, int], ...] | None = None
     channel: str = "pitch"
-    aero: bool = True                    # build the zero-normal-force model for the aero knob
     flutter_speeds: int = 0
     flutter_max_factor: float = 3.0
 
@@ -223,7 +223,7 @@ class _Prepared:
     def __init__(self, setup: Setup):
         from rocketflex.analysis.linearize import _select, linear_function
         from rocketflex.control import attitude_hold
-        from rocketflex.eom.model import _build_functions, build_model
+        from rocketflex.eom.model import build_model
 
         n_modes = dict(setup.n_modes) if setup.n_modes is not None else None
         self.model = build_model(setup.vehicle, setup.variant, n_modes=n_modes)
@@ -235,13 +235,6 @@ class _Prepared:
         self.gains = attitude_hold(m)
         self.out_idx = _select(m, LIN_OUTPUTS)
         self.lin = linear_function(m, self.out_idx)
-        self.model0 = self.lin0 = None
-        if setup.aero and np.any(m.strips.cn_alpha != 0):
-            strips0 = dataclasses.replace(m.strips, cn_alpha=np.zeros_like(m.strips.cn_alpha))
-            m0 = dataclasses.replace(m, strips=strips0, functions={"params": m.functions["params"]}, _symbols={},
-                                     _cache={})
-            _build_functions(m0, m.functions["params"], None)
-            self.model0, self.lin0 = m0, linear_function(m0, self.out_idx)
         self.p_nominal = m.parameters_at(self.time)
         self.trim = None
 
@@ -257,64 +250,47 @@ def prepared(setup: Setup) -> _Prepared:
     return hit
 
 
-class _Blend:
-    """The model at dispersed data p and aero scale c: residual (1 - c) R_0 + c R (R_0: no normal force)."""
+class _Dispersed:
+    """The model at the dispersed data p: accelerations and exact Jacobian blocks."""
 
-    def __init__(self, pr: _Prepared, c: float, p: np.ndarray):
-        self._pr, self._c, self._p = pr, c, p
+    def __init__(self, pr: _Prepared, p: np.ndarray):
+        self._pr, self._p = pr, p
 
     def accelerations(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Solve M a = f exactly (the mass matrix has no aerodynamic part; f is blended)."""
-        M, f1 = (np.array(v) for v in self._pr.model.mass_matrix(t, x, u, self._p))
-        f = f1.ravel()
-        if self._c != 1.0 and self._pr.model0 is not None:
-            f0 = np.array(self._pr.model0.mass_matrix(t, x, u, self._p)[1]).ravel()
-            f = (1 - self._c) * f0 + self._c * f
-        return np.linalg.solve(M, f)
+        """Solve M a = f exactly."""
+        M, f = (np.array(v) for v in self._pr.model.mass_matrix(t, x, u, self._p))
+        return np.linalg.solve(M, f.ravel())
 
     def blocks(self, t: float, x: np.ndarray, a: np.ndarray, u: np.ndarray) -> list[np.ndarray]:
-        """The exact Jacobian blocks of :func:`rocketflex.analysis.linearize.linear_function`, blended."""
-        b1 = [np.array(b) for b in self._pr.lin(t, x, a, u, self._p)]
-        if self._c == 1.0 or self._pr.lin0 is None:
-            return b1
-        b0 = [np.array(b) for b in self._pr.lin0(t, x, a, u, self._p)]
-        return [(1 - self._c) * z + self._c * o for z, o in zip(b0, b1, strict=True)]
+        """The exact Jacobian blocks of :func:`rocketflex.analysis.linearize.linear_function` at p."""
+        return [np.array(b) for b in self._pr.lin(t, x, a, u, self._p)]
 
 
 def _trim_solver(pr: _Prepared):
     """:class:`rocketflex.analysis.linearize.TrimSolver` (the trim of ``operating_point``) from the nominal reference
-    state at the setup's time, with the data p and the aero scale c as parameters, built once per process
-    (``operating_point`` builds its symbolic system at every call, as long as the rest of a sample's evaluation)."""
+    state at the setup's time, with the data p as a parameter, built once per process (``operating_point`` builds
+    its symbolic system at every call, as long as the rest of a sample's evaluation)."""
     from rocketflex.analysis.linearize import TrimSolver, reference_state
 
     m, t = pr.model, pr.time
-    residual = None
-    if pr.model0 is not None:
-        def residual(t_, x, a, u, p, e):
-            return (1 - e[0]) * pr.model0.functions["residual_p"](t_, x, a, u, p) \
-                + e[0] * m.functions["residual_p"](t_, x, a, u, p)
-    return TrimSolver(m, t, reference_state(m, t), np.zeros(m.n_u), pr.p_nominal, residual=residual,
-                      n_extra=1 if pr.model0 is not None else 0, what="the dispersed vehicle")
+    return TrimSolver(m, t, reference_state(m, t), np.zeros(m.n_u), pr.p_nominal, what="the dispersed vehicle")
 
 
 def dispersed_linear_model(setup: Setup, sample: dict[str, float], *, trim: bool = True):
     """Trimmed operating point and exact linear model (outputs alpha, beta, att_err.*, omega_b.*) of one sample.
 
-    Returns ``(linear_model, blend)``."""
+    Returns ``(linear_model, dispersed)``; ``dispersed`` evaluates accelerations and Jacobian blocks at the
+    sample's data."""
     from rocketflex.analysis.linearize import LinearModel, OperatingPoint, assemble, reference_state, state_labels
 
     pr = prepared(setup)
     m, t = pr.model, pr.time
-    c = sample.get("aero_cn_scale", 1.0)
-    if c != 1.0 and pr.model0 is None:
-        raise VehicleError("aero_cn_scale", c, "1 for a vehicle without normal force (or Setup.aero false)")
     p = dispersed_parameters(m, pr.p_nominal, sample)
-    blend = _Blend(pr, c, p)
+    blend = _Dispersed(pr, p)
     if trim:
         if pr.trim is None:
             pr.trim = _trim_solver(pr)
-        x, u = pr.trim(p, [c] if pr.model0 is not None else [],
-                       accel_guess=blend.accelerations(t, pr.trim.x0, pr.trim.u0))
+        x, u = pr.trim(p, accel_guess=blend.accelerations(t, pr.trim.x0, pr.trim.u0))
     else:
         x, u = reference_state(m, t), np.zeros(m.n_u)
     a = blend.accelerations(t, x, u)
@@ -442,9 +418,8 @@ def monte_carlo(vehicle, n: int, *, seed: int = 0, dispersion: Dispersion | None
         raise VehicleError("channel", channel, "pitch or yaw")
     dispersion = Dispersion() if dispersion is None else dispersion
     samples = draw_samples(dispersion, n, seed)
-    aero = dispersion.aero_cn_scale != fixed(1.0)
     setup = Setup(vehicle, variant, None if time is None else float(time),
-                  None if n_modes is None else tuple(sorted(n_modes.items())), channel, aero, int(flutter_speeds),
+                  None if n_modes is None else tuple(sorted(n_modes.items())), channel, int(flutter_speeds),
                   float(flutter_max_factor))
     rows = map_ordered(evaluate_sample, [(setup, i, s) for i, s in enumerate(samples)], executor,
                        progress=progress, description="Monte Carlo samples")

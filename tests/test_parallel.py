@@ -7,7 +7,7 @@
   damping ratios kept); slosh frequency scale f gives the linear model of the tabulated analog with f times the
   frequency and its mass at the same station, built from the vehicle data (pendulum and spring-mass), and the
   slosh damping scale that of the analog with the scaled damping ratio;
-  the CG shift moves the model's own CG output by the drawn value; the aero scale c (a blend of two models)
+  the CG shift moves the model's own CG output by the drawn value; the aero scale c (the datum cn_scale of p)
   equals a model built with every strip coefficient times c;
 * a bad scheduler address is one clear error; the quick study runs and its summary holds.
 """
@@ -142,7 +142,7 @@ def test_stiffness_scale_multiplies_elastic_roots_by_sqrt_s():
     """Free-free uniform beam in vacuum at rest: the elastic modes are decoupled damped oscillators; K s and
     D sqrt(s) scale each root exactly by sqrt(s) (frequencies by sqrt(s), damping ratios kept)."""
     setup = Setup(load_vehicle("uniform-beam"), "rigid-elastic", 0.0, (("axial", 1), ("bend_y", 2), ("bend_z", 1),
-                                                                      ("torsion", 1)), aero=False)
+                                                                      ("torsion", 1)))
     lam1 = _roots(dispersed_linear_model(setup, NOMINAL, trim=False)[0], ("bend_", "torsion", "axial"))
     s = 1.7
     lams = _roots(dispersed_linear_model(setup, {**NOMINAL, "stiffness_scale": s}, trim=False)[0],
@@ -166,9 +166,9 @@ def test_slosh_frequency_scale_equals_an_analog_with_f_times_the_frequency(kind)
     length L gives the same linear model as the analog of length L/f^2 (frequency sqrt(a/L) times f) with its
     mass at the same station and the same damping ratio, built directly from the vehicle data."""
     f, length = 1.3, 0.8
-    lm, _ = dispersed_linear_model(Setup(_tank_with_table(kind, length), "rigid-slosh", 2.0, aero=False),
+    lm, _ = dispersed_linear_model(Setup(_tank_with_table(kind, length), "rigid-slosh", 2.0),
                                    {**NOMINAL, "slosh_frequency_scale": f})
-    ref, _ = dispersed_linear_model(Setup(_tank_with_table(kind, length / f**2), "rigid-slosh", 2.0, aero=False),
+    ref, _ = dispersed_linear_model(Setup(_tank_with_table(kind, length / f**2), "rigid-slosh", 2.0),
                                     NOMINAL)
     lam, lam_ref = _roots(lm, ("slosh.",)), _roots(ref, ("slosh.",))
     assert len(lam) == 2 and np.all(lam.imag > 0.1)
@@ -177,13 +177,12 @@ def test_slosh_frequency_scale_equals_an_analog_with_f_times_the_frequency(kind)
 
 
 def test_slosh_damping_scale_equals_an_analog_with_scaled_damping():
-    lm, _ = dispersed_linear_model(Setup(_tank_with_table("spring-mass", 0.8), "rigid-slosh", 2.0, aero=False),
+    lm, _ = dispersed_linear_model(Setup(_tank_with_table("spring-mass", 0.8), "rigid-slosh", 2.0),
                                    {**NOMINAL, "slosh_damping_scale": 1.7})
-    ref, _ = dispersed_linear_model(Setup(_tank_with_table("spring-mass", 0.8, 0.034), "rigid-slosh", 2.0,
-                                          aero=False), NOMINAL)
+    ref, _ = dispersed_linear_model(Setup(_tank_with_table("spring-mass", 0.8, 0.034), "rigid-slosh", 2.0), NOMINAL)
     np.testing.assert_allclose(lm.A, ref.A, rtol=1e-9, atol=1e-9 * np.max(np.abs(ref.A)))
     assert not np.allclose(lm.A, dispersed_linear_model(Setup(_tank_with_table("spring-mass", 0.8), "rigid-slosh",
-                                                              2.0, aero=False), NOMINAL)[0].A, rtol=1e-6)
+                                                              2.0), NOMINAL)[0].A, rtol=1e-6)
 
 
 def test_cg_shift_moves_the_models_cg(vehicle):
@@ -193,9 +192,9 @@ def test_cg_shift_moves_the_models_cg(vehicle):
     assert cg1 - cg0 == pytest.approx(0.3, abs=1e-9)
 
 
-def test_aero_scale_blend_equals_a_model_with_scaled_strips(vehicle):
-    """The blend (1 - c) [no normal force] + c [nominal] against the same model rebuilt with c x every strip's
-    normal-force coefficient: same trim and the same linear model."""
+def test_aero_scale_equals_a_model_with_scaled_strips(vehicle):
+    """The datum cn_scale = c of p against the same model rebuilt with c x every strip's normal-force
+    coefficient: same trim and the same linear model."""
     from rocketflex.analysis.linearize import linearize, operating_point
     from rocketflex.eom.model import _build_functions
 

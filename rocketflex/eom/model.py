@@ -401,6 +401,7 @@ def _build_functions(model: CoupledModel, params: ca.Function, particles: Partic
     speed = smooth_norm(v_rel_origin, V_EPS)
     mach = speed / a_snd
     cn = model.strips.table.casadi(mach) if len(model.strips.mach) > 1 else ca.DM(model.strips.cn_alpha[0])
+    cn = cn * P["cn_scale"][0]           # a datum of p: dispersions scale the normal force without a rebuild
     sref = model.strips.reference_area
     strip_c, strip_a, strip_b = P["strip.c"], P["strip.A"], P["strip.B"]
     F_aero = ca.SX.zeros(3)
