@@ -286,23 +286,23 @@ def dispersed_linear_model(setup: Setup, sample: dict[str, float], *, trim: bool
     pr = prepared(setup)
     m, t = pr.model, pr.time
     p = dispersed_parameters(m, pr.p_nominal, sample)
-    blend = _Dispersed(pr, p)
+    dispersed = _Dispersed(pr, p)
     if trim:
         if pr.trim is None:
             pr.trim = _trim_solver(pr)
-        x, u = pr.trim(p, accel_guess=blend.accelerations(t, pr.trim.x0, pr.trim.u0))
+        x, u = pr.trim(p, accel_guess=dispersed.accelerations(t, pr.trim.x0, pr.trim.u0))
     else:
         x, u = reference_state(m, t), np.zeros(m.n_u)
-    a = blend.accelerations(t, x, u)
+    a = dispersed.accelerations(t, x, u)
     y = np.array(m.functions["outputs_p"](t, x, a, u, p)).ravel()
     names = m.output_names
     cond = {k: float(y[names.index(k)]) for k in ("altitude", "airspeed", "mach", "dynamic_pressure", "alpha",
                                                    "beta", "mass", "cg_station")}
     op = OperatingPoint(t, x, a, u, p, cond, trim)
-    A, B, C, D = assemble(blend.blocks(t, x, a, u))
+    A, B, C, D = assemble(dispersed.blocks(t, x, a, u))
     lm = LinearModel(A, B, C, D, state_labels(m), m.layout.inputs.names,
                      tuple(names[i] for i in pr.out_idx), t, op)
-    return lm, blend
+    return lm, dispersed
 
 
 def _least_damping(modes, prefixes) -> float:
@@ -310,7 +310,7 @@ def _least_damping(modes, prefixes) -> float:
     return float(min(z)) if z else float("nan")
 
 
-def _flutter_speed(setup: Setup, pr: _Prepared, lm, blend) -> float:
+def _flutter_speed(setup: Setup, pr: _Prepared, lm, dispersed) -> float:
     """First air speed (nominal to flutter_max_factor x nominal) where the least closed-loop elastic damping
     ratio changes sign, at the sample's frozen condition; NaN if none on the grid."""
     from rocketflex.analysis.linearize import LinearModel, assemble, reference_state
@@ -326,8 +326,8 @@ def _flutter_speed(setup: Setup, pr: _Prepared, lm, blend) -> float:
     for v in speeds:
         x = op.x.copy()
         x[nc:nc + 3] = wind + v * v_air / np.linalg.norm(v_air)
-        a = blend.accelerations(t, x, op.u)
-        A, B, C, D = assemble(blend.blocks(t, x, a, op.u))
+        a = dispersed.accelerations(t, x, op.u)
+        A, B, C, D = assemble(dispersed.blocks(t, x, a, op.u))
         lv = LinearModel(A, B, C, D, lm.states, lm.inputs, lm.outputs, t, dataclasses.replace(
             op, x=x, a=a, conditions={**op.conditions, "airspeed": float(v)}))
         zmin.append(_least_damping(eigenmodes(closed_loop(lv, m, pr.gains)), ELASTIC))
@@ -355,7 +355,7 @@ def evaluate_sample(job: tuple[Setup, int, dict[str, float]]) -> dict[str, float
     pr = prepared(setup)
     row: dict[str, float] = {"sample": int(index), "time_s": pr.time, **{k: float(sample[k]) for k in KNOBS}}
     try:
-        lm, blend = dispersed_linear_model(setup, sample)
+        lm, dispersed = dispersed_linear_model(setup, sample)
     except AnalysisError as err:          # e.g. trim beyond the gimbal limit: recorded, not fatal to the run
         row["error"] = str(err)
         return row
@@ -383,7 +383,7 @@ def evaluate_sample(job: tuple[Setup, int, dict[str, float]]) -> dict[str, float
         "trim_gimbal_pitch_deg": float(np.degrees(lm.op.u[0] - mis[0])),
         "trim_gimbal_yaw_deg": float(np.degrees(lm.op.u[1] - mis[1])),
         "cg_station_m": lm.op.conditions["cg_station"],
-        "flutter_speed_mps": _flutter_speed(setup, pr, lm, blend) if setup.flutter_speeds > 1 else float("nan"),
+        "flutter_speed_mps": _flutter_speed(setup, pr, lm, dispersed) if setup.flutter_speeds > 1 else float("nan"),
     })
     return row
 
