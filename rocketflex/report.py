@@ -25,6 +25,7 @@ from matplotlib.figure import Figure
 
 from rocketflex.cli import mass_table, modes_summary, slosh_summary
 from rocketflex.eom.model import VARIANTS
+from rocketflex.errors import RocketflexError
 from rocketflex.studies import STUDIES, prefetch_flights, run_study
 from rocketflex.vehicle.schema import G0
 
@@ -492,11 +493,21 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
                 ("eigenvalues", lambda: _eigen_section(r, vehicle)),
                 ("flutter", lambda: _flutter_section(r, vehicle, quick)),
                 ("margins", lambda: _margins_section(r, vehicle, quick))]
+    errors = {}
     for name, fn in sections:
         t0 = time.perf_counter()
         if log:
             log(f"report: {name} ...")
-        fn()
+        n_blocks = len(r.blocks)
+        try:
+            fn()
+        except RocketflexError as err:       # the section does not apply to this vehicle: say so, go on
+            del r.blocks[n_blocks:]
+            errors[name] = str(err)
+            r.h(2, f"{name.capitalize()}: not computed")
+            r.p(f"This section could not be computed for this vehicle: {err}")
+            if log:
+                log(f"report: {name}: not computed: {err}")
         r.timings[name] = time.perf_counter() - t0
     total = time.perf_counter() - start
     r.timings["total"] = total
@@ -505,6 +516,6 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
     (out / "report.md").write_text(to_markdown(r.blocks))
     (out / "report.html").write_text(to_html(r.blocks, f"rocketflex report: {vehicle.name}"))
     summary = {"vehicle": vehicle.name, "source": source, "quick": quick, "numbers": r.numbers,
-               "timings_s": r.timings}
+               "sections_not_computed": errors, "timings_s": r.timings}
     (out / "report.json").write_text(json.dumps(_plain(summary), indent=2, allow_nan=False))
     return summary

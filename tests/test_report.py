@@ -50,6 +50,7 @@ def test_report_sections_figures_and_numbers(report):
     # the flights were put into the shared cache: the study flights of the same vehicle data are the same objects
     _, res = nominal_flight(load_vehicle("default"), "rigid", True)
     assert res.summary()["max_abs_alpha_deg"] == pytest.approx(rows["rigid"]["max_alpha_deg"], rel=1e-12)
+    assert json.loads((report / "report.json").read_text())["sections_not_computed"] == {}
     margins = numbers["margins"]
     assert margins and all(m["rigid"]["phase_margin_deg"] > 30 for m in margins)
 
@@ -74,3 +75,22 @@ def test_rendering_escapes_and_groups_repeated_roots():
     modes = [Eigenmode(f"actuator.core_{k}.pitch", lam, 5.7, 0.7) for k in range(1, 5)]
     modes.append(Eigenmode("bend_y.1", complex(-0.07, 14.38), 2.29, 0.005))
     assert [g[0] for g in _grouped(modes)] == ["actuator.* (×4)", "bend_y.1"]
+
+
+def test_report_on_a_vehicle_without_aerodynamics_or_gimbals(tmp_path, capsys):
+    """beam-with-tank (vacuum, no gimballed engine): the report is written; the flutter and margins sections say
+    why they do not apply (one line each, also in report.json) instead of failing, and `rocketflex margins` on
+    it is a one-line error."""
+    out = tmp_path / "rep"
+    assert main(["report", "beam-with-tank", "--quick", "--workers", "1", "--out", str(out)]) == 0
+    md = (out / "report.md").read_text()
+    missing = json.loads((out / "report.json").read_text())["sections_not_computed"]
+    assert set(missing) == {"flutter", "margins"}
+    assert "no aerodynamic loads" in missing["flutter"] and "no gimballed engine" in missing["margins"]
+    for title in SECTIONS[:6]:
+        assert f"## {title}" in md
+    assert "## Flutter: not computed" in md and "## Margins: not computed" in md
+    capsys.readouterr()
+    assert main(["margins", "beam-with-tank"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "delta_cmd.pitch does not act" in err[0]

@@ -39,7 +39,7 @@ from scipy.optimize import brentq
 
 from rocketflex.analysis.linearize import LinearModel
 from rocketflex.analysis.stability import eigenmodes, plane_of
-from rocketflex.errors import VehicleError
+from rocketflex.errors import AnalysisError, VehicleError
 
 CHANNELS = {"pitch": (0, "z"), "yaw": (1, "y")}
 FLEX_SLOSH = ("bend_", "torsion", "axial", "booster", "slosh.")
@@ -327,6 +327,9 @@ def loop_margins(lm: LinearModel, controller, *, channel: str = "pitch", sensors
     Cm, Dm = _measurements(lm, channel, sensors)
     B = lm.B[:, [j]]
     Dm = Dm[:, [j]]
+    if not np.any(B) and not np.any(Dm):
+        raise AnalysisError(f"margins: delta_cmd.{channel} does not act on the model at t = {lm.time:g} s (no "
+                            "gimballed engine burning): there is no attitude loop to break")
     modes = eigenmodes(lm) if modes is None else modes
     flex = [m for m in modes if m.label.startswith(FLEX_SLOSH)]
     plane = "y" if channel == "pitch" else "z"

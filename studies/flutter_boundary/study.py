@@ -16,6 +16,7 @@ from matplotlib.figure import Figure
 
 from rocketflex.analysis.stability import fill_at, sweep
 from rocketflex.eom.model import build_model
+from rocketflex.errors import AnalysisError
 from rocketflex.plots import vg_vf
 
 VARIANT = "rigid-elastic"
@@ -77,6 +78,9 @@ def run(vehicle, out, quick: bool = False) -> dict:
     t_q = float(traj.time_of_max_q)
     t_end = float(traj.times[-1])
     v_nom = float(np.interp(t_q, traj.times, traj.speed))
+    if not vehicle.flight.atmosphere or not np.any(model.strips.cn_alpha) or 3.0 * v_nom <= 2.0:
+        raise AnalysisError(f"flutter_boundary: vehicle '{vehicle.name}' has no aerodynamic loads to flutter "
+                            f"(atmosphere {vehicle.flight.atmosphere}, nominal speed at max q {v_nom:.3g} m/s)")
     n_speed, n_time, n_fill = (12, 5, 4) if quick else (40, 15, 12)
     speeds = np.linspace(1.0, 3.0 * v_nom, n_speed)
     sw_v = sweep(model, "speed", speeds, time=t_q)
