@@ -42,6 +42,15 @@ class _Report:
     blocks: list = field(default_factory=list)
     numbers: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
+    models: dict = field(default_factory=dict)
+
+    def model(self, vehicle, variant: str):
+        """The report's models, built once (the eigenvalue and margins sections share the coupled one)."""
+        from rocketflex.eom.model import build_model
+
+        if variant not in self.models:
+            self.models[variant] = build_model(vehicle, variant)
+        return self.models[variant]
 
     def h(self, level: int, text: str) -> None:
         self.blocks.append(("h", level, text))
@@ -278,9 +287,8 @@ def _grouped(modes, rtol: float = 1e-5):
 def _eigen_section(r: _Report, vehicle) -> None:
     from rocketflex.analysis.linearize import linearize, operating_point
     from rocketflex.analysis.stability import eigenmodes
-    from rocketflex.eom.model import build_model
 
-    model = build_model(vehicle, EIGEN_VARIANT)
+    model = r.model(vehicle, EIGEN_VARIANT)
     r.h(2, "Eigenvalues of the open-loop linear model")
     r.p(f"Exact-Jacobian linearisation of the `{EIGEN_VARIANT}` model about the trimmed nominal state at three "
         "flight times, open loop (no attitude control; actuator dynamics included). Roots labelled by their dominant "
@@ -348,9 +356,8 @@ def _margins_section(r: _Report, vehicle, quick: bool) -> None:
     from rocketflex.control import attitude_hold
     from rocketflex.design.classical import reference_design
     from rocketflex.design.margins import loop_margins
-    from rocketflex.eom.model import build_model
 
-    model = build_model(vehicle, "rigid-elastic-slosh")
+    model = r.model(vehicle, EIGEN_VARIANT)
     law = attitude_hold(model)
     t_cut = max((e.cutoff_time for e in vehicle.engines if e.gimballed), default=float(model.trajectory.times[-1]))
     times = np.linspace(10.0, min(t_cut, float(model.trajectory.times[-1])) - 2.0, 2 if quick else MARGIN_TIMES)
@@ -469,8 +476,6 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
     """
     from importlib.metadata import PackageNotFoundError, version
 
-    from rocketflex.eom.model import build_model
-
     try:
         __version__ = version("rocketflex")
     except PackageNotFoundError:
@@ -484,7 +489,7 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
     r.p(f"Vehicle `{source}`, rocketflex {__version__}, {'quick' if quick else 'full'} mode, "
         f"generated {time.strftime('%Y-%m-%d %H:%M')}. Every number and figure below comes from this run; "
         "the numbers are also in `report.json`.")
-    rigid = build_model(vehicle, "rigid")
+    rigid = r.model(vehicle, "rigid")
     sections = [("vehicle", lambda: _vehicle_section(r, vehicle, rigid)),
                 ("mass", lambda: _mass_section(r, vehicle)),
                 ("modes", lambda: _modes_section(r, vehicle, rigid)),

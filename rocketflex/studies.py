@@ -137,20 +137,14 @@ def nominal_flight(vehicle, variant: str, quick: bool, *, dt: float = STUDY_DT):
 
 
 def _flight_task(vehicle, variant: str, quick: bool, dt: float):
-    import os
-
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
     return nominal_flight(vehicle, variant, quick, dt=dt)[1]
 
 
 def prefetch_flights(vehicle, variants, quick: bool, *, dt: float = STUDY_DT, workers: int = 2) -> None:
     """Simulate the study flights of ``variants`` in ``workers`` processes (the slowest first) and keep them in
     :func:`nominal_flight`'s cache (models rebuilt here: a few seconds each); ``workers <= 1`` runs them here."""
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
     from rocketflex.eom.model import build_model
+    from rocketflex.parallel import executor
 
     todo = [v for v in variants if (vehicle, v, bool(quick), float(dt)) not in _FLIGHTS]
     if workers <= 1 or len(todo) <= 1:
@@ -159,8 +153,7 @@ def prefetch_flights(vehicle, variants, quick: bool, *, dt: float = STUDY_DT, wo
         return
     cost = {"rigid-elastic-slosh": 4, "rigid-elastic": 3, "rigid-slosh": 2, "rigid": 1}
     todo.sort(key=lambda v: -cost.get(v, 0))
-    with ProcessPoolExecutor(max_workers=min(workers, len(todo)),
-                             mp_context=multiprocessing.get_context("spawn")) as pool:
+    with executor(min(workers, len(todo))) as pool:          # spawned, single-threaded BLAS
         futures = {v: pool.submit(_flight_task, vehicle, v, quick, dt) for v in todo}
         for v, fut in futures.items():
             _FLIGHTS[(vehicle, v, bool(quick), float(dt))] = (vehicle, build_model(vehicle, v), fut.result())
