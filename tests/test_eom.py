@@ -228,23 +228,38 @@ def test_conservation_of_energy_and_momentum(conservative_model):
 
 
 def test_conservation_drift_shrinks_with_tolerance(conservative_model):
-    """The invariant drift is integration error, not a modelling error (5 periods): the energy drift falls
-    monotonically with rtol 1e-8 -> 1e-9 -> 1e-10 -> 1e-11 (measured 7.2e-11, 1.5e-11, 1.1e-12, ~3e-13). The momenta
-    are conserved far better than the tolerance asks (~1e-11 at rtol 1e-8): at that level their error follows the
-    integrator's step sequence rather than the tolerance and is not monotone between 1e-8 and 1e-10 (measured
-    angular 1.6e-12, 1.2e-11, 1.1e-12), so for them the test asks < 1e-10 everywhere and a decade-level fall
-    at 1e-11 (measured ~1e-14). A non-conservative term in the equations would leave a tolerance-independent drift
-    well above these."""
+    """The invariant drift is integration error, not a modelling error (5 periods of the slowest oscillation).
+
+    Measured on two stacks, rtol 1e-8, 1e-9, 1e-10, 1e-11:
+
+    - energy  7.2e-11, 1.5e-11, 1.1e-12, 3e-13   and  3.3e-11, 1.1e-11, 2.3e-12, 3.3e-13;
+    - angular 1.6e-12, 1.2e-11, 1.1e-12, 1e-14   and  1.2e-10, 5.7e-12, 8.8e-15, 8.5e-15;
+    - linear  (not recorded)                     and  1.6e-10, 1.8e-11, 7.3e-15, 8.4e-15.
+
+    At this level the momentum error follows the integrator's step sequence, which differs between stacks
+    (1.2e-10 on one, 1.6e-12 on the other at rtol 1e-8), so no absolute threshold near it is asserted. Instead:
+
+    - bound: every drift is below the relative tolerance asked of IDAS (its error control keeps the state, and so
+      any smooth invariant of it, to the order of rtol); the largest measured ratio is 0.033 (energy at 1e-11), a
+      30x margin. A non-conservative term in the equations leaves a drift that does not shrink with rtol and
+      breaks this bound at the tight end;
+    - trend: the energy drift falls with the tolerance, a least-squares slope of log(drift) against log(rtol)
+      of 0.82 and 0.67 measured; asserted > 0.3 (a tolerance-independent drift has slope 0);
+    - the momenta fall by more than a decade from the loosest tolerances to the tightest (measured 1000x and
+      10^4x).
+    """
     model, period = conservative_model
     tols = (1e-8, 1e-9, 1e-10, 1e-11)
     drifts = {rtol: invariant_drift(model, 5 * period, rtol) for rtol in tols}
     print("\n" + "\n".join(f"rtol {k:g}: {v}" for k, v in drifts.items()))
-    e = [drifts[r]["energy"] for r in tols]
-    assert e[0] > e[1] > e[2] > e[3], e
-    assert e[2] < 1e-10
+    for rtol in tols:
+        for name, value in drifts[rtol].items():
+            assert value < rtol, (rtol, name, value)
+    e = np.array([drifts[r]["energy"] for r in tols])
+    slope = np.polyfit(np.log10(tols), np.log10(e), 1)[0]
+    assert slope > 0.3, (slope, e)
     for name in ("angular", "linear"):
         d = [drifts[r][name] for r in tols]
-        assert max(d) < 1e-10, (name, d)
         assert d[3] < 0.1 * max(d[0], d[1]), (name, d)
 
 
