@@ -18,6 +18,7 @@ The pipeline's verbs and nouns (``import rocketflex as rf``)::
 """
 
 from importlib import import_module
+from importlib.metadata import PackageNotFoundError, version
 
 from rocketflex.errors import AnalysisError, RocketflexError, VehicleError
 from rocketflex.vehicle.io import load_vehicle, save_vehicle
@@ -38,8 +39,18 @@ _LAZY = {
     "executor": "rocketflex.parallel", "run_study": "rocketflex.studies", "build_report": "rocketflex.report",
 }
 
+try:
+    __version__ = version("rocketflex")
+except PackageNotFoundError:          # a source tree on sys.path without an install
+    __version__ = "0+unknown"
+
 __all__ = ["AnalysisError", "RocketflexError", "VehicleError", "Vehicle", "load_vehicle", "save_vehicle",
            "MassModel", *_LAZY]
+
+
+def __dir__():
+    """The eager and the lazily imported public names (``dir(rocketflex)``)."""
+    return sorted(set(globals()) | set(_LAZY))
 
 
 def __getattr__(name):

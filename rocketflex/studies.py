@@ -1,5 +1,7 @@
 """Reproducible studies: each is ``studies/<name>/study.py`` (beside the package, at the repo root) with a
 ``run(vehicle, out, quick) -> dict`` that writes its PNGs and ``summary.json`` into ``out`` and returns the summary.
+The ``studies/`` folder is installed inside the package as ``rocketflex.study_modules`` (``pyproject.toml``), so
+a plain ``pip install .`` runs them; study ``NAME`` is the module ``rocketflex.study_modules.NAME.study``.
 
 ``rocketflex study NAME [VEHICLE] [--out DIR] [--quick]`` runs one; ``rocketflex study --list`` lists them. The
 command is added to the CLI by :func:`add_study_command`.
@@ -7,13 +9,14 @@ command is added to the CLI by :func:`add_study_command`.
 
 from __future__ import annotations
 
-import importlib.util
 import json
+from importlib import import_module
 from pathlib import Path
 
 from rocketflex.errors import RocketflexError, VehicleError
 
-STUDIES_DIR = Path(__file__).resolve().parent.parent / "studies"
+#: the folder of the study packages (the repository's studies/, or its installed copy)
+STUDIES_DIR = Path(import_module("rocketflex.study_modules").__file__).resolve().parent
 
 #: name -> (module path relative to the repo root, one-line description)
 STUDIES = {
@@ -48,13 +51,12 @@ STUDIES = {
 def _load(name: str):
     if name not in STUDIES:
         raise VehicleError("study", name, "one of " + ", ".join(STUDIES))
-    path = STUDIES_DIR.parent / STUDIES[name][0]
-    if not path.is_file():
-        raise RocketflexError(f"study {name!r}: {path} not found (the studies/ folder ships with the repository)")
-    spec = importlib.util.spec_from_file_location(f"rocketflex_study_{name}", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    try:
+        return import_module(f"rocketflex.study_modules.{name}.study")
+    except ModuleNotFoundError as err:
+        if err.name is not None and err.name.startswith("rocketflex.study_modules"):
+            raise RocketflexError(f"study {name!r}: module {err.name} not installed") from err
+        raise
 
 
 def run_study(name: str, vehicle=None, out=".", quick: bool = False) -> dict:

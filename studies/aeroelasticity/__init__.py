@@ -1,0 +1,1 @@
+"""Study aeroelasticity (see README.md beside this file)."""

@@ -1,0 +1,1 @@
+"""Study control_design (see README.md beside this file)."""

@@ -1,0 +1,1 @@
+"""Study coupling (see README.md beside this file)."""

@@ -1,0 +1,1 @@
+"""Study flutter_boundary (see README.md beside this file)."""

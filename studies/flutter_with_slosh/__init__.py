@@ -1,0 +1,1 @@
+"""Study flutter_with_slosh (see README.md beside this file)."""

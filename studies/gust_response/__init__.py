@@ -1,0 +1,1 @@
+"""Study gust_response (see README.md beside this file)."""

@@ -1,0 +1,1 @@
+"""Study monte_carlo (see README.md beside this file)."""

@@ -1,0 +1,1 @@
+"""Study optimal_manoeuvre (see README.md beside this file)."""

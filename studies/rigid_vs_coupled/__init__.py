@@ -1,0 +1,1 @@
+"""Study rigid_vs_coupled (see README.md beside this file)."""

@@ -1,0 +1,1 @@
+"""Study sloshing (see README.md beside this file)."""

@@ -1,0 +1,1 @@
+"""Study variants (see README.md beside this file)."""
