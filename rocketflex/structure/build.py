@@ -18,12 +18,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from rocketflex.errors import VehicleError
 from rocketflex.propellant import TankState, tank_states
 from rocketflex.structure.fem import (
+    MERGE_FRACTION,
     AttachmentFE,
     BeamFE,
     PointMassFE,
     RigidBodyFE,
+    booster_mechanisms,
     free_free_modes,
     free_free_slices,
     refine_nodes,
@@ -71,10 +74,22 @@ def reference_station(vehicle: Vehicle, mass_model: MassModel | None = None) -> 
     return (mass_model or MassModel(vehicle)).at(0.0).cg_station
 
 
+def merge_tolerance(vehicle: Vehicle) -> float:
+    """Stations closer than this become one node: :data:`MERGE_FRACTION` of the nominal element length."""
+    return MERGE_FRACTION * vehicle.length / vehicle.beam_elements
+
+
 def core_nodes(vehicle: Vehicle, extra: list[float]) -> np.ndarray:
+    """Core node stations: the segment ends, then the ``extra`` stations in order of priority, then subdivision.
+
+    Segment ends are always nodes (the element properties are constant per element).  An extra station within
+    :func:`merge_tolerance` of a node or of an earlier extra station is not made a node (docs/structure.md,
+    section 2): its items stay at their exact station and reach the nearby node through the shape functions.
+    """
     length = vehicle.length
     base = np.unique(np.concatenate([[s.start for s in vehicle.segments], [length]]))
-    return refine_nodes(base, np.array(sorted(set(extra))), length / vehicle.beam_elements)
+    return refine_nodes(base, list(dict.fromkeys(float(s) for s in extra)), length / vehicle.beam_elements,
+                        merge_tol=merge_tolerance(vehicle))
 
 
 def beam_model(vehicle: Vehicle, t: float, axial_accel: float = 0.0, slosh: bool = True,
@@ -111,14 +126,33 @@ def beam_model(vehicle: Vehicle, t: float, axial_accel: float = 0.0, slosh: bool
         boosters.append(RigidBodyFE(b.name, mp.mass, (inertia[0], inertia[1], inertia[2]), mp.cg_station,
                                     b.radial_offset, b.azimuth_deg, atts))
     # nodes at time-invariant stations only, so every time slice has the same mesh (MAC tracking); the
-    # moving liquid masses are distributed to the nodes by the element shape functions
-    extra = [p.station for p in vehicle.point_masses] + [e.station for e in vehicle.engines if e.body == "core"]
+    # moving liquid masses are distributed to the nodes by the element shape functions.  Order = priority
+    # when two stations merge: load entries (engines, booster joints) first, the reference station last
+    # (it is only a number in the equations, never looked up as a node).
+    extra = [e.station for e in vehicle.engines if e.body == "core"]
     extra += [a.station for b in vehicle.boosters for a in b.attachments]
+    extra += [p.station for p in vehicle.point_masses]
     extra += [t.start for t in vehicle.tanks if t.body == "core"] + [t.end for t in vehicle.tanks if t.body == "core"]
     extra += [s.station for s in vehicle.sensors] + [s_ref]
     nodes = core_nodes(vehicle, extra)
     seg_props = _element_properties(vehicle, nodes)
-    return BeamFE(nodes=nodes, point_masses=tuple(points), boosters=tuple(boosters), s_ref=s_ref, **seg_props)
+    beam = BeamFE(nodes=nodes, point_masses=tuple(points), boosters=tuple(boosters), s_ref=s_ref, **seg_props)
+    _check_connected(vehicle, beam)
+    return beam
+
+
+def _check_connected(vehicle: Vehicle, beam: BeamFE) -> None:
+    """A booster whose joints leave it a free motion (zero-frequency mode) is a vehicle error naming it."""
+    mech = dict(booster_mechanisms(beam))
+    if not mech:
+        return
+    i, b = next((i, b) for i, b in enumerate(vehicle.boosters) if b.name in mech)
+    others = [n for n in mech if n != b.name]
+    also = f" (also {', '.join(repr(n) for n in others)})" if others else ""
+    raise VehicleError(
+        f"boosters[{i}].attachments[0].rotational_stiffness", b.attachments[0].rotational_stiffness,
+        f"a non-zero axial component at one of the joints of booster {b.name!r}{also}: with point joints only "
+        f"it can turn freely about the line through them ({mech[b.name]} zero-frequency motion)")
 
 
 def _core_diameter(vehicle: Vehicle, s: float) -> float:

@@ -75,6 +75,8 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
+from rocketflex.errors import AnalysisError
+
 from .modal import (
     FAMILIES,
     ModalBasis,
@@ -92,8 +94,10 @@ __all__ = [
     "RigidBodyFE",
     "BeamFE",
     "DofInfo",
+    "MERGE_FRACTION",
     "refine_nodes",
     "refine_beam",
+    "booster_mechanisms",
     "hermite_element",
     "assemble",
     "rigid_body_modes",
@@ -103,6 +107,13 @@ __all__ = [
 ]
 
 _EYE3 = np.eye(3)
+
+#: Stations of a vehicle closer than this fraction of its nominal element length (``length / beam_elements``)
+#: become one node (:func:`rocketflex.structure.build.beam_model`).  The reason for 1/20 (docs/structure.md,
+#: section 2): an element of length ``L`` scales the stiffness matrix as ``1/L^3``, so the dense solver's
+#: rounding of the low eigenvalues grows as ``(h/L)^3``; at ``L = h/20`` it stays at its uniform-mesh level
+#: (measured 9e-8 relative) while merging moves no mass and changed no frequency by more than 2e-5.
+MERGE_FRACTION = 0.05
 
 def _skew(r) -> np.ndarray:
     """Matrix ``[r]x`` with ``[r]x v = r x v``."""
@@ -346,28 +357,35 @@ def refine_nodes(nodes, extra_stations: Iterable[float] = (), max_length: float 
     nodes : array_like
         Existing stations (strictly increasing); all are kept exactly.
     extra_stations : iterable of float
-        Stations to insert (within ``[nodes[0], nodes[-1]]``); stations closer than ``merge_tol`` to an
-        existing node are not inserted.
+        Stations to insert (within ``[nodes[0], nodes[-1]]``), in order of priority: a station closer than
+        ``merge_tol`` to an existing node or to an earlier inserted station is not inserted (the two become
+        one node; items at the dropped station are then distributed by the element shape functions, see
+        :func:`assemble`).
     max_length : float, optional
         Each resulting interval longer than this is split into equal parts.
     merge_tol : float, optional
-        Default ``1e-9`` of the span.
+        Default ``1e-9`` of the span (exact duplicates only).  :func:`rocketflex.structure.build.beam_model`
+        passes :data:`MERGE_FRACTION` of the nominal element length (docs/structure.md, section 2).
 
     Returns
     -------
     ndarray
-        New strictly increasing stations.
+        New strictly increasing stations; no two inserted stations, and no inserted station and an
+        existing node, are closer than ``merge_tol`` (subdivision gives intervals of at least
+        ``max_length / 2`` or the interval length).
     """
     nodes = np.asarray(nodes, dtype=float)
     if nodes.ndim != 1 or nodes.size < 2 or np.any(np.diff(nodes) <= 0):
         raise ValueError("nodes must be strictly increasing with at least 2 entries")
     span = nodes[-1] - nodes[0]
     tol = 1e-9 * span if merge_tol is None else float(merge_tol)
+    if not (math.isfinite(tol) and tol >= 0):
+        raise ValueError(f"merge_tol must be finite and >= 0, got {merge_tol!r}")
     extra = np.asarray(list(extra_stations), dtype=float)
     if extra.size and (np.any(extra < nodes[0] - tol) or np.any(extra > nodes[-1] + tol)):
         raise ValueError(f"extra stations outside [{nodes[0]}, {nodes[-1]}]")
     out = nodes.copy()
-    for s in np.sort(extra):
+    for s in extra:
         if np.min(np.abs(out - s)) > tol:
             out = np.insert(out, np.searchsorted(out, s), s)
     if max_length is not None:
@@ -381,7 +399,8 @@ def refine_nodes(nodes, extra_stations: Iterable[float] = (), max_length: float 
     return out
 
 
-def refine_beam(beam: BeamFE, extra_stations: Iterable[float] = (), max_length: float | None = None) -> BeamFE:
+def refine_beam(beam: BeamFE, extra_stations: Iterable[float] = (), max_length: float | None = None,
+                merge_tol: float | None = None) -> BeamFE:
     """Copy of ``beam`` with nodes at every point-mass and attachment station (plus ``extra_stations``).
 
     Element properties are inherited from the original element containing each new element, so the
@@ -394,13 +413,15 @@ def refine_beam(beam: BeamFE, extra_stations: Iterable[float] = (), max_length: 
         Further stations to make nodes (e.g. sensor or force stations).
     max_length : float, optional
         Maximum element length.
+    merge_tol : float, optional
+        Stations closer than this to a node are not made nodes (see :func:`refine_nodes`).
 
     Returns
     -------
     BeamFE
     """
     st = list(beam.item_stations) + [float(s) for s in extra_stations]
-    nodes = refine_nodes(beam.nodes, st, max_length)
+    nodes = refine_nodes(beam.nodes, st, max_length, merge_tol)
     mid = 0.5 * (nodes[1:] + nodes[:-1])
     src = np.clip(np.searchsorted(beam.nodes, mid) - 1, 0, beam.nodes.size - 2)
     kw = {name: getattr(beam, name)[src] for name in _ELEMENT_FIELDS}
@@ -530,6 +551,31 @@ def _booster_kinematics(beam: BeamFE, b: RigidBodyFE, a: AttachmentFE):
     return E, Tc, Tb
 
 
+def booster_mechanisms(beam: BeamFE) -> tuple[tuple[str, int], ...]:
+    """Boosters whose attachments leave zero-stiffness motions against a fixed core, with their count.
+
+    The count is the null-space dimension of the booster's 6 x 6 stiffness against a fixed core (rotations
+    scaled by the largest arm so that all entries are forces per length; eigenvalues below ``1e-10`` of the
+    largest count as zero, and a booster without any stiffness has 6).  Two point joints with translational
+    springs only give 1 (the rotation about the line through them).
+    """
+    out = []
+    for b in beam.boosters:
+        kbb = np.zeros((6, 6))
+        arm = max([1e-3, abs(b.radial_offset)] + [a.radius for a in b.attachments]
+                  + [abs(a.station - b.cg_station) for a in b.attachments])
+        for a in b.attachments:
+            E, _, Tb = _booster_kinematics(beam, b, a)
+            kbb += Tb.T @ (E @ np.diag(a.stiffness) @ E.T) @ Tb
+            kbb[3:, 3:] += E @ np.diag(a.rotational_stiffness) @ E.T
+        sc = np.array([1.0, 1.0, 1.0, 1.0 / arm, 1.0 / arm, 1.0 / arm])
+        ev = np.linalg.eigvalsh(sc[:, None] * kbb * sc[None, :])
+        n_null = int(np.sum(ev <= 1e-10 * max(ev.max(), 0.0))) if ev.max() > 0 else 6
+        if n_null:
+            out.append((b.name, n_null))
+    return tuple(out)
+
+
 def assemble(beam: BeamFE) -> tuple[sp.csr_array, sp.csr_array, DofInfo]:
     """Assemble the stiffness and mass matrices.
 
@@ -588,15 +634,11 @@ def assemble(beam: BeamFE) -> tuple[sp.csr_array, sp.csr_array, DofInfo]:
 
     # Boosters.
     cg = np.zeros((nb, 3))
-    mechanisms = []
     for ib, b in enumerate(beam.boosters):
         bdof = 6 * (nn + ib) + np.arange(6)
         phi = math.radians(b.azimuth_deg)
         cg[ib] = [beam.s_ref - b.cg_station, b.radial_offset * math.cos(phi), b.radial_offset * math.sin(phi)]
         add(bdof[None, :], None, np.diag([b.mass, b.mass, b.mass, *b.inertia]))
-        kbb = np.zeros((6, 6))
-        arm = max([1e-3, abs(b.radial_offset)] + [a.radius for a in b.attachments]
-                  + [abs(a.station - b.cg_station) for a in b.attachments])
         for a in b.attachments:
             E, Tc, Tb = _booster_kinematics(beam, b, a)
             e, N = shape_functions(nodes, a.station)
@@ -606,14 +648,7 @@ def assemble(beam: BeamFE) -> tuple[sp.csr_array, sp.csr_array, DofInfo]:
             Kr = E @ np.diag(a.rotational_stiffness) @ E.T
             Br = np.hstack([-N[0][3:6], np.zeros((3, 3)), _EYE3])
             add(idx[None, :], B.T @ Ks @ B + Br.T @ Kr @ Br, None)
-            kbb += Tb.T @ Ks @ Tb
-            kbb[3:, 3:] += Kr
-        # Mechanism check: stiffness of the booster against a fixed core, rotations scaled to length.
-        sc = np.array([1.0, 1.0, 1.0, 1.0 / arm, 1.0 / arm, 1.0 / arm])
-        ev = np.linalg.eigvalsh(sc[:, None] * kbb * sc[None, :])
-        n_null = int(np.sum(ev <= 1e-10 * max(ev.max(), 0.0))) if ev.max() > 0 else 6
-        if n_null:
-            mechanisms.append((b.name, n_null))
+    mechanisms = booster_mechanisms(beam)
 
     r = np.concatenate(rows)
     c = np.concatenate(cols)
@@ -636,7 +671,7 @@ def assemble(beam: BeamFE) -> tuple[sp.csr_array, sp.csr_array, DofInfo]:
         booster_stations=np.array([b.cg_station for b in beam.boosters], dtype=float),
         groups=groups,
         rigid_modes=rigid_body_modes(nodes, beam.s_ref, cg),
-        mechanisms=tuple(mechanisms),
+        mechanisms=mechanisms,
     )
     return K, M, info
 
@@ -881,6 +916,77 @@ def _next_mode_count(k: int, lam: np.ndarray, labels: list[str], short: dict[str
     return max(grow)
 
 
+def _zero_mode_error(beam: BeamFE, info: DofInfo, M, R: np.ndarray, lam: float, x: np.ndarray,
+                     zero: float) -> AnalysisError:
+    """One-line error for an elastic eigenvalue at the rounding level of zero, naming the part that moves.
+
+    * Booster: the mode minus the rigid motion that best fits the core (M-weighted) is the motion relative
+      to the core; a booster with at least half of its kinetic energy is named (disconnected or nearly so).
+    * Core: ``U_med``, the strain energy the mode would have if every element had the beam's median
+      stiffnesses.  If ``U_med / T`` (``T`` its kinetic energy) is above the zero level, the shape would cost
+      real energy in a normal beam, so the core is (nearly) cut: the shortest run of elements holding 90 % of
+      ``U_med`` is named.
+    * Mesh: otherwise the mode is a smooth one drowned by rounding; a shortest element below
+      :data:`MERGE_FRACTION` of the longest is named: it raises the dense solver's rounding level as
+      ``(h/L)^3`` (docs/structure.md, section 2).
+    """
+    nn, nodes = info.n_nodes, info.nodes
+    core = slice(0, 6 * nn)
+    Rc, Mc = R[core], M[core, core]
+    MRc = Mc @ Rc
+    r = x - R @ np.linalg.solve(Rc.T @ MRc, MRc.T @ x[core])
+    p = r * (M @ r)
+    tot = float(p.sum())
+    f, fz = math.sqrt(max(lam, 0.0)) / (2 * math.pi), math.sqrt(zero) / (2 * math.pi)
+    head = f"free-free modes: an elastic mode at {f:.3g} Hz is at the rounding level of zero ({fz:.3g} Hz)"
+    share = p[6 * nn:].reshape(info.n_boosters, 6).sum(axis=1) / tot if tot > 0 else np.zeros(info.n_boosters)
+    L = np.diff(nodes)
+    if share.size and share.max() >= 0.5:
+        bst = beam.boosters[int(np.argmax(share))]
+        stiff = ", ".join(f"{a.stiffness}" for a in bst.attachments)
+        part = (f"booster {bst.name!r} moves freely against the core ({share.max():.0%} of the relative kinetic "
+                f"energy): it is disconnected or nearly so (attachment stiffness {stiff} N/m)")
+    else:
+        med = {k: float(np.median(getattr(beam, k))) for k in ("ei_y", "ei_z", "ea", "gj")}
+        ky, _ = hermite_element(L, med["ei_z"], 0.0)
+        kz, _ = hermite_element(L, med["ei_y"], 0.0)
+        q = x[core].reshape(nn, 6)
+        qe = np.concatenate([q[:-1], q[1:]], axis=1)                    # (ne, 12) element DOFs
+        wy = qe[:, [1, 5, 7, 11]] * np.array([1.0, -1.0, 1.0, -1.0])  # w' = -th_z in the x-y plane
+        wz = qe[:, [2, 4, 8, 10]]
+        e = (np.einsum("ei,eij,ej->e", wy, ky, wy) + np.einsum("ei,eij,ej->e", wz, kz, wz)
+             + med["ea"] / L * (qe[:, 6] - qe[:, 0]) ** 2 + med["gj"] / L * (qe[:, 9] - qe[:, 3]) ** 2)
+        lo, hi = _shortest_window(e, 0.9)
+        lam_med = float(e.sum()) / max(float(r[core] @ (Mc @ r[core])), 1e-300)
+        i = int(np.argmin(L))
+        if lam_med > zero:
+            part = (f"the core is (nearly) cut between stations {nodes[lo]:.6g} and {nodes[hi]:.6g} m (90 % of the "
+                    "mode's deformation is there): check the stiffness of that part")
+        elif L[i] < MERGE_FRACTION * L.max():
+            part = (f"the mesh is too badly graded for this solver (element of {L[i]:.3g} m at s = {nodes[i]:.6g} m, "
+                    f"longest {L.max():.3g} m): merge nodes closer than {MERGE_FRACTION:g} of the element length "
+                    "(refine_nodes merge_tol)")
+        else:
+            part = ("no part is cut or disconnected: a smooth mode lies below the solver's rounding level (badly "
+                    "conditioned model: widely different stiffnesses or masses?)")
+    return AnalysisError(f"{head}: {part}")
+
+
+def _shortest_window(e: np.ndarray, frac: float) -> tuple[int, int]:
+    """Node indices ``(lo, hi)`` of the shortest run of elements ``lo..hi-1`` whose ``e`` sums to ``frac`` of all."""
+    need = frac * float(e.sum())
+    best = (0, e.size)
+    lo, acc = 0, 0.0
+    for hi in range(e.size):
+        acc += e[hi]
+        while lo < hi and acc - e[lo] >= need:
+            acc -= e[lo]
+            lo += 1
+        if acc >= need and hi + 1 - lo < best[1] - best[0]:
+            best = (lo, hi + 1)
+    return best
+
+
 def free_free_modes(
     beam: BeamFE,
     n_per_family: int | Mapping[str, int] = 6,
@@ -1045,7 +1151,7 @@ def _free_free_modes(beam, n_per_family, damping, degeneracy_tol, method, mechan
             lam, X = lam[n_mech:], X[:, n_mech:]
             zero = zero_lanczos
         if lam.size and lam[0] <= zero:
-            raise RuntimeError("unexpected zero-frequency elastic mode (disconnected part of the model?)")
+            raise _zero_mode_error(beam, info, M, R, float(lam[0]), X[:, 0], zero)
         Z = np.hstack([R, mech])
         # ---- exact M-orthogonality to the rigid (and mechanism) modes ------------------------------
         MZ = M @ Z
