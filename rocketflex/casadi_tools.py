@@ -54,12 +54,15 @@ def quat_conj(q):
 
 
 def time_interpolant(name: str, times: np.ndarray, values: np.ndarray) -> ca.Function:
-    """Piecewise-linear interpolant in time of slice values (n_times, n) -> Function(t) -> (n,), clamped.
+    """Piecewise-linear interpolant in time of tabulated values -> Function(t) -> (n,), clamped.
 
-    Linear in time between modal time slices (C0 in t, neglecting dPhi/dt; docs/theory.md). Evaluates on SX.
+    ``values`` has one row per time: shape (n_times,) (a scalar schedule) or (n_times, n). Beyond the first
+    and last time the end values are held, exactly as :func:`rocketflex.interp.interp_rows` does numerically.
+    Used for the modal time slices (linear in time, C0 in t, neglecting dPhi/dt; docs/theory.md) and for
+    gain schedules and program rates. The Function evaluates on SX and MX arguments.
     """
     times = np.asarray(times, dtype=float)
-    values = np.atleast_2d(np.asarray(values, dtype=float))
+    values = np.asarray(values, dtype=float).reshape(len(times), -1)
     if len(times) == 1:
         times = np.array([times[0], times[0] + 1.0])
         values = np.vstack([values, values])

@@ -551,8 +551,7 @@ def params_from_vehicle(vehicle, time: float | None = None, tank: str | None = N
     from rocketflex.aerodata import aero_strips
     from rocketflex.eom.data import body_point_shapes, geometric_stiffness
     from rocketflex.propellant import tank_states
-    from rocketflex.structure.build import beam_model
-    from rocketflex.structure.fem import free_free_modes
+    from rocketflex.structure.build import beam_model, modes_at
     from rocketflex.trajectory import environment, nominal_trajectory
     from rocketflex.vehicle.mass import MassModel, radial_position
 
@@ -567,7 +566,8 @@ def params_from_vehicle(vehicle, time: float | None = None, tank: str | None = N
     tanks = tank_states(vehicle, t, a_x, mm)
     beam = beam_model(vehicle, t, a_x, slosh=False, mass_model=mm, tanks=tanks)
     counts = {"bend_y": int(n_bending), "bend_z": int(n_bending), "torsion": 1}
-    basis = free_free_modes(beam, counts, damping=vehicle.damping.as_dict())
+    # the same basis as modes_at gives any other caller at this time (shared, see its cache)
+    basis = modes_at(vehicle, t, counts, slosh=False, mass_model=mm, axial_accel=a_x)
     order = basis.family("bend_y") + basis.family("bend_z") + basis.family("torsion")
     modes = [basis.modes[i] for i in order]
     names = tuple(f"eta.{m.family}.{m.index}" for m in modes)
@@ -591,8 +591,8 @@ def params_from_vehicle(vehicle, time: float | None = None, tank: str | None = N
     q_ref = 0.5 * env.density * cond["speed"] ** 2
     f_ax = -q_ref * strips.reference_area * float(strips.axial.evaluate(cond["mach"]))
     kg = geometric_stiffness(vehicle, beam, basis, tanks)
-    burning = [e for e in vehicle.engines if e.ignition_time <= t < e.cutoff_time]
-    thrusts = {e.name: e.thrust_vac - env.pressure * e.exit_area for e in burning}
+    burning = vehicle.burning_engines(t)
+    thrusts = {e.name: e.thrust(env.pressure) for e in burning}
     KG = -(a_x * kg["Kg_m"] - f_ax * kg["Kg_1"] - sum(thrusts[e.name] * kg[f"Kg_e.{e.name}"] for e in burning))
     KG = KG[np.ix_(order, order)]
     tdisp, tslope = [], []

@@ -105,9 +105,10 @@ def test_zero_speed_frequencies_are_modal_when_couplings_vanish(synthetic):
 def test_zero_speed_frequencies_of_the_default_vehicle(default_vehicle, default_params):
     """Same limit on the vehicle: the modal data equal an independent modes_at call and the tank's slosh model."""
     from rocketflex.propellant import tank_states
-    from rocketflex.structure.build import modes_at
+    from rocketflex.structure.build import clear_modal_cache, modes_at
 
     p = default_params
+    clear_modal_cache()          # flutter4_params shares modes_at's basis: solve again, independently
     basis = modes_at(default_vehicle, p.time, {"bend_y": 2, "bend_z": 2, "torsion": 1}, slosh=False,
                      axial_accel=p.axial_accel)
     assert np.sort(p.omega) == pytest.approx(np.sort(basis.omegas), rel=1e-9)

@@ -46,6 +46,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from rocketflex.casadi_tools import time_interpolant
 from rocketflex.eom.model import CoupledModel, _mixing
 from rocketflex.errors import RocketflexError, VehicleError
 
@@ -111,9 +112,8 @@ class ManoeuvreSolution:
         """The optimal inputs as a CasADi Function u(t) (the pitch command linear between the nodes, the other
         inputs held): pass it as ``inputs=`` to :func:`~rocketflex.analysis.simulate.simulate`."""
         t = ca.MX.sym("t")
-        cmd = ca.interpolant("delta_cmd_pitch", "linear", [self.times], self.command)
-        tc = ca.fmin(ca.fmax(t, float(self.times[0])), float(self.times[-1]))
-        u = ca.vertcat(cmd(tc), ca.DM(self.inputs0[1:]))
+        cmd = time_interpolant("delta_cmd_pitch", self.times, self.command)
+        u = ca.vertcat(cmd(t), ca.DM(self.inputs0[1:]))
         return ca.Function("optimal_inputs", [t], [u], ["t"], ["u"])
 
     def replay(self, model: CoupledModel, *, rtol: float = 1e-9, atol: float = 1e-10):
@@ -515,7 +515,7 @@ def _scales(model, T, delta_theta, lim, rate_lim, slosh_scale, a0):
 
 def _moment_scale(model, t) -> float:
     """Moment of the lateral thrust component at 1 deg of gimbal over a quarter of the vehicle's length [N m]."""
-    thrust = sum(e.thrust_vac for e in model.vehicle.engines if e.ignition_time <= t <= e.cutoff_time)
+    thrust = sum(e.thrust_vac for e in model.vehicle.burning_engines(t))
     return max(thrust, 1.0) * np.sin(np.radians(1.0)) * model.vehicle.length / 4
 
 

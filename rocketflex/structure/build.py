@@ -12,9 +12,27 @@ Mass bookkeeping (DESIGN 3.1):
   stations and enter laterally too;
 * boosters: one rigid body each, with dry mass, engine and the fixed masses of its tanks (the booster's
   slosh masses are dynamic degrees of freedom relative to the booster, or frozen in it with slosh=False).
+
+Shared modal results. The modes of one vehicle at one time depend only on the vehicle, the time, the modes per
+family, the slosh flag and the apparent axial acceleration (the mass model is the vehicle's own
+:class:`~rocketflex.vehicle.mass.MassModel`). :func:`modes_at` and :func:`tracked_slices` (so also
+:func:`modal_slices` and every model built by :func:`rocketflex.eom.model.build_model`) therefore keep their
+results in a small per-process cache keyed on exactly these inputs (the vehicle is a frozen, hashable dataclass
+compared by value), and a report, a study or a command that asks for the same modes again gets the same objects
+without a new eigen solve. The results are shared, so they are read-only: the arrays of
+:class:`~rocketflex.structure.modal.ModalBasis`, :class:`~rocketflex.structure.modal.ModalSlices`,
+:class:`~rocketflex.structure.fem.BeamFE` and the slosh models are not writeable, and the few Python containers
+inside (a mode's ``energy_shares``) must not be changed either. A call with a mass model of another kind or
+vehicle is computed and not kept. :func:`clear_modal_cache` empties the cache, :func:`modal_cache_info` counts
+its hits, :func:`rocketflex.structure.fem.solve_count` the eigen solves. Warnings a computation issued are
+issued again when its result is reused.
 """
 
 from __future__ import annotations
+
+import threading
+import warnings
+from collections import OrderedDict
 
 import numpy as np
 
@@ -52,9 +70,9 @@ def point_mass_items(vehicle: Vehicle, tanks: tuple[TankState, ...], slosh: bool
     for e in vehicle.engines:
         if e.body != "core":
             continue
-        own = e.inertia_gimbal - e.mass * e.arm**2
         y, z = radial_position(e.radial_offset, e.azimuth_deg)
-        items.append((f"engine:{e.name}", PointMassFE(e.station, e.mass, e.mass, own, 0.0, offset=(-e.arm, y, z))))
+        items.append((f"engine:{e.name}",
+                      PointMassFE(e.station, e.mass, e.mass, e.inertia_cg, 0.0, offset=(-e.arm, y, z))))
     for ts in tanks:
         if ts.tank.body != "core":
             continue
@@ -116,9 +134,9 @@ def beam_model(vehicle: Vehicle, t: float, axial_accel: float = 0.0, slosh: bool
         parts = [Part(b.name, "booster", b.dry_mass, (b.dry_cg_station, y, z), b.dry_inertia)]
         for e in vehicle.engines:
             if e.body == b.name:
-                own = e.inertia_gimbal - e.mass * e.arm**2
                 ey, ez = radial_position(e.radial_offset, e.azimuth_deg)
-                parts.append(Part(e.name, "engine", e.mass, (e.cg_station, y + ey, z + ez), (0.0, own, own)))
+                parts.append(Part(e.name, "engine", e.mass, (e.cg_station, y + ey, z + ez),
+                                  (0.0, e.inertia_cg, e.inertia_cg)))
         mp = combine(tuple(parts + booster_parts[b.name]))
         inertia = np.diag(mp.inertia)
         atts = tuple(AttachmentFE(a.station, a.stiffness, 0.5 * _core_diameter(vehicle, a.station),
@@ -179,11 +197,22 @@ def _element_properties(vehicle: Vehicle, nodes: np.ndarray) -> dict[str, np.nda
     }
 
 
+# ----------------------------------------------------------------------------------------------- modes
 def modes_at(vehicle: Vehicle, t: float = 0.0, n_per_family: dict[str, int] | None = None, slosh: bool = True,
              mass_model: MassModel | None = None, axial_accel: float = 0.0) -> ModalBasis:
-    """Free-free modal basis of ``vehicle`` at time ``t``."""
-    beam = beam_model(vehicle, t, axial_accel, slosh, mass_model)
-    return free_free_modes(beam, mode_counts(vehicle, n_per_family), damping=vehicle.damping.as_dict())
+    """Free-free modal basis of ``vehicle`` at time ``t``.
+
+    Shared (see "Shared modal results" in the module docstring): a second call with the same vehicle, time,
+    modes per family, ``slosh`` and ``axial_accel`` returns the first call's basis without solving again.
+    Treat it as read-only (its arrays are).
+    """
+    counts = mode_counts(vehicle, n_per_family)
+    key = (vehicle, float(t), tuple(counts.items()), bool(slosh), float(axial_accel))
+
+    def compute() -> ModalBasis:
+        return _basis(beam_model(vehicle, t, axial_accel, slosh, mass_model), counts, vehicle)
+
+    return _MODES.get(key, compute, _shared_mass_model(vehicle, mass_model))
 
 
 def mode_counts(vehicle: Vehicle, n_per_family: dict[str, int] | None = None) -> dict[str, int]:
@@ -195,7 +224,9 @@ def mode_counts(vehicle: Vehicle, n_per_family: dict[str, int] | None = None) ->
 
 
 def slice_times(vehicle: Vehicle, n: int = 16, t_final: float | None = None) -> np.ndarray:
-    t_end = t_final or vehicle.flight.t_final or max((e.cutoff_time for e in vehicle.engines), default=10.0)
+    """``n`` times spread over ``[0, t_final]`` (default :attr:`Vehicle.t_final`), plus 1 ms before every engine
+    cutoff inside it (the last slice of each burn)."""
+    t_end = t_final or vehicle.t_final
     times = set(np.linspace(0.0, t_end, n).round(9))
     times |= {e.cutoff_time - 1e-3 for e in vehicle.engines if 0 < e.cutoff_time < t_end}
     return np.array(sorted(times))
@@ -208,6 +239,7 @@ def modal_slices(vehicle: Vehicle, times=None, n_per_family: dict[str, int] | No
     Intervals where a mode changes fast (veering, e.g. booster modes as the boosters empty) are bisected
     with extra slices until every mode's MAC with its predecessor is at least 0.9 (see
     :func:`rocketflex.structure.fem.free_free_slices`); the result's ``times`` include those slices.
+    Shared like :func:`tracked_slices`.
     """
     return tracked_slices(vehicle, times, n_per_family, slosh, mass_model)[0]
 
@@ -215,23 +247,143 @@ def modal_slices(vehicle: Vehicle, times=None, n_per_family: dict[str, int] | No
 def tracked_slices(vehicle: Vehicle, times=None, n_per_family: dict[str, int] | None = None, slosh: bool = True,
                    mass_model: MassModel | None = None, axial_accel=None
                    ) -> tuple[ModalSlices, list[BeamFE], list[tuple[TankState, ...]]]:
-    """Tracked modal slices with the beam model and tank states of every (possibly inserted) slice."""
-    mm = mass_model or MassModel(vehicle)
+    """Tracked modal slices with the beam model and tank states of every (possibly inserted) slice.
+
+    ``axial_accel`` is a function of time [s] -> apparent axial acceleration [m/s^2] (default 0). Shared (see
+    "Shared modal results" in the module docstring): a call with the same vehicle, times, modes per family and
+    ``slosh`` whose ``axial_accel`` gives the same values at every time the first call evaluated it returns
+    the first call's slices, beams and tank states (new lists of the same read-only objects).
+    """
     times = slice_times(vehicle) if times is None else np.atleast_1d(np.asarray(times, dtype=float))
-    accel = axial_accel or (lambda t: 0.0)
+    accel = axial_accel or _no_accel
     counts = mode_counts(vehicle, n_per_family)
+    key = (vehicle, tuple(float(t) for t in times), tuple(counts.items()), bool(slosh))
+    probes: dict[float, float] = {}
 
-    def beam_at(t: float) -> BeamFE:
-        return beam_model(vehicle, float(t), float(accel(t)), slosh, mm)
+    def probed(t: float) -> float:
+        probes[float(t)] = a = float(accel(t))
+        return a
 
-    beams = [beam_at(t) for t in times]
+    def compute():
+        return _slices(vehicle, times, counts, slosh, mass_model or MassModel(vehicle), probed), tuple(probes.items())
+
+    def same_accel(recorded) -> bool:
+        return all(float(accel(t)) == a for t, a in recorded)
+
+    slices, beams, tanks = _SLICES.get(key, compute, _shared_mass_model(vehicle, mass_model), same_accel)
+    return slices, list(beams), list(tanks)
+
+
+def _no_accel(t: float) -> float:
+    return 0.0
+
+
+def _slices(vehicle: Vehicle, times: np.ndarray, counts: dict[str, int], slosh: bool, mm: MassModel, accel):
+    states: dict[float, tuple[tuple[TankState, ...], BeamFE]] = {}
+
+    def state_at(t) -> tuple[tuple[TankState, ...], BeamFE]:
+        t = float(t)
+        if t not in states:          # each slice's tanks and beam are built once (also the inserted ones)
+            a = accel(t)
+            tanks = tank_states(vehicle, t, a, mm)
+            states[t] = (tanks, beam_model(vehicle, t, a, slosh, mm, tanks))
+        return states[t]
+
+    beams = [state_at(t)[1] for t in times]
     if sum(counts.values()) == 0:
-        bases = [free_free_modes(b, counts, damping=vehicle.damping.as_dict()) for b in beams]
-        slices = ModalSlices(times, tuple(bases), np.ones((len(times), 0)))
+        slices = ModalSlices(times, tuple(_basis(b, counts, vehicle) for b in beams), np.ones((len(times), 0)))
     else:
         slices = free_free_slices(times, beams, counts, damping=vehicle.damping.as_dict(),
-                                  beam_at=beam_at if len(times) > 1 else None)
-    tanks = [tank_states(vehicle, float(t), float(accel(t)), mm) for t in slices.times]
-    beams = [beam_model(vehicle, float(t), float(accel(t)), slosh, mm, tk) for t, tk in zip(slices.times, tanks,
-                                                                                             strict=True)]
-    return slices, beams, tanks
+                                  beam_at=(lambda t: state_at(t)[1]) if len(times) > 1 else None)
+    done = [state_at(t) for t in slices.times]
+    return slices, tuple(b for _, b in done), tuple(tk for tk, _ in done)
+
+
+def _basis(beam: BeamFE, counts: dict[str, int], vehicle: Vehicle) -> ModalBasis:
+    """The requested modes of ``beam``; none requested (the rigid variants) is the empty basis, without a solve."""
+    if sum(counts.values()) == 0:
+        nb = len(beam.boosters)
+        return ModalBasis(modes=(), nodes=beam.nodes, shapes=np.zeros((0, beam.nodes.size, 6)),
+                          booster_shapes=np.zeros((0, nb, 6)), s_ref=beam.s_ref,
+                          booster_names=tuple(b.name for b in beam.boosters),
+                          booster_stations=np.array([b.cg_station for b in beam.boosters], dtype=float))
+    return free_free_modes(beam, counts, damping=vehicle.damping.as_dict())
+
+
+# ------------------------------------------------------------------------------- shared modal results
+def _shared_mass_model(vehicle: Vehicle, mass_model: MassModel | None) -> bool:
+    """Whether results may be shared: the mass model is the vehicle's own (a plain MassModel of an equal vehicle)."""
+    return mass_model is None or (type(mass_model) is MassModel
+                                  and (mass_model.vehicle is vehicle or mass_model.vehicle == vehicle))
+
+
+class _Memo:
+    """A bounded, least-recently-used memo of modal results, with the warnings each computation issued.
+
+    ``get(key, compute, shared, valid)``: an entry of ``key`` whose recorded inputs pass ``valid`` is returned;
+    otherwise ``compute()`` (returning the value, or ``(value, recorded inputs)`` when ``valid`` is given) runs
+    and, if ``shared``, is kept. The warnings of the computation are issued again on every return.
+    """
+
+    def __init__(self, size: int):
+        self.size = size
+        self.entries: OrderedDict = OrderedDict()
+        self.lock = threading.Lock()
+        self.hits = self.misses = 0
+
+    def get(self, key, compute, shared: bool, valid=None):
+        if shared:
+            with self.lock:
+                for recorded, value, caught in self.entries.get(key, ()):
+                    if valid is None or valid(recorded):
+                        self.entries.move_to_end(key)
+                        self.hits += 1
+                        _reissue(caught)
+                        return value
+        with warnings.catch_warnings(record=True) as log:
+            warnings.simplefilter("always")
+            out = compute()
+        value, recorded = out if valid is not None else (out, ())
+        caught = tuple((w.message, w.category) for w in log)
+        if shared:
+            with self.lock:
+                self.misses += 1
+                self.entries.setdefault(key, []).append((recorded, value, caught))
+                del self.entries[key][:-MAX_VARIANTS_PER_KEY]
+                self.entries.move_to_end(key)
+                while len(self.entries) > self.size:
+                    self.entries.popitem(last=False)
+        _reissue(caught)
+        return value
+
+    def clear(self) -> None:
+        with self.lock:
+            self.entries.clear()
+            self.hits = self.misses = 0
+
+
+def _reissue(caught) -> None:
+    for message, category in caught:
+        warnings.warn(message, category, stacklevel=4)
+
+
+#: bases kept by :func:`modes_at` (about 0.1 MB each on the default vehicle)
+MODES_CACHE_SIZE = 64
+#: slice sets kept by :func:`tracked_slices` (a few MB each on the default vehicle: four model variants fit)
+SLICES_CACHE_SIZE = 8
+#: entries kept per key of :func:`tracked_slices` that differ in their axial acceleration
+MAX_VARIANTS_PER_KEY = 2
+_MODES = _Memo(MODES_CACHE_SIZE)
+_SLICES = _Memo(SLICES_CACHE_SIZE)
+
+
+def clear_modal_cache() -> None:
+    """Forget every shared modal result of :func:`modes_at` and :func:`tracked_slices` (and their counts)."""
+    _MODES.clear()
+    _SLICES.clear()
+
+
+def modal_cache_info() -> dict[str, dict[str, int]]:
+    """Hits, misses (computations kept) and entries of the two shared-result caches of this process."""
+    return {name: {"hits": m.hits, "misses": m.misses, "entries": sum(len(v) for v in m.entries.values())}
+            for name, m in (("modes_at", _MODES), ("tracked_slices", _SLICES))}

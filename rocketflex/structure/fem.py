@@ -104,6 +104,7 @@ __all__ = [
     "energy_shares",
     "free_free_modes",
     "free_free_slices",
+    "solve_count",
 ]
 
 _EYE3 = np.eye(3)
@@ -114,6 +115,15 @@ _EYE3 = np.eye(3)
 #: rounding of the low eigenvalues grows as ``(h/L)^3``; at ``L = h/20`` it stays at its uniform-mesh level
 #: (measured 9e-8 relative) while merging moves no mass and changed no frequency by more than 2e-5.
 MERGE_FRACTION = 0.05
+
+_SOLVES = [0]   # eigen solves of this process (free_free_modes calls), see solve_count
+
+
+def solve_count() -> int:
+    """Number of free-free eigen solves (:func:`free_free_modes` calls, also those of :func:`free_free_slices`)
+    made by this process so far: the measure of what :mod:`rocketflex.structure.build`'s cache saves."""
+    return _SOLVES[0]
+
 
 def _skew(r) -> np.ndarray:
     """Matrix ``[r]x`` with ``[r]x v = r x v``."""
@@ -1058,6 +1068,7 @@ def free_free_modes(
     """
     if keep not in ("requested", "computed"):
         raise ValueError("keep must be 'requested' or 'computed'")
+    _SOLVES[0] += 1
     with limit_blas_threads(blas_threads):
         return _free_free_modes(beam, n_per_family, damping, degeneracy_tol, method, mechanisms, max_modes, tol,
                                 keep, n_modes_hint, cover_hz)

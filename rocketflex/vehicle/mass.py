@@ -24,6 +24,7 @@ from functools import cached_property
 import numpy as np
 
 from rocketflex.errors import VehicleError
+from rocketflex.interp import interp_rows
 from rocketflex.vehicle.schema import Tank, Vehicle
 
 
@@ -72,7 +73,7 @@ class PropellantTimeline:
         t = np.asarray(t, dtype=float)
         if self.masses.shape[1] == 0:
             return np.zeros(t.shape + (0,))
-        return np.stack([np.interp(t, self.times, self.masses[:, i]) for i in range(self.masses.shape[1])], axis=-1)
+        return interp_rows(t, self.times, self.masses)
 
     def tank_flows(self, t: float) -> np.ndarray:
         """Mass flow out of each tank [kg/s] at time t (right-continuous; zero outside the timeline)."""
@@ -84,16 +85,10 @@ class PropellantTimeline:
         return -(self.masses[k + 1] - self.masses[k]) / dt if dt > 0 else np.zeros(self.masses.shape[1])
 
 
-def _engine_burning(e, t: float) -> bool:
-    return e.ignition_time <= t < e.cutoff_time
-
-
 def _flows(vehicle: Vehicle, masses: np.ndarray, t: float) -> np.ndarray:
     tanks = vehicle.tanks
     flow = np.zeros(len(tanks))
-    for e in vehicle.engines:
-        if not _engine_burning(e, t):
-            continue
+    for e in vehicle.burning_engines(t):
         roles = {tk.role for tk in tanks if e.name in tk.engines}
         shares = {"oxidizer": e.mixture_ratio / (1 + e.mixture_ratio), "fuel": 1 / (1 + e.mixture_ratio)}
         if len(roles) == 1:                        # single-role feed (monopropellant-like): all of the flow
@@ -114,7 +109,9 @@ def _integrate_draining(vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray]:
     tanks = vehicle.tanks
     masses = np.array([tk.initial_mass for tk in tanks], dtype=float).reshape(len(tanks))
     events = sorted({0.0} | {e.ignition_time for e in vehicle.engines} | {e.cutoff_time for e in vehicle.engines})
-    t_end = max([events[-1], vehicle.flight.t_final or 0.0])
+    # to the last cutoff, or further to an analysed flight that outlasts the burn (never shorter: the tanks'
+    # state after every cutoff is part of the timeline)
+    t_end = max(vehicle.burn_end or 0.0, vehicle.flight.t_final or 0.0)
     times, history = [0.0], [masses.copy()]
     t = 0.0
     while t < t_end:
@@ -139,7 +136,7 @@ def _integrate_draining(vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray]:
 def _check_not_starved(vehicle: Vehicle, masses: np.ndarray, t: float, emptied: int) -> None:
     tank = vehicle.tanks[emptied]
     for e in vehicle.engines:
-        if e.name in tank.engines and t < e.cutoff_time - 1e-9 and _engine_burning(e, t):
+        if e.name in tank.engines and t < e.cutoff_time - 1e-9 and e.burning(t):
             left = [i for i, tk in enumerate(vehicle.tanks)
                     if e.name in tk.engines and tk.role == tank.role and masses[i] > 0]
             if not left:
@@ -180,8 +177,7 @@ class MassModel:
             if e.body != "core":
                 by, bz = radial_position(boosters[e.body].radial_offset, boosters[e.body].azimuth_deg)
                 y, z = y + by, z + bz
-            own = e.inertia_gimbal - e.mass * e.arm**2
-            parts.append(Part(e.name, "engine", e.mass, (e.cg_station, y, z), (0.0, own, own)))
+            parts.append(Part(e.name, "engine", e.mass, (e.cg_station, y, z), (0.0, e.inertia_cg, e.inertia_cg)))
         return tuple(parts)
 
     def tank_position(self, tank: Tank) -> tuple[float, float]:

@@ -326,15 +326,38 @@ class Engine(_Validated):
 
     @property
     def mass_flow(self) -> float:
-        """Propellant mass flow T_vac / (g0 Isp_vac) [kg/s]."""
+        """Propellant mass flow T_vac / (g0 Isp_vac) [kg/s], independent of altitude (while burning)."""
         return self.thrust_vac / (G0 * self.isp_vac)
+
+    def thrust(self, p_amb):
+        """Thrust along the engine axis [N] at ambient pressure ``p_amb`` [Pa]: ``thrust_vac - p_amb exit_area``.
+
+        Plain arithmetic, so ``p_amb`` may be a float, a numpy array or a CasADi expression. Whether the engine
+        burns is :meth:`burning`'s business (the equations of motion ramp it smoothly instead)."""
+        return self.thrust_vac - p_amb * self.exit_area
+
+    def burning(self, t):
+        """Whether the engine burns at time ``t`` [s]: ``ignition_time <= t < cutoff_time`` (off at the cutoff
+        instant). ``t`` may be a float (gives a bool) or a numpy array (gives a boolean array)."""
+        return (self.ignition_time <= t) & (t < self.cutoff_time)
+
+    @property
+    def inertia_cg(self) -> float:
+        """The engine's own lateral moment of inertia about its CG [kg m^2]: ``inertia_gimbal - mass arm^2``
+        (parallel-axis theorem; clipped at 0 for an ``inertia_gimbal`` given as ``mass arm^2`` up to rounding).
+        The engine has no spin inertia about its axis in the mass model."""
+        return max(self.inertia_gimbal - self.mass * self.arm**2, 0.0)
 
     @property
     def cg_station(self) -> float:
+        """Station of the engine's CG: ``arm`` aft of the gimbal [m]."""
         return self.station + self.arm
 
 
 G0 = 9.80665
+#: length of the analysed flight [s] of a vehicle without engines and without ``flight.t_final`` (validation
+#: cases: a free beam, a tank without a burn), see :attr:`Vehicle.t_final`
+DEFAULT_T_FINAL = 10.0
 
 
 # ----------------------------------------------------------------------------------------------- aero
@@ -488,6 +511,29 @@ class Vehicle(_Validated):
 
     def engines_of(self, tank: Tank) -> tuple[Engine, ...]:
         return tuple(e for e in self.engines if e.name in tank.engines)
+
+    def burning_engines(self, t: float) -> tuple[Engine, ...]:
+        """The engines burning at time ``t`` (:meth:`Engine.burning`), in input order."""
+        return tuple(e for e in self.engines if e.burning(t))
+
+    @property
+    def burn_end(self) -> float | None:
+        """The last engine cutoff [s]; None for a vehicle without engines."""
+        return max((e.cutoff_time for e in self.engines), default=None)
+
+    @property
+    def gimballed_burn_end(self) -> float | None:
+        """The last cutoff of a gimballed engine [s] (the end of thrust-vector control); None without one."""
+        return max((e.cutoff_time for e in self.engines if e.gimballed), default=None)
+
+    @property
+    def t_final(self) -> float:
+        """End of the analysed flight [s], the one rule every command and analysis uses: ``flight.t_final`` if
+        given, else the last engine cutoff (:attr:`burn_end`), else :data:`DEFAULT_T_FINAL` (no engines)."""
+        if self.flight.t_final is not None:
+            return self.flight.t_final
+        end = self.burn_end
+        return DEFAULT_T_FINAL if end is None else end
 
     def _check(self):
         if not self.segments:
