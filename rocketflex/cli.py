@@ -73,16 +73,37 @@ def cmd_mass(args) -> int:
     return 0
 
 
-def modes_summary(vehicle, t: float) -> dict:
+#: ``mass_model`` of a modal basis: how each tank's liquid enters the beam (rocketflex/structure/build.py)
+MASS_MODELS = {
+    "slosh-masses-removed": "slosh masses out of the beam, each tank's fixed mass in it (the slosh masses are "
+                            "degrees of freedom of their own): the basis of the rigid-elastic-slosh model",
+    "liquid-frozen": "liquid frozen into the beam, slosh masses at rest in it: the basis of the rigid-elastic model",
+}
+
+
+def mass_model_name(slosh: bool) -> str:
+    """The ``mass_model`` key of the modal basis built with ``slosh`` (as ``modes_at(..., slosh=slosh)``)."""
+    return "slosh-masses-removed" if slosh else "liquid-frozen"
+
+
+def generalized_mass_unit(family: str) -> str:
+    """Unit of a mode's generalized mass: torsion shapes are scaled to a peak twist of 1 rad (kg m^2), the other
+    families to a peak translation of 1 m (kg) (docs/structure.md, section 8)."""
+    return "kg m^2" if family == "torsion" else "kg"
+
+
+def modes_summary(vehicle, t: float, slosh: bool = True) -> dict:
+    """Free-free modes at ``t``; ``slosh``: the slosh masses are taken out of the beam (the basis of the
+    rigid-elastic-slosh model, the default) or, with False, frozen into it (the rigid-elastic model's basis)."""
     from rocketflex.structure.build import modes_at
 
-    basis = modes_at(vehicle, t)
+    basis = modes_at(vehicle, t, slosh=slosh)
     families: dict[str, list] = {f: [] for f in ("bend_y", "bend_z", "torsion", "axial")}
     for m in basis.modes:
         families.setdefault(m.family, []).append(
             {"index": m.index, "frequency_hz": m.omega / (2 * np.pi), "damping_ratio": m.damping_ratio,
-             "generalized_mass": m.generalized_mass})
-    return {"time": t, "families": families}
+             "generalized_mass": m.generalized_mass, "generalized_mass_unit": generalized_mass_unit(m.family)})
+    return {"time": t, "families": families, "mass_model": mass_model_name(slosh)}
 
 
 def cmd_modes(args) -> int:
@@ -91,11 +112,12 @@ def cmd_modes(args) -> int:
     if args.json:
         _dump(out)
         return 0
-    print(f"{v.name}: free-free modes at t = {args.time:g} s (generalized mass for unit peak translation)")
+    print(f"{v.name}: free-free modes at t = {args.time:g} s, {MASS_MODELS[out['mass_model']]}; generalized mass "
+          "for a unit peak translation (torsion: unit peak twist)")
     for fam, modes in out["families"].items():
         for m in modes:
             print(f"  {fam + '.' + str(m['index']):<12} {m['frequency_hz']:9.4f} Hz   zeta {m['damping_ratio']:.4f}"
-                  f"   m_gen {m['generalized_mass']:.4g} kg")
+                  f"   m_gen {m['generalized_mass']:.4g} {m['generalized_mass_unit']}")
     return 0
 
 
@@ -205,9 +227,12 @@ def cmd_linearize(args) -> int:
         _dump(out)
         return 0
     c = lm.op.conditions
-    print(f"{v.name} ({args.variant}) linearised at t = {lm.time:.2f} s: altitude {c['altitude']:.0f} m, "
-          f"Mach {c['mach']:.2f}, q {c['dynamic_pressure']:.0f} Pa; {len(lm.states)} states, {len(lm.inputs)} "
-          f"inputs, {len(lm.outputs)} outputs")
+    mq = model.trajectory.max_q
+    print(f"{v.name} ({args.variant}) linearised at t = {lm.time:.2f} s (trimmed operating point, air-relative "
+          f"with the vehicle's wind profile): altitude {c['altitude']:.0f} m, Mach {c['mach']:.2f}, q "
+          f"{c['dynamic_pressure']:.0f} Pa; {len(lm.states)} states, {len(lm.inputs)} inputs, {len(lm.outputs)} "
+          f"outputs. Nominal ascent (no wind): max q {mq.dynamic_pressure:.0f} Pa at t = {mq.time:.2f} s, Mach "
+          f"{mq.mach:.2f}")
     for e in modes:
         if e.eigenvalue.imag >= 0:
             print(f"  {e.label:<26} {e.eigenvalue.real:11.4f} {e.eigenvalue.imag:+11.4f}j   {e.frequency_hz:8.4f} Hz"

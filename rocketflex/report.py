@@ -23,7 +23,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from rocketflex.cli import mass_table, modes_summary, slosh_summary
+from rocketflex.analysis.simulate import ALPHA_GATE_AIRSPEED
+from rocketflex.cli import MASS_MODELS, mass_model_name, mass_table, modes_summary, slosh_summary
 from rocketflex.eom.model import VARIANTS
 from rocketflex.errors import RocketflexError
 from rocketflex.studies import STUDIES, prefetch_flights, run_study
@@ -96,20 +97,23 @@ def _vehicle_section(r: _Report, vehicle, model) -> None:
     traj = model.trajectory
     mp = MassModel(vehicle).at(0.0)
     thrust = float(traj.thrust[0])
-    i_q = int(np.argmax(traj.dynamic_pressure))
+    mq = traj.max_q
     numbers = {"lift_off_mass_kg": mp.mass, "n_segments": len(vehicle.segments), "n_tanks": len(vehicle.tanks),
                "n_engines": len(vehicle.engines), "n_boosters": len(vehicle.boosters),
-               "burn_time_s": float(traj.times[-1]), "time_of_max_q_s": float(traj.times[i_q]),
-               "max_q_pa": float(traj.dynamic_pressure[i_q]), "mach_at_max_q": float(traj.mach[i_q])}
+               "burn_time_s": float(traj.times[-1]), "time_of_max_q_s": mq.time,
+               "max_q_pa": mq.dynamic_pressure, "mach_at_max_q": mq.mach, "max_q_source": mq.source}
     r.numbers["vehicle"] = numbers
     r.h(2, "Vehicle and nominal ascent")
     text = (f"**{vehicle.name}**: {len(vehicle.segments)} segments, {len(vehicle.tanks)} tanks, "
             f"{len(vehicle.engines)} engines, {len(vehicle.boosters)} boosters; lift-off mass {mp.mass / 1000:.1f} t")
     if thrust > 0:
         text += f", lift-off thrust-to-weight {thrust / (mp.mass * G0):.2f}"
-    r.p(text + ". Nominal 3-DOF ascent (gravity turn): maximum dynamic pressure "
+    r.p(text + ". Nominal 3-DOF ascent (gravity turn, no wind): maximum dynamic pressure "
         f"{numbers['max_q_pa'] / 1000:.1f} kPa at {numbers['time_of_max_q_s']:.1f} s (Mach "
-        f"{numbers['mach_at_max_q']:.2f}); burn ends at {numbers['burn_time_s']:.1f} s.")
+        f"{numbers['mach_at_max_q']:.2f}); burn ends at {numbers['burn_time_s']:.1f} s. This is the report's max q "
+        "(`NominalTrajectory.max_q`): every section's \"max q\" is this time. The flights and the trimmed operating "
+        "points fly through the vehicle's wind profile and so see another airspeed and dynamic pressure at the same "
+        "time (the eigenvalue section gives them).")
     fig = Figure(figsize=(8.0, 5.0))
     axes = fig.subplots(2, 2, sharex=True).ravel()
     for ax, (y, label) in zip(axes, ((traj.altitude / 1000, "altitude [km]"), (traj.speed, "speed [m/s]"),
@@ -120,10 +124,10 @@ def _vehicle_section(r: _Report, vehicle, model) -> None:
         ax.grid(True, lw=0.4, alpha=0.6)
     for ax in axes[2:]:
         ax.set_xlabel("time of flight [s]")
-    fig.suptitle(f"{vehicle.name}: nominal ascent", fontsize=10)
+    fig.suptitle(f"{vehicle.name}: nominal ascent (no wind)", fontsize=10)
     fig.tight_layout()
     fig.savefig(r.out / "trajectory.png", dpi=100)
-    r.figure(r.out / "trajectory.png", "Nominal ascent: altitude, speed, dynamic pressure and Mach number.")
+    r.figure(r.out / "trajectory.png", "Nominal ascent (no wind): altitude, speed, dynamic pressure and Mach number.")
 
 
 def _mass_section(r: _Report, vehicle) -> None:
@@ -163,44 +167,71 @@ def _key_times(model) -> dict[str, float]:
     return {"lift-off": 0.0, "max q": float(traj.time_of_max_q), "burnout": float(traj.times[-1]) - 1.0}
 
 
+MODE_FAMILIES = ("bend_y", "bend_z", "torsion", "axial", "booster")
+
+
+def _modes_table(vehicle, key: dict[str, float], slosh: bool) -> tuple[list, dict]:
+    """Rows (first two modes of each family at the key times) and their frequencies, for one mass model."""
+    sums = {k: modes_summary(vehicle, t, slosh=slosh)["families"] for k, t in key.items()}
+    rows = []
+    for f in MODE_FAMILIES:
+        for i in range(2):
+            vals = [sums[k].get(f, [])[i]["frequency_hz"] if len(sums[k].get(f, [])) > i else None for k in key]
+            if any(v is not None for v in vals):
+                rows.append([f"{f}.{i + 1}", *[_fmt(v, ".3f") for v in vals]])
+    freqs = {k: {f"{f}.{md['index']}": md["frequency_hz"] for f in MODE_FAMILIES for md in sums[k].get(f, [])}
+             for k in key}
+    return rows, freqs
+
+
 def _modes_section(r: _Report, vehicle, model) -> None:
     traj = model.trajectory
     times = np.linspace(0.0, float(traj.times[-1]) - 1.0, 13)
-    fams = ("bend_y", "bend_z", "torsion", "axial", "booster")
-    hist = {}
+    hist, frozen_bend = {}, []
     for t in times:
         fam = modes_summary(vehicle, float(t))["families"]
-        for f in fams:
+        for f in MODE_FAMILIES:
             for md in fam.get(f, [])[:2]:
                 hist.setdefault(f"{f}.{md['index']}", []).append(md["frequency_hz"])
+        frozen = modes_summary(vehicle, float(t), slosh=False)["families"]["bend_y"]
+        frozen_bend.append(frozen[0]["frequency_hz"] if frozen else np.nan)
+    removed, frozen = mass_model_name(True), mass_model_name(False)
     r.h(2, "Free-free structural modes")
-    r.p("Free-free modes of the beam model (liquid frozen into the structure) against time of flight: the first two "
-        "of each family (bending in the two planes, torsion, axial, booster modes on their attachment springs). The "
-        "y- and z-plane bending frequencies of the axisymmetric layout coincide.")
+    r.p("Free-free modes of the beam model against time of flight: the first two of each family (bending in the "
+        "two planes, torsion, axial, booster modes on their attachment springs). The y- and z-plane bending "
+        "frequencies of the axisymmetric layout coincide. The modal basis depends on how the liquid enters the "
+        f"beam, so each elastic model variant has its own. The plot and the first table use the mass model "
+        f"`{removed}`: {MASS_MODELS[removed]}, which the eigenvalue and margins sections use. The second table "
+        f"uses `{frozen}`: {MASS_MODELS[frozen]}, which the flutter section uses. Frozen into the beam, the slosh "
+        "masses add lateral mass and lower the bending frequencies.")
     fig = Figure(figsize=(8.0, 4.5))
     ax = fig.subplots()
     styles = {"bend_y": "-", "bend_z": ":", "torsion": "--", "axial": "-.", "booster": (0, (1, 2))}
     for k, (name, f) in enumerate(hist.items()):
         if len(f) == len(times):
             ax.plot(times, f, ls=styles[name.split(".")[0]], color=f"C{k % 10}", lw=1.5, label=name)
+    if np.isfinite(frozen_bend).any():
+        ax.plot(times, frozen_bend, color="k", lw=0.9, ls=(0, (4, 2)), label=f"bend_y.1, {frozen}")
     ax.set_xlabel("time of flight [s]")
     ax.set_ylabel("frequency [Hz]")
+    ax.set_title(f"mass model: {removed} (thin black dashes: first bending, {frozen})", fontsize=9)
     ax.grid(True, lw=0.4, alpha=0.6)
     ax.legend(fontsize=7, ncol=2, loc="upper left")
     fig.tight_layout()
     fig.savefig(r.out / "modes.png", dpi=100)
-    r.figure(r.out / "modes.png", "Free-free modal frequencies against time of flight.")
+    r.figure(r.out / "modes.png", f"Free-free modal frequencies against time of flight, mass model `{removed}` "
+             f"(the first bending mode also with `{frozen}`).")
     key = _key_times(model)
-    sums = {k: modes_summary(vehicle, t)["families"] for k, t in key.items()}
-    rows = []
-    for f in fams:
-        for i in range(2):
-            vals = [sums[k].get(f, [])[i]["frequency_hz"] if len(sums[k].get(f, [])) > i else None for k in key]
-            if any(v is not None for v in vals):
-                rows.append([f"{f}.{i + 1}", *[_fmt(v, ".3f") for v in vals]])
-    r.table(["mode", *[f"{k} ({t:.0f} s) [Hz]" for k, t in key.items()]], rows)
-    r.numbers["modes"] = {k: {f"{f}.{md['index']}": md["frequency_hz"] for f in fams for md in sums[k].get(f, [])}
-                          for k in key}
+    header = ["mode", *[f"{k} ({t:.0f} s) [Hz]" for k, t in key.items()]]
+    rows, freqs = _modes_table(vehicle, key, slosh=True)
+    rows_frozen, freqs_frozen = _modes_table(vehicle, key, slosh=False)
+    r.p(f"Mass model `{removed}` (rigid-elastic-slosh):")
+    r.table(header, rows)
+    r.p(f"Mass model `{frozen}` (rigid-elastic):")
+    r.table(header, rows_frozen)
+    r.numbers["modes"] = freqs
+    r.numbers["modes_mass_model"] = removed
+    r.numbers["modes_liquid_frozen"] = freqs_frozen
 
 
 def _slosh_section(r: _Report, vehicle, model) -> None:
@@ -224,22 +255,51 @@ def _slosh_section(r: _Report, vehicle, model) -> None:
                               for n, tk in d.items()} for k, d in data.items()}
 
 
+QUICK_MARK = " (quick: cold start)"
+
+
 def _flight_section(r: _Report, vehicle, quick: bool, workers: int) -> None:
+    from rocketflex.studies import QUICK_HALF_WINDOW, nominal_flight
+
     t0 = time.perf_counter()
     prefetch_flights(vehicle, list(VARIANTS), quick, workers=workers)
     r.timings["flights (prefetch)"] = time.perf_counter() - t0
     s = run_study("variants", vehicle, r.out / "variants", quick)
+    t_start, t_stop = s["window_s"]
+    extra = {row["variant"]: nominal_flight(vehicle, row["variant"], quick)[1].summary() for row in s["variants"]}
     r.h(2, "Nominal flight of the four model variants")
     r.p(("A window of max q ± 3 s" if quick else "The whole burn") + ", each variant flown by the shipped rigid "
         "attitude hold through the vehicle file's wind profile, shear and gust (the `variants` study).")
-    r.table(["variant", "status", "max total α [deg]", "max bending deflection [cm]", "max bending moment [kN m]",
-             "max slosh [cm]", "1st bending [Hz]", "1st slosh [Hz]"],
+    if quick:
+        r.p(f"**Quick mode: these are not flight values.** Each flight starts cold at t = {t_start:.1f} s (max q − "
+            f"{QUICK_HALF_WINDOW:g} s) from the nominal no-wind state: no elastic deflection, no slosh displacement, "
+            "gimbals and controller at zero, in the wind of that altitude. The numbers (marked *quick*) measure "
+            "the response to that sudden start, which is larger than in flight; the full report (no `--quick`) "
+            "flies the whole burn from lift-off.")
+    mark = QUICK_MARK if quick else ""
+    r.p(f"Total α is counted where the airspeed exceeds the gate of {ALPHA_GATE_AIRSPEED:g} m/s "
+        "(`rocketflex.analysis.simulate.ALPHA_GATE_AIRSPEED`); the table gives when and at what airspeed it peaks "
+        "(a peak at the gate itself is set by the gate: α falls as the airspeed outgrows the wind). q·α, the "
+        "aerodynamic load measure, is counted over the same samples. 1st bending is the free-free first bending "
+        "frequency at max q of each variant's own modal basis: liquid frozen in the beam for `rigid-elastic`, "
+        "slosh masses out of it for `rigid-elastic-slosh` (modes section).")
+    r.table(["variant", "status", f"max total α [deg]{mark}", f"at t [s] / airspeed [m/s]{mark}",
+             f"max q·α [kPa deg]{mark}", f"max bending deflection [cm]{mark}", f"max bending moment [kN m]{mark}",
+             f"max slosh [cm]{mark}", "1st bending [Hz]", "1st slosh [Hz]"],
             [[row["variant"], row["status"], _fmt(row["max_alpha_deg"], ".2f"),
+              _at(extra[row["variant"]]), _fmt(_kpa_deg(extra[row["variant"]]["max_q_alpha_pa_rad"]), ".3g"),
               _fmt(row["max_bending_deflection_m"] * 100, ".2f"), _fmt(row["max_bending_moment_nm"] / 1000, ".4g"),
               _fmt(row["max_slosh_displacement_m"] * 100, ".2f"), _fmt(row["first_bending_hz"], ".3f"),
               _fmt(row["first_slosh_hz"], ".3f")] for row in s["variants"]])
-    r.figure(r.out / "variants" / "variants_alpha_bending.png", "Total angle of attack and bending deflection.")
+    r.figure(r.out / "variants" / "variants_alpha_bending.png", "Total angle of attack and bending deflection"
+             + (" (quick: cold start at max q − 3 s, not flight values)." if quick else "."))
     r.numbers["variants"] = s["variants"]
+    r.numbers["flights"] = {"quick": quick, "t_start_s": t_start, "t_final_s": t_stop,
+                            "start": "cold start from the nominal no-wind state (quick mode, not flight values)"
+                            if quick else "lift-off",
+                            "alpha_gate_airspeed_mps": ALPHA_GATE_AIRSPEED,
+                            "alpha": {v: {k: e[k] for k in ("time_of_max_alpha_s", "airspeed_at_max_alpha_mps",
+                                                            "max_q_alpha_pa_rad")} for v, e in extra.items()}}
     if quick:
         names = [n for n in FLIGHT_STUDIES if n in STUDIES]
         r.p("Quick mode leaves out the flight studies that compare the variants in detail (" +
@@ -256,6 +316,15 @@ def _flight_section(r: _Report, vehicle, quick: bool, workers: int) -> None:
         r.p(STUDIES[name][1] + f" (figures from `{name}/`; see `studies/{name}/README.md`).")
         for png in sorted((r.out / name).glob("*.png")):
             r.figure(png, f"{name}: {png.stem.replace('_', ' ')}")
+
+
+def _at(summary: dict) -> str:
+    t, v = summary.get("time_of_max_alpha_s"), summary.get("airspeed_at_max_alpha_mps")
+    return "n/a" if t is None else f"{t:.1f} / {v:.0f}"
+
+
+def _kpa_deg(q_alpha_pa_rad):
+    return None if q_alpha_pa_rad is None else float(np.degrees(q_alpha_pa_rad)) / 1000.0
 
 
 def _grouped(modes, rtol: float = 1e-5):
@@ -294,22 +363,34 @@ def _eigen_section(r: _Report, vehicle) -> None:
         "flight times, open loop (no attitude control; actuator dynamics included). Roots labelled by their dominant "
         f"state group; the table lists every root below {EIGEN_F_MAX:g} Hz with Im λ ≥ 0 and every unstable root. "
         "`rigid.pitch`/`rigid.yaw` roots with Re λ > 0 are the static aerodynamic instability of a vehicle whose "
-        "centre of pressure is ahead of its CG.")
+        "centre of pressure is ahead of its CG. The elastic roots are those of the coupled model (the free-free "
+        "modes of its `slosh-masses-removed` basis with the slosh, aerodynamic, axial-load and thrust couplings), "
+        "so their frequencies differ from the free-free ones of the modes section.")
     fig = Figure(figsize=(8.0, 4.5))
     ax = fig.subplots()
     record = {}
     for k, (name, t) in enumerate(_key_times(model).items()):
-        lm = linearize(model, operating_point(model, t))
+        op = operating_point(model, t)
+        lm = linearize(model, op)
         modes = eigenmodes(lm)
+        c = op.conditions
         lam = np.array([m.eigenvalue for m in modes])
         sel = [m for m in modes if m.eigenvalue.imag >= 0 and abs(m.eigenvalue) > 1e-6
                and (m.frequency_hz < EIGEN_F_MAX or m.eigenvalue.real > 1e-9)]
         r.h(3, f"{name} (t = {t:.1f} s)")
+        nom = model.trajectory.at(t)
+        r.p(f"Operating point (trimmed, air-relative with the vehicle's wind profile): airspeed {c['airspeed']:.0f} "
+            f"m/s, Mach {c['mach']:.2f}, q {c['dynamic_pressure'] / 1000:.3g} kPa, altitude {c['altitude'] / 1000:.1f} "
+            f"km; the nominal ascent (no wind) at this time: {nom['speed']:.0f} m/s, Mach {nom['mach']:.2f}, q "
+            f"{nom['dynamic_pressure'] / 1000:.3g} kPa.")
         r.table(["label", "Re λ [1/s]", "Im λ [rad/s]", "f [Hz]", "ζ [-]"],
                 [[label, f"{m.eigenvalue.real:.4g}", f"{m.eigenvalue.imag:.4g}", f"{m.frequency_hz:.3f}",
                   f"{m.damping_ratio:.4f}"] for label, m in _grouped(sel)])
         unstable = [m for m in modes if m.eigenvalue.real > 1e-9]
         record[name] = {"time": t, "n_states": len(lam),
+                        "conditions": {"source": "trimmed operating point, with the vehicle's wind profile",
+                                       "airspeed_mps": c["airspeed"], "mach": c["mach"],
+                                       "dynamic_pressure_pa": c["dynamic_pressure"], "altitude_m": c["altitude"]},
                         "unstable": [{"label": m.label, "eigenvalue_re": m.eigenvalue.real,
                                       "eigenvalue_im": m.eigenvalue.imag} for m in unstable]}
         show = (np.abs(lam.imag) < 2 * np.pi * EIGEN_F_MAX) & (lam.real > -15.0)
@@ -332,8 +413,13 @@ def _flutter_section(r: _Report, vehicle, quick: bool) -> None:
     sp = s["speed_sweep"]
     flutter = sp.get("elastic_flutter_speed_mps")
     text = (f"Open-loop `{s['variant']}` model, frozen at max q (t = {s['time_of_max_q']:.1f} s, nominal speed "
-            f"{s['nominal_speed_mps']:.0f} m/s), swept in speed, time of flight and fill (the `flutter_boundary` "
-            "study). ")
+            f"{s['nominal_speed_mps']:.0f} m/s, nominal ascent without wind), swept in speed, time of flight and fill "
+            "(the `flutter_boundary` study). ")
+    if quick:
+        n = [len(s[k][x]) for k, x in (("speed_sweep", "speed_mps"), ("time_sweep", "time_s"),
+                                       ("fill_sweep", "fill"))]
+        text += (f"*Quick mode*: coarse sweeps ({n[0]} speeds, {n[1]} times, {n[2]} fills), so a boundary is located "
+                 "only to the sweep's spacing. ")
     text += (f"Elastic flutter speed: {flutter:.0f} m/s ({flutter / s['nominal_speed_mps']:.2f} × nominal)."
              if flutter else "No elastic flutter or divergence boundary in the speed range swept (up to 3 × the "
              "nominal speed); the damping trends are in the V-g diagram.")
@@ -488,7 +574,10 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
     r.h(1, f"rocketflex report: {vehicle.name}")
     r.p(f"Vehicle `{source}`, rocketflex {__version__}, {'quick' if quick else 'full'} mode, "
         f"generated {time.strftime('%Y-%m-%d %H:%M')}. Every number and figure below comes from this run; "
-        "the numbers are also in `report.json`.")
+        "the numbers are also in `report.json`." + (
+            " **Quick mode**: the flights are 6 s windows cold-started at max q − 3 s, so their numbers (marked "
+            "*quick*) are start-up transients, not flight values, and the flutter sweeps are coarse; the modes, "
+            "slosh, eigenvalues and margins are computed as in the full report." if quick else ""))
     rigid = r.model(vehicle, "rigid")
     sections = [("vehicle", lambda: _vehicle_section(r, vehicle, rigid)),
                 ("mass", lambda: _mass_section(r, vehicle)),

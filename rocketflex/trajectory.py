@@ -14,6 +14,14 @@ d theta/dt = (gamma - theta)/tau with tau = 3 s, i.e. a zero-angle-of-attack gra
 in attitude. ``table``: theta(t) interpolated from the vehicle's table. The nominal trajectory ignores
 wind (the 6-DOF simulation flies through it). The result tabulates altitude, speed, Mach, dynamic pressure,
 axial acceleration (specific force along the body axis, (T - D_A)/m) and attitude against time.
+
+Max q is defined once, here: :attr:`NominalTrajectory.max_q`, the sample of this no-wind ascent's table with the
+largest dynamic pressure (``time_of_max_q`` is its time). Everything "at max q" (the default ``--time`` of
+``linearize``, ``sweep``, ``flutter``, ``margins``; the report; the studies) is at that time. A model evaluated
+there with the vehicle's wind profile (a trimmed operating point, a simulated flight) flies at a different
+airspeed and so a different dynamic pressure: on the default vehicle 44.9 kPa at Mach 1.69 against the nominal
+41.9 kPa at Mach 1.63: near 11 km the wind (33 m/s) blows mostly against the flight direction
+(docs/conventions.md, "Max q").
 """
 
 from __future__ import annotations
@@ -58,6 +66,19 @@ def thrust_total(vehicle: Vehicle, t: float, pressure: float) -> float:
 
 
 @dataclass(frozen=True)
+class MaxQ:
+    """Maximum dynamic pressure of the nominal ascent (no wind): the table sample with the largest q."""
+
+    time: float                   # s
+    dynamic_pressure: float       # Pa
+    mach: float
+    altitude: float               # m
+    speed: float                  # m/s, air-relative without wind (= inertial)
+
+    source = "nominal ascent, no wind"
+
+
+@dataclass(frozen=True)
 class NominalTrajectory:
     """Tabulated nominal ascent; every array has the length of ``times``."""
 
@@ -76,8 +97,16 @@ class NominalTrajectory:
     extras: dict = field(default_factory=dict)
 
     @cached_property
+    def max_q(self) -> MaxQ:
+        """Max q of this no-wind ascent (the module docstring says why a windy flight differs)."""
+        i = int(np.argmax(self.dynamic_pressure))
+        return MaxQ(float(self.times[i]), float(self.dynamic_pressure[i]), float(self.mach[i]),
+                    float(self.altitude[i]), float(self.speed[i]))
+
+    @property
     def time_of_max_q(self) -> float:
-        return float(self.times[int(np.argmax(self.dynamic_pressure))])
+        """Time of :attr:`max_q` [s]."""
+        return self.max_q.time
 
     def at(self, t: float) -> dict[str, float]:
         """Every tabulated quantity interpolated at time t."""

@@ -24,8 +24,8 @@ from rocketflex.vehicle.io import load_vehicle
 from rocketflex.vehicle.mass import MassModel
 
 MASS_KEYS = {"times", "mass_kg", "cg_station_m", "inertia_kgm2"}
-MODES_KEYS = {"time", "families"}
-MODE_KEYS = {"index", "frequency_hz", "damping_ratio", "generalized_mass"}
+MODES_KEYS = {"time", "families", "mass_model"}
+MODE_KEYS = {"index", "frequency_hz", "damping_ratio", "generalized_mass", "generalized_mass_unit"}
 SLOSH_KEYS = {"time", "tanks"}
 TANK_KEYS = {"name", "radius_m", "fill_height_m", "liquid_mass_kg", "axial_accel_mps2", "modes", "fixed_mass_kg",
              "fixed_mass_station_m"}

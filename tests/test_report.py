@@ -4,6 +4,7 @@ reference exists, and the numbers in report.json are the vehicle's."""
 import json
 import re
 
+import numpy as np
 import pytest
 
 from rocketflex.cli import main
@@ -53,6 +54,55 @@ def test_report_sections_figures_and_numbers(report):
     assert json.loads((report / "report.json").read_text())["sections_not_computed"] == {}
     margins = numbers["margins"]
     assert margins and all(m["rigid"]["phase_margin_deg"] > 30 for m in margins)
+
+
+def test_report_says_where_its_numbers_come_from(report):
+    """Issue 11: every modal table names its mass model and each variant's first bending is the one of its own
+    basis (item 5); max q is the nominal no-wind one and the windy operating point is labelled as such (item 7);
+    the quick flights are marked as cold starts, which they are (item 8); max alpha is counted above the one gate
+    (item 9)."""
+    from rocketflex.analysis.linearize import operating_point
+    from rocketflex.analysis.simulate import ALPHA_GATE_AIRSPEED
+    from rocketflex.structure.build import modes_at
+
+    md = (report / "report.md").read_text()
+    numbers = json.loads((report / "report.json").read_text())["numbers"]
+    vehicle = load_vehicle("default")
+    rows = {v["variant"]: v for v in numbers["variants"]}
+    # item 5: the two bases, each matching its variant (the issue: 2.796 Hz shown as "liquid frozen", 2.678 Hz)
+    assert numbers["modes_mass_model"] == "slosh-masses-removed"
+    assert "liquid frozen into the structure" not in md
+    assert "Mass model `slosh-masses-removed` (rigid-elastic-slosh):" in md
+    assert "Mass model `liquid-frozen` (rigid-elastic):" in md
+    t_q = numbers["vehicle"]["time_of_max_q_s"]
+    for key, slosh, variant in (("modes", True, "rigid-elastic-slosh"), ("modes_liquid_frozen", False,
+                                                                         "rigid-elastic")):
+        f = [m for m in modes_at(vehicle, t_q, slosh=slosh).modes if m.family == "bend_y"][0].omega / (2 * np.pi)
+        assert numbers[key]["max q"]["bend_y.1"] == pytest.approx(f, rel=1e-12)
+        assert rows[variant]["first_bending_hz"] == pytest.approx(f, rel=1e-12)
+    # item 7: one max q (nominal, no wind); the operating point at that time is windier and says so
+    assert numbers["vehicle"]["max_q_source"] == "nominal ascent, no wind"
+    assert "Nominal 3-DOF ascent (gravity turn, no wind): maximum dynamic pressure 41.9 kPa" in md
+    cond = numbers["eigenvalues"]["max q"]["conditions"]
+    assert cond["source"] == "trimmed operating point, with the vehicle's wind profile"
+    assert cond["dynamic_pressure_pa"] > 1.05 * numbers["vehicle"]["max_q_pa"]
+    assert f"q {cond['dynamic_pressure_pa'] / 1000:.3g} kPa" in md
+    # item 8: quick flights are cold starts (no elastic deflection at t0, while the trimmed state has one), marked
+    flights = numbers["flights"]
+    assert flights["quick"] and "cold start" in flights["start"] and "not flight values" in flights["start"]
+    assert "**Quick mode: these are not flight values.**" in md
+    assert md.count("(quick: cold start)") >= 5
+    model, res = nominal_flight(vehicle, "rigid-elastic", True)
+    assert res.times[0] == pytest.approx(flights["t_start_s"]) and flights["t_start_s"] == pytest.approx(t_q - 3.0)
+    eta = model.layout.sl_eta
+    assert np.all(res.states[0, eta] == 0.0)
+    assert np.max(np.abs(operating_point(model, res.times[0]).x[eta])) > 1e-3   # static bending at t0 [m]
+    # item 9: max alpha above the one gate, where it is
+    assert flights["alpha_gate_airspeed_mps"] == ALPHA_GATE_AIRSPEED
+    for variant, a in flights["alpha"].items():
+        assert flights["t_start_s"] <= a["time_of_max_alpha_s"] <= flights["t_final_s"]
+        assert a["airspeed_at_max_alpha_mps"] > ALPHA_GATE_AIRSPEED, variant
+    assert f"gate of {ALPHA_GATE_AIRSPEED:g} m/s" in md
 
 
 def test_bad_vehicle_is_one_line_and_writes_nothing(tmp_path, capsys):

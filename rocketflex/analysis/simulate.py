@@ -26,6 +26,16 @@ from tqdm import tqdm
 from rocketflex.eom.model import CoupledModel
 
 CHUNK_TIME = 2.5         # s of flight per IDAS call by default (at least 50 output intervals)
+#: m/s: the angle-of-attack gate. Below this airspeed the angles of attack are not reported: in the exports
+#: (``history.csv``, ``history.npz``, :meth:`SimulationResult.to_dataframe`) the columns ``GATED_ANGLES`` are NaN
+#: there, and the summary's ``max_abs_alpha_deg`` and ``max_q_alpha_pa_rad`` count only the samples above it. On
+#: the pad the ground wind alone gives alpha_total = 90 deg at a dynamic pressure of ~15 Pa; at 50 m/s the sea-level
+#: dynamic pressure is 1.5 kPa, under 4 % of the default vehicle's max q (41.9 kPa), so the angles left out carry
+#: no significant load. Because alpha falls as the airspeed outgrows the wind, the largest gated alpha of a flight
+#: from lift-off is often the first sample above the gate; the summary's ``time_of_max_alpha_s`` and
+#: ``airspeed_at_max_alpha_mps`` say where it is (docs/conventions.md, "Angle-of-attack gate").
+ALPHA_GATE_AIRSPEED = 50.0
+GATED_ANGLES = ("alpha", "beta", "alpha_total")
 
 
 @dataclass
@@ -69,38 +79,64 @@ class SimulationResult:
                     out[n] = data[:, i]
         return out
 
+    @property
+    def above_alpha_gate(self) -> np.ndarray:
+        """Boolean per output time: airspeed above :data:`ALPHA_GATE_AIRSPEED`."""
+        return self.signal("airspeed") > ALPHA_GATE_AIRSPEED
+
+    def gated_outputs(self) -> np.ndarray:
+        """The outputs as exported: the :data:`GATED_ANGLES` columns NaN at or below the angle-of-attack gate."""
+        out = np.array(self.outputs, dtype=float, copy=True)
+        if "airspeed" not in self.output_names:
+            return out
+        below = ~self.above_alpha_gate
+        for i, n in enumerate(self.output_names):
+            if n in GATED_ANGLES:
+                out[below, i] = np.nan
+        return out
+
     def to_dataframe(self):
+        """Every named signal, one column each, as exported (angles of attack gated, see ``gated_outputs``)."""
         import pandas as pd
 
         cols = {"time": self.times}
         for names, data in ((self.state_names, self.states), (self.acceleration_names, self.accelerations),
-                            (self.input_names, self.inputs), (self.output_names, self.outputs)):
+                            (self.input_names, self.inputs), (self.output_names, self.gated_outputs())):
             for i, n in enumerate(names):
                 if n not in cols:
                     cols[n] = data[:, i]
         return pd.DataFrame(cols)
 
     def to_csv(self, path) -> None:
-        self.to_dataframe().to_csv(path, index=False)
+        self.to_dataframe().to_csv(path, index=False, na_rep="NaN")
 
     def to_npz(self, path) -> None:
         np.savez(path, times=self.times, states=self.states, accelerations=self.accelerations, inputs=self.inputs,
-                 outputs=self.outputs, state_names=np.array(self.state_names),
+                 outputs=self.gated_outputs(), state_names=np.array(self.state_names),
                  acceleration_names=np.array(self.acceleration_names), input_names=np.array(self.input_names),
                  output_names=np.array(self.output_names), output_units=np.array(self.output_units),
-                 status=np.array(self.status))
+                 status=np.array(self.status), alpha_gate_airspeed_mps=np.array(ALPHA_GATE_AIRSPEED))
 
     def summary(self) -> dict:
-        """The key numbers (the CLI's JSON)."""
+        """The key numbers (the CLI's JSON). The angle-of-attack numbers count only the samples above the
+        gate (:data:`ALPHA_GATE_AIRSPEED`); with no sample above it they are None (JSON null)."""
         def peak(prefix: str) -> float:
             cols = [i for i, n in enumerate(self.output_names) if n.startswith(prefix)]
             return float(np.max(np.abs(self.outputs[:, cols]))) if cols else 0.0
 
-        # total angle of attack where it means something: airspeed above 50 m/s (at lift-off the wind alone
-        # gives angles near 90 degrees at almost zero dynamic pressure)
-        alpha = np.abs(self.signal("alpha_total"))          # angle between body axis and air-relative velocity
-        alpha = np.where(self.signal("airspeed") > 50.0, alpha, 0.0)
+        # total angle of attack (between the body axis and the air-relative velocity of the CG), gated
+        gate = self.above_alpha_gate
+        alpha = np.abs(self.signal("alpha_total"))
         q = self.signal("dynamic_pressure")
+        if gate.any():
+            k = int(np.argmax(np.where(gate, alpha, -np.inf)))
+            alpha_stats = {"max_abs_alpha_deg": float(np.degrees(alpha[k])),
+                           "max_q_alpha_pa_rad": float(np.max((q * alpha)[gate])),
+                           "time_of_max_alpha_s": float(self.times[k]),
+                           "airspeed_at_max_alpha_mps": float(self.signal("airspeed")[k])}
+        else:
+            alpha_stats = dict.fromkeys(("max_abs_alpha_deg", "max_q_alpha_pa_rad", "time_of_max_alpha_s",
+                                         "airspeed_at_max_alpha_mps"))
         bend = 0.0
         cols_y = [i for i, n in enumerate(self.output_names) if n.startswith("disp.y.")]
         cols_z = [i for i, n in enumerate(self.output_names) if n.startswith("disp.z.")]
@@ -113,11 +149,14 @@ class SimulationResult:
         sz = [i for i, n in enumerate(self.output_names) if n.startswith("slosh.") and n.endswith(".z")]
         slosh = float(np.max(np.hypot(self.outputs[:, sy], self.outputs[:, sz]))) if sy else 0.0
         return {"variant": self.variant, "t_final": self.t_end, "status": self.status,
-                "max_abs_alpha_deg": float(np.degrees(np.max(alpha))),
-                "max_q_alpha_pa_rad": float(np.max(q * alpha)),
+                "max_abs_alpha_deg": alpha_stats["max_abs_alpha_deg"],
+                "max_q_alpha_pa_rad": alpha_stats["max_q_alpha_pa_rad"],
                 "max_bending_deflection_m": bend, "max_bending_moment_nm": moment,
                 "max_slosh_displacement_m": slosh,
-                "max_quat_norm_error": peak("quat_norm_error")}
+                "max_quat_norm_error": peak("quat_norm_error"),
+                "alpha_gate_airspeed_mps": ALPHA_GATE_AIRSPEED,
+                "time_of_max_alpha_s": alpha_stats["time_of_max_alpha_s"],
+                "airspeed_at_max_alpha_mps": alpha_stats["airspeed_at_max_alpha_mps"]}
 
     def write(self, folder) -> Path:
         """Write ``history.csv``, ``history.npz`` and ``summary.json`` into ``folder``."""
@@ -125,7 +164,7 @@ class SimulationResult:
         folder.mkdir(parents=True, exist_ok=True)
         self.to_csv(folder / "history.csv")
         self.to_npz(folder / "history.npz")
-        (folder / "summary.json").write_text(json.dumps(self.summary(), indent=2))
+        (folder / "summary.json").write_text(json.dumps(self.summary(), indent=2, allow_nan=False))
         return folder
 
 

@@ -20,6 +20,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from rocketflex.analysis.linearize import linearize
+from rocketflex.analysis.simulate import ALPHA_GATE_AIRSPEED
 from rocketflex.analysis.stability import closed_loop, eigenmodes
 from rocketflex.control import attitude_hold
 from rocketflex.errors import RocketflexError
@@ -29,7 +30,7 @@ from rocketflex.studies import nominal_flight
 RIGID, COUPLED = "rigid", "rigid-elastic-slosh"
 SPECTRUM_HALF_WINDOW = 10.0      # s, full mode: spectrum of the rate difference in max q +- this
 PEAK_BAND_HZ = (0.3, 9.0)        # above the closed-loop rigid attitude mode (~0.2 Hz), below Nyquist (10 Hz)
-MIN_AIRSPEED = 50.0              # m/s: alpha and beta are reported only above this airspeed
+MIN_AIRSPEED = ALPHA_GATE_AIRSPEED  # m/s: alpha and beta are reported only above this airspeed (the one gate)
 MODE_DAMPING_MAX = 0.2           # closed-loop modes the peaks are matched to: lightly damped ones only
 
 

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from rocketflex.analysis.simulate import ALPHA_GATE_AIRSPEED
 from rocketflex.cli import slosh_summary
 from rocketflex.eom.model import VARIANTS
 from rocketflex.studies import nominal_flight
@@ -57,7 +58,7 @@ def run(vehicle, out, quick: bool = False) -> dict:
         t0 = float(res.times[0])
         s = res.summary()
         alpha = np.degrees(np.hypot(res.signal("alpha"), res.signal("beta")))
-        alpha = np.where(res.signal("airspeed") > 50.0, alpha, np.nan)
+        alpha = np.where(res.signal("airspeed") > ALPHA_GATE_AIRSPEED, alpha, np.nan)
         hist[variant] = (res.times, alpha, _bending_history(res))
         row = {"variant": variant, "status": s["status"], "t0": t0, "t_final": s["t_final"],
                "max_alpha_deg": s["max_abs_alpha_deg"], "max_bending_deflection_m": s["max_bending_deflection_m"],
@@ -67,7 +68,9 @@ def run(vehicle, out, quick: bool = False) -> dict:
         row.update(_first_frequencies(model, t_mid, elastic, slosh))
         rows.append(row)
     ref = rows[0]["max_alpha_deg"]
-    spread = max(abs(r["max_alpha_deg"] - ref) / ref for r in rows) if ref > 0 else 0.0
+    # max alpha is None when no sample is above the angle-of-attack gate (e.g. a quick window on a vacuum vehicle)
+    spread = max((abs(r["max_alpha_deg"] - ref) / ref for r in rows if r["max_alpha_deg"] is not None),
+                 default=0.0) if ref else 0.0
     summary = {"study": "variants", "vehicle": vehicle.name, "quick": quick, "time_of_max_q": t_mid,
                "window_s": [rows[0]["t0"], rows[0]["t_final"]], "variants": rows,
                "max_alpha_relative_spread": spread,
