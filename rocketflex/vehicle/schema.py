@@ -474,7 +474,8 @@ class PitchProgram(_Validated):
 class Flight(_Validated):
     launch_altitude: float = _f("launch-pad altitude [m]", "nonnegative", 0.0)
     heading_deg: float = _f("launch azimuth of the trajectory plane (documentation) [deg]", "finite", 90.0)
-    t_final: float | None = _f("end of the analysed flight [s]; default: last engine cutoff", "positive", None)
+    t_final: float | None = _f("end of the analysed flight [s]; default: last engine cutoff (10 s without engines)",
+                               "positive", None)
     gravity: bool = _f("false for idealised validation cases without gravity", None, True)
     atmosphere: bool = _f("false for idealised validation cases in vacuum", None, True)
     pitch_program: PitchProgram = _f("nominal pitch program", None, PitchProgram())
