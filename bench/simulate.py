@@ -40,7 +40,7 @@ def residual_costs(model) -> tuple[float, float]:
     x = model.initial_state(0.0)
     a = model.accelerations(0.0, x)
     u = np.zeros(model.n_u)
-    f = model.functions["residual_p"]
+    f = model.residual_p
     t, xs, as_, us, ps = (ca.SX.sym(n, k) for n, k in (("t", 1), ("x", model.n_x), ("a", model.n_a),
                                                          ("u", model.n_u), ("p", model.packer.size)))
     r = f(t, xs, as_, us, ps)
@@ -76,7 +76,7 @@ def flight_and_scipy(model, hold, args) -> None:
     # 2. SciPy BDF on the same equations, open loop over a short window
     nx = model.n_x
     u0 = np.zeros(model.n_u)
-    xdot = model.functions["xdot_p"]
+    xdot = model.xdot_p
 
     def rhs(t, x):
         p = model.parameters_at(t)

@@ -102,7 +102,7 @@ def finite_difference_A(model, op, h: float = 1e-6) -> np.ndarray:
     nc = len(L.coords)
     nq = 3 + nc - 7
     nz = nq + len(L.speeds)
-    xdot = model.functions["xdot_p"]
+    xdot = model.xdot_p
 
     def f(z):
         phi = z[0:3]

@@ -168,7 +168,7 @@ def dispersed_parameters(model, p: np.ndarray, sample: dict[str, float]) -> np.n
         if zs != 1.0:
             _set(pk, p, key + ".zeta", _get(pk, p, key + ".zeta") * zs)
         if fs != 1.0:
-            if model.options["slosh_kinds"][name.rsplit(".", 1)[0]] == "spring-mass":
+            if model.options.slosh_kinds[name.rsplit(".", 1)[0]] == "spring-mass":
                 _set(pk, p, key + ".k_per_a", _get(pk, p, key + ".k_per_a") * fs**2)
             else:
                 length = _get(pk, p, key + ".L")
@@ -294,7 +294,7 @@ def dispersed_linear_model(setup: Setup, sample: dict[str, float], *, trim: bool
     else:
         x, u = reference_state(m, t), np.zeros(m.n_u)
     a = dispersed.accelerations(t, x, u)
-    y = np.array(m.functions["outputs_p"](t, x, a, u, p)).ravel()
+    y = np.array(m.outputs_p(t, x, a, u, p)).ravel()
     names = m.output_names
     cond = {k: float(y[names.index(k)]) for k in ("altitude", "airspeed", "mach", "dynamic_pressure", "alpha",
                                                    "beta", "mass", "cg_station")}

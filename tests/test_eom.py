@@ -116,7 +116,7 @@ def residual_jacobians(model) -> ca.Function:
     t, x = ca.SX.sym("t"), ca.SX.sym("x", model.n_x)
     a, u = ca.SX.sym("a", model.n_a), ca.SX.sym("u", model.n_u)
     p = ca.SX.sym("p", model.packer.size)
-    r = model.functions["residual_p"](t, x, a, u, p)
+    r = model.residual_p(t, x, a, u, p)
     return ca.Function("residual_jac", [t, x, a, u, p], [r, ca.jacobian(r, x), ca.jacobian(r, a), ca.jacobian(r, u)])
 
 
@@ -196,11 +196,11 @@ def conservative_model():
 
 
 def invariant_drift(model, t_final: float, rtol: float) -> dict[str, float]:
-    """Relative drift of T + V, H_L and P_L (launch frame) over a free tumble (functions['energy_p'])."""
+    """Relative drift of T + V, H_L and P_L (launch frame) over a free tumble (``energy_p``)."""
     x0 = state(model, TUMBLE)
     res = simulate(model, t_final, x0=x0, dt=t_final / 200, rtol=rtol, atol=1e-4 * rtol)
     assert res.ok, res.status
-    energy = model.functions["energy_p"]
+    energy = model.energy_p
     p = model.parameters_at(0.0)
     u = np.zeros(model.n_u)
     vals = [energy(t, x, u, p) for t, x in zip(res.times, res.states, strict=True)]
@@ -302,8 +302,8 @@ def test_production_matches_particle_reference_two_slices():
             assert err_r < 1e-10, (tk, "R", at_r, err_r)
             assert err_x < 1e-10, (tk, "dR/dx", at_x, err_x)
             assert err_a < 1e-10, (tk, "dR/da", at_a, err_a)
-            t_prod = float(prod.functions["energy_p"](tk, x, u, p_prod)[0])
-            t_ref = float(ref.functions["energy_p"](tk, x, u, p_ref)[0])
+            t_prod = float(prod.energy_p(tk, x, u, p_prod)[0])
+            t_ref = float(ref.energy_p(tk, x, u, p_ref)[0])
             assert abs(t_prod - t_ref) < 1e-12 * abs(t_ref)
 
 
@@ -321,7 +321,7 @@ def test_production_matches_particle_reference_default_vehicle():
         ts, x, a = ca.SX.sym("t"), ca.SX.sym("x", m.n_x), ca.SX.sym("a", m.n_a)
         u, p = ca.SX.sym("u", m.n_u), ca.SX.sym("p", m.packer.size)
         dx, da, lam = ca.SX.sym("dx", m.n_x), ca.SX.sym("da", m.n_a), ca.SX.sym("lam", m.n_a)
-        r = m.functions["residual_p"](ts, x, a, u, p)
+        r = m.residual_p(ts, x, a, u, p)
         fns.append(ca.Function("f", [ts, x, a, u, p, dx, da, lam],
                                [r, ca.jtimes(r, x, dx), ca.jtimes(r, a, da), ca.jtimes(r, x, lam, True)]))
     prod, ref = models
@@ -661,7 +661,7 @@ def test_residual_jacobians_match_central_differences():
     p = model.parameters_at(t)
     a = model.accelerations(t, x, u) + 0.1 * rng.normal(size=model.n_a)
     _, jx, ja, ju = (np.array(o) for o in residual_jacobians(model)(t, x, a, u, p))
-    f = model.functions["residual_p"]
+    f = model.residual_p
     args = {"x": x, "a": a, "u": u}
     scales = dict(zip("xau", typical_scales(model, x, a), strict=True))
 
@@ -824,7 +824,7 @@ def test_aero_damping_and_slosh_elastic_outputs():
     u = np.zeros(model.n_u)
 
     def y(xx):
-        return np.array(model.functions["outputs"](60.0, xx, a, u)).ravel()
+        return np.array(model.outputs(60.0, xx, a, u)).ravel()
 
     def pick(vals, prefix):
         return np.array([vals[names.index(f"{prefix}.{ax}")] for ax in "xyz"])

@@ -196,15 +196,13 @@ def test_aero_scale_equals_a_model_with_scaled_strips(vehicle):
     """The datum cn_scale = c of p against the same model rebuilt with c x every strip's normal-force
     coefficient: same trim and the same linear model."""
     from rocketflex.analysis.linearize import linearize, operating_point
-    from rocketflex.eom.model import _build_functions
+    from rocketflex.eom.model import rebuild
 
     c = 1.6
     setup = Setup(vehicle, time=5.0, n_modes=tuple(sorted(MODES.items())))
     lm, _ = dispersed_linear_model(setup, {**NOMINAL, "aero_cn_scale": c})
     m = prepared(setup).model
-    mc = dataclasses.replace(m, strips=dataclasses.replace(m.strips, cn_alpha=c * m.strips.cn_alpha),
-                             functions={"params": m.functions["params"]}, _symbols={}, _cache={})
-    _build_functions(mc, m.functions["params"], None)
+    mc = rebuild(m, strips=dataclasses.replace(m.strips, cn_alpha=c * m.strips.cn_alpha))
     ref = linearize(mc, operating_point(mc, 5.0), outputs=("alpha", "beta", "att_err.", "omega_b."))
     assert np.max(np.abs(ref.op.u)) > 1e-6                   # the aero moment needs a trim: it is exercised
     nominal = dispersed_linear_model(setup, NOMINAL)[0]

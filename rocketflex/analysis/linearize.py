@@ -22,6 +22,7 @@ vehicle accelerates) is dropped: the frozen-time approximation.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -73,7 +74,7 @@ def operating_point(model: CoupledModel, time: float | None = None, *, speed: fl
         x, a, u = _trim(model, time, x, u, p, tol)
     else:
         a = model.accelerations(time, x, u)
-    y = np.array(model.functions["outputs_p"](time, x, a, u, p)).ravel()
+    y = np.array(model.outputs_p(time, x, a, u, p)).ravel()
     names = model.output_names
     cond = {k: float(y[names.index(k)]) for k in ("altitude", "airspeed", "mach", "dynamic_pressure",
                                                    "axial_accel", "alpha", "beta", "mass")}
@@ -129,7 +130,7 @@ class TrimSolver:
         a[0:3] = z[i:i + 3]
         for j, ax in enumerate(free_axes):
             a[3 + ax] = z[i + 3 + j]
-        r = model.functions["residual_p"](time, x, a, u, p) if residual is None else residual(time, x, a, u, p, e)
+        r = model.residual_p(time, x, a, u, p) if residual is None else residual(time, x, a, u, p, e)
         self.g = ca.Function("trim_g", [z, p, e], [r[0:6 + n + ns]])
         mass_scale = max(1.0, float(model.packer.unpack(np.asarray(p_scale))["m"][0, 0]))
         self.solver = ca.rootfinder("trim", "newton", self.g,
@@ -276,12 +277,16 @@ def _select(model: CoupledModel, outputs) -> list[int]:
     return idx
 
 
+#: the linearisation Functions of each model, by output selection (they live as long as the model)
+_LINEAR_CACHE: weakref.WeakKeyDictionary[CoupledModel, dict] = weakref.WeakKeyDictionary()
+
+
 def linear_function(model: CoupledModel, out_idx: list[int]) -> ca.Function:
     """CasADi Function (t, x_ref, a_ref, u_ref, p) -> the exact Jacobian blocks (mappable over points).
 
     The accelerations are eliminated numerically by :func:`assemble` (never a symbolic inverse)."""
     key = ("linear", tuple(out_idx))
-    cache = model._cache
+    cache = _LINEAR_CACHE.setdefault(model, {})
     if key in cache:
         return cache[key]
     L = model.layout
@@ -304,8 +309,8 @@ def linear_function(model: CoupledModel, out_idx: list[int]) -> ca.Function:
     x = ca.vertcat(xr[0:3], q, xr[7:nc] + zq[3:], xr[nc:] + zw)
     a = ar + da
     u = ur + du
-    R = model.functions["residual_p"](t, x, a, u, p)
-    xdot = model.functions["xdot_p"](t, x, a, u, p)
+    R = model.residual_p(t, x, a, u, p)
+    xdot = model.xdot_p(t, x, a, u, p)
     qdot = xdot[3:7]
     q_ref_conj = ca.vertcat(q_ref[0], -q_ref[1:4])
     phidot = 2 * quat_multiply(q_ref_conj, qdot)[1:4]

@@ -157,7 +157,7 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
     xs = ca.MX.sym("x", nx + nc)
     a = ca.MX.sym("a", na)
     t = p[0] + tau
-    data = model.functions["params"](t) if not model.options["reference"] else ca.DM(model.parameters_at(0.0))
+    data = model.params(t) if not model.options.reference else ca.DM(model.parameters_at(0.0))
     u = uh
     if isinstance(inputs, ca.Function):
         u = u + inputs(t)
@@ -171,10 +171,10 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
         res = law(t, xs[nx:], y0)
         xc_dot, cmd = res[0], res[1]
         u = ca.vertcat(u[:cmd.shape[0]] + cmd, u[cmd.shape[0]:])
-    ode = model.functions["xdot_p"](t, xs[:nx], a, u, data)
+    ode = model.xdot_p(t, xs[:nx], a, u, data)
     if law is not None:
         ode = ca.vertcat(ode, xc_dot)
-    alg = model.functions["residual_p"](t, xs[:nx], a, u, data)
+    alg = model.residual_p(t, xs[:nx], a, u, data)
     dae = {"x": xs, "z": a, "p": p, "u": uh, "t": tau, "ode": ode, "alg": alg}
     # the accelerations are excluded from the error test (index-1 DAE: they follow from the states)
     opts = {"abstol": atol, "reltol": rtol, "calc_ic": True, "max_num_steps": 100000, "suppress_algebraic": True}

@@ -223,7 +223,7 @@ def pitch_manoeuvre(model: CoupledModel, delta_theta: float, duration: float, *,
     mm = model.mass_matrix(t0, x0, u0, P[:, 0])
     M0 = np.array(mm[0])
     a0 = np.linalg.solve(M0, np.array(mm[1]).ravel())
-    xd0 = np.array(model.functions["xdot_p"](t0, x0, a0, u0, P[:, 0])).ravel()
+    xd0 = np.array(model.xdot_p(t0, x0, a0, u0, P[:, 0])).ravel()
     b_est = _pitch_authority(model, t0, x0, u0, P[:, 0])
     x_ref = x0[:, None] + xd0[:, None] * (t_pts - t0)[None, :]
     a_ref = np.tile(a0[:, None], (1, n_pts))
@@ -246,10 +246,10 @@ def pitch_manoeuvre(model: CoupledModel, delta_theta: float, duration: float, *,
     cmd_pts = ca.mtimes(cmd_nodes, ca.DM(W))
     U = ca.vertcat(cmd_pts, ca.repmat(ca.DM(u0[1:]), 1, n_pts))
     Tm = ca.DM(t_pts).T
-    res = model.functions["residual_p"].map(n_pts)(Tm, X, A, U, ca.DM(P))
+    res = model.residual_p.map(n_pts)(Tm, X, A, U, ca.DM(P))
     opti.subject_to(ca.vec(res / ca.DM(row_r)) == 0)
     cols = slice(1, n_pts)
-    xdot = model.functions["xdot_p"].map(n_pts - 1)(Tm[:, cols], X[:, cols], A[:, cols], U[:, cols], ca.DM(P[:, 1:]))
+    xdot = model.xdot_p.map(n_pts - 1)(Tm[:, cols], X[:, cols], A[:, cols], U[:, cols], ca.DM(P[:, 1:]))
     dz = ca.mtimes(Z_full := ca.horzcat(ca.DM.zeros(nx, 1), Z), ca.DM(D))      # d(deviation)/dt, scaled
     coll = dz - (xdot - ca.DM(xd0)) / ca.DM(sx)
     opti.subject_to(ca.vec(coll * T) == 0)

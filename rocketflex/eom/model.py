@@ -21,8 +21,9 @@ elastic kinematics used here (modal displacements linear in eta, section inertia
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
+from types import SimpleNamespace
 
 import casadi as ca
 import numpy as np
@@ -53,50 +54,56 @@ V_EPS = 1e-2              # m/s, smoothing of |V| at zero airspeed
 DIAGNOSTIC_SOURCES = ("aero_elastic", "aero_damping", "aero_elastic_damping")
 
 
-@dataclass
+@dataclass(frozen=True)
+class ModelOptions:
+    """How the equations were built (see :func:`build_model`)."""
+
+    slosh_axial_accel: float | None      # fixed apparent axial acceleration of the slosh springs [m/s^2], or None
+    reference: bool                      # the reference particle-sum model, frozen at one slice
+    slice_index: int                     # the slice of the reference model
+    slosh_kinds: dict[str, str]          # tank name -> slosh analog kind ("spring-mass" or "pendulum")
+
+
+@dataclass(frozen=True, eq=False)
 class CoupledModel:
     """The vehicle's equations of motion as named CasADi Functions (see the module docstring).
 
-    Functions
+    Functions (each ``*_p`` variant takes the vehicle data vector p as a last input, the others evaluate
+    p = ``params(t)``, or the frozen slice of the reference model, inside)
     ---------
     residual(t, x, a, u) -> R           the residual M(x) a - f(x, u, t) (x = coordinates and speeds)
     xdot(t, x, a, u) -> xdot            the kinematics: coordinate rates from speeds, speed rates = a
-    outputs(t, x, a, u) -> y            every output signal (names in ``output_names``)
-    energy(t, x) -> (T, V, H_L, P_L)    diagnostics: kinetic, potential energy, angular and linear momentum
+    outputs(t, x, a, u) -> y            every output signal (names in ``output_names``, units in ``output_units``)
+    energy(t, x, u) -> (T, V, H_L, P_L) diagnostics: kinetic, potential energy, angular and linear momentum
+    params(t) -> p                      the vehicle data, linear in time between the modal slices
+    mass_matrix(t, x, u, p) -> (M, f)   R = M a - f (derived on first use)
+
+    Models are immutable (``dataclasses.replace`` and :func:`rebuild` give new ones) and picklable; caches of
+    derived Functions belong to the analyses that use them.
     """
 
     vehicle: Vehicle
     variant: str
     layout: Layout
     times: np.ndarray
-    slices: list[SliceData]
+    slices: tuple[SliceData, ...]
     packer: Packer
     strips: AeroStrips
     trajectory: NominalTrajectory
     s_ref: float
     output_stations: np.ndarray
-    options: dict = field(default_factory=dict)
-    functions: dict[str, ca.Function] = field(default_factory=dict)
-    output_names: tuple[str, ...] = ()
-    output_units: tuple[str, ...] = ()
-    _symbols: dict = field(default_factory=dict, repr=False)
-    _cache: dict = field(default_factory=dict, repr=False)      # derived Functions (e.g. linearisation blocks)
-
-    @property
-    def residual(self) -> ca.Function:
-        return self.functions["residual"]
-
-    @property
-    def xdot(self) -> ca.Function:
-        return self.functions["xdot"]
-
-    @property
-    def outputs(self) -> ca.Function:
-        return self.functions["outputs"]
-
-    @property
-    def energy(self) -> ca.Function:
-        return self.functions["energy"]
+    options: ModelOptions
+    residual: ca.Function
+    residual_p: ca.Function
+    xdot: ca.Function
+    xdot_p: ca.Function
+    outputs: ca.Function
+    outputs_p: ca.Function
+    energy: ca.Function
+    energy_p: ca.Function
+    params: ca.Function
+    output_names: tuple[str, ...]
+    output_units: tuple[str, ...]
 
     @property
     def n_x(self) -> int:
@@ -112,21 +119,23 @@ class CoupledModel:
 
     def parameters_at(self, t: float) -> np.ndarray:
         """The vehicle data vector p(t) (frozen at the reference slice for the reference model)."""
-        if self.options["reference"]:
-            return self.packer.pack(self.slices[self.options["slice_index"]].arrays)
-        return np.array(self.functions["params"](t)).ravel()
+        if self.options.reference:
+            return self.packer.pack(self.slices[self.options.slice_index].arrays)
+        return np.array(self.params(t)).ravel()
 
     def output_subset(self, indices) -> ca.Function:
         """An SX Function (t, x, a, u, p) -> y of the outputs at ``indices`` only (pruned: cheap)."""
-        s = self._symbols
-        y = ca.vertcat(*[s["y"][i] for i in indices]) if len(indices) else ca.SX(0, 1)
-        return function("outputs_subset", {k: s[k] for k in ("t", "x", "a", "u", "p")}, {"y": y})
+        f = self.outputs_p
+        args = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+        y = f.call(args)[0]
+        out = ca.vertcat(*[y[i] for i in indices]) if len(indices) else ca.SX(0, 1)
+        return function("outputs_subset", dict(zip(f.name_in(), args, strict=True)), {"y": out})
 
     @cached_property
     def mass_matrix(self) -> ca.Function:
         t, x, a, u = (ca.SX.sym(n, k) for n, k in (("t", 1), ("x", self.n_x), ("a", self.n_a), ("u", self.n_u)))
         p = ca.SX.sym("p", self.packer.size)
-        r = self.functions["residual_p"](t, x, a, u, p)
+        r = self.residual_p(t, x, a, u, p)
         zero = ca.DM.zeros(self.n_a)          # R is linear in a: M = dR/da and f = -R(a = 0), exactly
         return function("mass_matrix", {"t": t, "x": x, "u": u, "p": p},
                         {"M": ca.substitute(ca.jacobian(r, a), a, zero), "f": -ca.substitute(r, a, zero)})
@@ -186,22 +195,35 @@ def build_model(vehicle: Vehicle, variant: str = "rigid-elastic-slosh", *, n_mod
                                            lambda t: np.interp(t, traj.times, traj.axial_accel))
     times = modal.times
     bases = list(modal.bases)
-    slices = [slice_arrays(vehicle, b, basis, tk, strips, slosh, out_st, float(t))
-              for t, b, basis, tk in zip(times, beams, bases, tanks_t, strict=True)]
+    slices = tuple(slice_arrays(vehicle, b, basis, tk, strips, slosh, out_st, float(t))
+                   for t, b, basis, tk in zip(times, beams, bases, tanks_t, strict=True))
     modes = tuple(f"{m.family}.{m.index}" for m in bases[0].modes)
     slosh_names = tuple(f"{ts.name}.{k + 1}" for ts in tanks_t[0] for k in range(len(ts.model.slosh_masses))) \
         if slosh else ()
     gimbals = tuple(e.name for e in vehicle.engines if e.gimballed)
-    layout = Layout(modes, slosh_names, gimbals)
-    packer = Packer.from_arrays(slices[0].arrays)
-    table = np.array([packer.pack(s.arrays) for s in slices])
-    model = CoupledModel(vehicle, variant, layout, times, slices, packer, strips, traj, beams[0].s_ref, out_st,
-                         {"slosh_axial_accel": slosh_axial_accel, "reference": reference,
-                          "slice_index": slice_index, "slosh_kinds": {ts.name: ts.model.kind for ts in tanks_t[0]}})
-    params = time_interpolant("params", times, table)
-    model.functions["params"] = params
-    _build_functions(model, params, slices[slice_index].particles if reference else None)
-    return model
+    data = {"vehicle": vehicle, "variant": variant, "layout": Layout(modes, slosh_names, gimbals), "times": times,
+            "slices": slices, "packer": Packer.from_arrays(slices[0].arrays), "strips": strips, "trajectory": traj,
+            "s_ref": beams[0].s_ref, "output_stations": out_st,
+            "options": ModelOptions(slosh_axial_accel, reference, slice_index,
+                                    {ts.name: ts.model.kind for ts in tanks_t[0]})}
+    return CoupledModel(**data, **_derive(data))
+
+
+def rebuild(model: CoupledModel, **changes) -> CoupledModel:
+    """The model with some of its data replaced (e.g. ``strips``) and its Functions derived again from them."""
+    names = ("vehicle", "variant", "layout", "times", "slices", "packer", "strips", "trajectory", "s_ref",
+             "output_stations", "options")
+    data = {k: getattr(model, k) for k in names} | changes
+    return CoupledModel(**data, **_derive(data))
+
+
+def _derive(data: dict) -> dict:
+    """The Functions, output names and units of the model data ``data`` (the fields of :class:`CoupledModel`)."""
+    spec = SimpleNamespace(**data)
+    table = np.array([spec.packer.pack(s.arrays) for s in spec.slices])
+    params = time_interpolant("params", spec.times, table)
+    return _build_functions(spec, params, spec.slices[spec.options.slice_index].particles
+                            if spec.options.reference else None)
 
 
 # ------------------------------------------------------------------------------------------------ physics
@@ -285,7 +307,7 @@ def _on(t, ignition: float, cutoff: float):
     return up * down
 
 
-def _build_functions(model: CoupledModel, params: ca.Function, particles: Particles | None) -> None:
+def _build_functions(model, params: ca.Function, particles: Particles | None) -> dict:
     vehicle, L = model.vehicle, model.layout
     n, ns = L.n_modes, L.n_slosh
     nc = len(L.coords)
@@ -383,7 +405,7 @@ def _build_functions(model: CoupledModel, params: ca.Function, particles: Partic
         m_s = P[key + ".m"][0]
         sy, sz = sig[2 * j], sig[2 * j + 1]
         base = P[key + ".c"] + (ca.mtimes(P[key + ".A"], eta) if n else 0)
-        kind = model.options["slosh_kinds"][name.rsplit(".", 1)[0]]
+        kind = model.options.slosh_kinds[name.rsplit(".", 1)[0]]
         if kind == "spring-mass":
             pos = base + ca.vertcat(0, sy, sz)
         else:
@@ -483,12 +505,12 @@ def _build_functions(model: CoupledModel, params: ca.Function, particles: Partic
             kg -= thrust_mag[e.name] * P[f"Kg_e.{e.name}"]
         K = ca.diag(P["K"]) - kg
         Q[6:6 + n] += -ca.mtimes(K, eta) - P["Dm"] * etad
-    a_slosh = a_x if model.options["slosh_axial_accel"] is None else model.options["slosh_axial_accel"]
+    a_slosh = a_x if model.options.slosh_axial_accel is None else model.options.slosh_axial_accel
     for j, name in enumerate(L.slosh):
         key = f"slosh.{name}"
-        kind = model.options["slosh_kinds"][name.rsplit(".", 1)[0]]
+        kind = model.options.slosh_kinds[name.rsplit(".", 1)[0]]
         m_s, zeta = P[key + ".m"][0], P[key + ".zeta"][0]
-        a_pos = ca.fmax(a_slosh, 0) if model.options["slosh_axial_accel"] is None else a_slosh
+        a_pos = ca.fmax(a_slosh, 0) if model.options.slosh_axial_accel is None else a_slosh
         if kind == "spring-mass":
             k_s = P[key + ".k_per_a"][0] * a_pos
             c_s = 2 * zeta * ca.sqrt(k_s * m_s + 1e-12)
@@ -529,8 +551,8 @@ def _build_functions(model: CoupledModel, params: ca.Function, particles: Partic
     if n:
         V_pot += 0.5 * ca.dot(P["K"] * eta, eta)
     for j, name in enumerate(L.slosh):
-        kind = model.options["slosh_kinds"][name.rsplit(".", 1)[0]]
-        if kind == "spring-mass" and model.options["slosh_axial_accel"] is not None:
+        kind = model.options.slosh_kinds[name.rsplit(".", 1)[0]]
+        if kind == "spring-mass" and model.options.slosh_axial_accel is not None:
             V_pot += 0.5 * P[f"slosh.{name}.k_per_a"][0] * a_slosh * ca.dot(sig[2 * j:2 * j + 2], sig[2 * j:2 * j + 2])
     # gravity potential of the whole vehicle: -m g . r_cg (launch frame)
     first_moment = S_struct
@@ -677,18 +699,19 @@ def _build_functions(model: CoupledModel, params: ca.Function, particles: Partic
         "energy": function("energy_p", {"t": t, "x": x, "u": u, "p": p_sym},
                            {"T": T, "V": V_pot, "H_L": h_ang, "P_L": p_lin}),
     }
-    frozen = ca.DM(model.packer.pack(model.slices[model.options["slice_index"]].arrays)) if particles is not None \
+    frozen = ca.DM(model.packer.pack(model.slices[model.options.slice_index].arrays)) if particles is not None \
         else None
     tm, xm = ca.MX.sym("t"), ca.MX.sym("x", x.shape[0])
     am, um = ca.MX.sym("a", acc.shape[0]), ca.MX.sym("u", u.shape[0])
     pm = frozen if frozen is not None else params(tm)
+    out = {"params": params}
     for name, fn in fns.items():
-        model.functions[name + "_p"] = fn
+        out[name + "_p"] = fn
         args, names = ([tm, xm, um], ["t", "x", "u"]) if name == "energy" else ([tm, xm, am, um], ["t", "x", "a", "u"])
-        model.functions[name] = ca.Function(name, args, fn.call(args + [pm]), names, fn.name_out())
-    model._symbols = {"t": t, "x": x, "a": acc, "u": u, "p": p_sym, "y": [o[2] for o in outs]}
-    model.output_names = tuple(o[0] for o in outs)
-    model.output_units = tuple(o[1] for o in outs)
+        out[name] = ca.Function(name, args, fn.call(args + [pm]), names, fn.name_out())
+    out["output_names"] = tuple(o[0] for o in outs)
+    out["output_units"] = tuple(o[1] for o in outs)
+    return out
 
 
 def _wind_model(vehicle: Vehicle) -> WindModel:
