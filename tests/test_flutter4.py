@@ -349,7 +349,8 @@ def test_booster_tank_couples_torsion(default_vehicle, default_params):
 
 def _packing_is_transposed(model, params) -> bool:
     """True if the full model reads the strip shapes of its modes wrongly: the lateral displacement it sees at the
-    first strip (``ca.reshape(row, 3, n)``, as rocketflex/eom/model.py reads it) differs from the basis's."""
+    first strip (``ca.reshape(row, 3, n)``, as rocketflex/eom/contributions/aero.py reads it) differs from the
+    basis's."""
     row = model.slices[0].arrays["strip.A"][0]
     n = row.size // 3
     seen = np.abs(np.array(ca.reshape(ca.DM(row).T, 3, n))[1:3])            # (2, n), full-model mode order

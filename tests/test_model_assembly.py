@@ -1,6 +1,7 @@
-"""Snapshot of the coupled model's Functions, to prove a restructuring of rocketflex.eom changes nothing.
+"""The structure of the coupled model (rocketflex.eom): frozen and picklable, assembled from short contributions,
+the pitch program an argument of the plant, signal slices from the layout; and a snapshot tool.
 
-Run as a script before and after a change of the model builder:
+Snapshot: run this file as a script before and after a change of the model builder:
 
     python tests/test_model_assembly.py save /tmp/eom_snapshot.npz      # before
     python tests/test_model_assembly.py compare /tmp/eom_snapshot.npz   # after: worst relative differences
@@ -11,19 +12,30 @@ the kinematics, every output and its Jacobians, the energy and momenta, the mass
 default vehicle (all four variants, one mode per family, two modal slices) and for ``beam-with-tank`` with the
 reference particle-sum model (with gravity switched on, so that gravity on the particles is exercised), plus
 the pendulum analog and a fixed slosh stiffness. ``compare`` prints the largest difference of every quantity
-relative to its largest magnitude and the residual's instruction counts before and after.
+relative to its largest magnitude and the residual's instruction counts before and after. Measured when the
+equations were split into contributions (rocketflex/eom/contributions): worst difference 2.2e-16 over 336
+arrays, residual instruction counts equal or lower (default rigid-elastic-slosh 16309 -> 16300).
 """
 
 from __future__ import annotations
 
+import ast
 import dataclasses
+import gc
+import pickle
+import subprocess
 import sys
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
+import pytest
 
-from rocketflex.eom.model import build_model
+from rocketflex.eom.layout import Layout
+from rocketflex.eom.model import build_model, coupled_model
 from rocketflex.vehicle.io import load_vehicle
+
+EOM = Path(__file__).resolve().parents[1] / "rocketflex" / "eom"
 
 SMALL = {"bend_y": 1, "bend_z": 1, "torsion": 1, "axial": 1, "booster": 1}
 BEAM = {"bend_y": 2, "bend_z": 2, "torsion": 1, "axial": 1}
@@ -62,7 +74,8 @@ def cases():
 
 
 def _fn(model, name: str) -> ca.Function:
-    """A Function of the model by name (attribute of the frozen model, or the former ``functions`` dict)."""
+    """A Function of the model by name (attribute of the frozen model, or the former ``functions`` dict: the
+    snapshot of a model from before the frozen model was saved with it)."""
     f = getattr(model, name, None)
     return f if isinstance(f, ca.Function) else model.functions[name]
 
@@ -175,6 +188,104 @@ def compare(path: str, tol: float = 1e-12) -> float:
             print(f"DIFFERENT {key}: {rel:.3e}")
     print(f"worst relative difference {worst:.3e} over {len(old)} arrays")
     return worst
+
+
+# ------------------------------------------------------------------------------------------------ tests
+def test_no_function_in_eom_is_longer_than_80_lines():
+    """Each contribution to the equations is a short function (the acceptance bound of the split: 80 lines)."""
+    long = []
+    for f in sorted(EOM.rglob("*.py")):
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef) and node.end_lineno - node.lineno >= 80:
+                long.append(f"{f.relative_to(EOM)}:{node.name} ({node.end_lineno - node.lineno + 1} lines)")
+    assert not long, long
+
+
+def test_the_plant_does_not_import_the_guidance():
+    """Importing every module of the equations of motion leaves rocketflex.trajectory unimported: the nominal
+    trajectory is an argument (coupled_model), defaulted in build_model only."""
+    root = EOM.parents[1]
+    modules = sorted(".".join(f.relative_to(root).with_suffix("").parts).removesuffix(".__init__")
+                     for f in EOM.rglob("*.py"))
+    code = "import importlib, sys\n" + "".join(f"importlib.import_module({m!r})\n" for m in modules) \
+        + "print('rocketflex.trajectory' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False", (modules, out.stdout, out.stderr)
+
+
+def test_the_pitch_program_is_an_argument():
+    """A model built along another pitch program has that program's theta_ref and attitude error, and the same
+    residual (the pitch program is guidance: it does not enter the dynamics)."""
+    from rocketflex.trajectory import nominal_trajectory
+
+    v = load_vehicle("rigid-with-engine")
+    nominal = nominal_trajectory(v)
+    other = dataclasses.replace(nominal, pitch=nominal.pitch + 0.1 + 0.01 * nominal.times)
+    m0 = build_model(v, "rigid", times=[0.0])
+    m1 = coupled_model(v, "rigid", other, times=[0.0])
+    assert m1.trajectory is other
+    t = 0.5 * float(nominal.times[-1])
+    x, a, u = random_point(m0, np.random.default_rng(3), t)
+    y0, y1 = (np.array(m.outputs(t, x, a, u)).ravel() for m in (m0, m1))
+    i = m0.output_names.index("theta_ref")
+    assert y1[i] == pytest.approx(np.interp(t, other.times, other.pitch), abs=1e-12)
+    assert y1[i] - y0[i] == pytest.approx(0.1 + 0.01 * t, abs=1e-12)
+    j = m0.output_names.index("att_err.z")
+    assert abs(y1[j] - y0[j]) > 0.05
+    np.testing.assert_array_equal(np.array(m0.residual(t, x, a, u)), np.array(m1.residual(t, x, a, u)))
+
+
+def test_the_model_is_frozen_and_pickles():
+    """Models are immutable and go to worker processes whole: the unpickled model evaluates the same residual,
+    mass matrix and output subsets."""
+    m = build_model(load_vehicle("rigid-with-tank"), "rigid-slosh", times=[0.0])
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        m.residual = None
+    back = pickle.loads(pickle.dumps(m))
+    t = 1.0
+    x, a, u = random_point(m, np.random.default_rng(5), t)
+    p = m.parameters_at(t)
+    for f, g in ((m.residual, back.residual), (m.outputs, back.outputs)):
+        np.testing.assert_array_equal(np.array(f(t, x, a, u)), np.array(g(t, x, a, u)))
+    np.testing.assert_array_equal(m.accelerations(t, x, u), back.accelerations(t, x, u))
+    idx = [m.output_names.index("alpha"), m.output_names.index("slosh.tank.1.y")]
+    y = np.array(m.outputs_p(t, x, a, u, p)).ravel()
+    np.testing.assert_array_equal(np.array(back.output_subset(idx)(t, x, a, u, p)).ravel(), y[idx])
+
+
+def test_linearisation_cache_lives_with_the_model():
+    """The linearisation Functions are cached per model in the analysis, and dropped with the model."""
+    from rocketflex.analysis.linearize import _LINEAR_CACHE, linear_function
+
+    m = build_model(load_vehicle("rigid-with-tank"), "rigid-slosh", times=[0.0])
+    f = linear_function(m, [0])
+    assert linear_function(m, [0]) is f and m in _LINEAR_CACHE
+    n = len(_LINEAR_CACHE)
+    del m
+    gc.collect()
+    assert len(_LINEAR_CACHE) == n - 1
+
+
+@pytest.mark.parametrize("layout", [Layout(("bend_y.1", "bend_z.1", "torsion.1"), ("lox.1", "fuel.1"), ("e1", "e2")),
+                                    Layout((), (), ())], ids=["full", "empty"])
+def test_layout_slices_tile_their_vectors(layout):
+    """Layout.sl gives each group the names that carry its prefix, and the groups tile their vector in order
+    (also empty groups, at their place)."""
+    groups = [(layout.coords, ("r_L", "q", "eta", "slosh", "delta")),
+              (layout.speeds, ("v_b", "omega_b", "eta_dot", "slosh_dot", "delta_dot")),
+              (layout.inputs, ("delta_cmd", "wind_gust"))]
+    for signals, names in groups:
+        stop = 0
+        for g in names:
+            s = layout.sl(g)
+            assert s.start == stop
+            assert all(n.startswith(g + ".") for n in signals.names[s])
+            stop = s.stop
+        assert stop == len(signals)
+    assert (layout.sl("eta"), layout.sl("slosh"), layout.sl("delta")) == (layout.sl_eta, layout.sl_slosh,
+                                                                          layout.sl_delta)
+    with pytest.raises(KeyError):
+        layout.sl("omega")
 
 
 if __name__ == "__main__":

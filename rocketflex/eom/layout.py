@@ -97,3 +97,22 @@ class Layout:
     def sl_delta(self) -> slice:
         s = 7 + self.n_modes + self.n_slosh
         return slice(s, s + self.n_gimbal)
+
+    def sl(self, group: str) -> slice:
+        """Slice of a group of signals in its own vector, also when the group is empty.
+
+        Coordinates ``r_L``, ``q``, ``eta``, ``slosh``, ``delta``; speeds (and the rows of the residual and of the
+        generalized forces) ``v_b``, ``omega_b``, ``eta_dot``, ``slosh_dot``, ``delta_dot``; inputs ``delta_cmd``,
+        ``wind_gust``.
+        """
+        n, ns, ng = self.n_modes, self.n_slosh, self.n_gimbal
+        vectors = ((("r_L", 3), ("q", 4), ("eta", n), ("slosh", ns), ("delta", ng)),
+                   (("v_b", 3), ("omega_b", 3), ("eta_dot", n), ("slosh_dot", ns), ("delta_dot", ng)),
+                   (("delta_cmd", 3), ("wind_gust", 3)))
+        for groups in vectors:
+            start = 0
+            for name, size in groups:
+                if name == group:
+                    return slice(start, start + size)
+                start += size
+        raise KeyError(f"no signal group {group!r} in the layout")
