@@ -1,14 +1,18 @@
 """The ``rocketflex`` command. Every command works on the built-in default vehicle when no file is given.
 
-User mistakes (a bad vehicle file, a bad option value) print one line and exit with status 2.
+User mistakes (a bad vehicle file, a bad option value) print one line and exit with status 2. Option values are
+checked before any work (:func:`validate`: choices, numbers, output paths), and the values that depend on the
+vehicle (a time of flight, a fill fraction) right after the vehicle is loaded, before any model is built.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +26,19 @@ def _vehicle(args):
     from rocketflex.vehicle.io import load_vehicle
 
     return load_vehicle(args.vehicle)
+
+
+def _flight_end(vehicle) -> float:
+    """End of the nominal ascent: ``flight.t_final``, else the last engine cutoff (``nominal_trajectory``)."""
+    return float(vehicle.flight.t_final or max((e.cutoff_time for e in vehicle.engines), default=10.0))
+
+
+def _check_flight_time(vehicle, t: float | None) -> float | None:
+    """``--time`` of the model commands, against the nominal ascent of the vehicle (None: max q, later)."""
+    t_end = _flight_end(vehicle)
+    if t is not None and not 0.0 <= t <= t_end:
+        raise VehicleError("--time", t, f"a time of flight in [0, {t_end:g}] s")
+    return t
 
 
 def _dump(obj) -> None:
@@ -43,6 +60,8 @@ def cmd_check(args) -> int:
     mp = MassModel(v).at(0.0)
     print(f"ok: {args.vehicle}: '{v.name}', {len(v.segments)} segments, {len(v.tanks)} tanks, "
           f"{len(v.engines)} engines, {len(v.boosters)} boosters, lift-off mass {mp.mass:.1f} kg")
+    if getattr(args, "export", None):
+        print(f"wrote {_export_vehicle(args.vehicle, args.export)}")
     return 0
 
 
@@ -145,12 +164,10 @@ def cmd_summary(args) -> int:
 def cmd_simulate(args) -> int:
     from rocketflex.analysis.simulate import simulate
     from rocketflex.control import attitude_hold
-    from rocketflex.eom.model import VARIANTS, build_model
+    from rocketflex.eom.model import build_model
 
     v = _vehicle(args)
-    if args.variant not in VARIANTS:
-        raise VehicleError("--variant", args.variant, "one of " + ", ".join(VARIANTS))
-    t_end = v.flight.t_final or max((e.cutoff_time for e in v.engines), default=10.0)
+    t_end = _flight_end(v)
     t_final = t_end if args.t_final is None else args.t_final
     if not 0 < t_final <= t_end:
         raise VehicleError("--t-final", t_final, f"a time in (0, {t_end:g}] s")
@@ -172,11 +189,37 @@ def cmd_simulate(args) -> int:
 
 
 def _model(args, vehicle):
-    from rocketflex.eom.model import VARIANTS, build_model
+    """The coupled model of ``--variant``, after the vehicle-dependent option values are checked."""
+    from rocketflex.eom.model import build_model
 
-    if args.variant not in VARIANTS:
-        raise VehicleError("--variant", args.variant, "one of " + ", ".join(VARIANTS))
+    _check_flight_time(vehicle, args.time)
+    if getattr(args, "param", None) is not None:
+        _check_sweep_range(vehicle, args.param, args.range)
     return build_model(vehicle, args.variant)
+
+
+def _check_sweep_range(vehicle, param: str, values) -> None:
+    """``--range`` of a time or fill sweep, against the vehicle's flight (without building its model)."""
+    lo, hi = values
+    if param == "time":
+        t_end = _flight_end(vehicle)
+        if not 0.0 <= lo < hi <= t_end:
+            raise VehicleError("--range", (lo, hi), f"times of flight in [0, {t_end:g}] s")
+    elif param == "fill":
+        from rocketflex.vehicle.mass import PropellantTimeline
+
+        # the fill of the largest core tank (rocketflex.analysis.stability.time_of_fill), over the ascent
+        tanks = vehicle.tanks
+        core = [i for i, t in enumerate(tanks) if t.body == "core"] or list(range(len(tanks)))
+        if not core:
+            raise VehicleError("--param", "fill", "a vehicle with tanks")
+        i = max(core, key=lambda k: tanks[k].capacity)
+        fills = PropellantTimeline(vehicle).tank_masses(np.linspace(0.0, _flight_end(vehicle), 2001))[:, i]
+        fills = fills / tanks[i].capacity
+        f_lo, f_hi = float(fills.min()), float(fills.max())
+        if not f_lo - 1e-12 <= lo < hi <= f_hi + 1e-12:
+            raise VehicleError("--range", (lo, hi), f"fill fractions reached in flight, within [{f_lo:.4g}, "
+                               f"{f_hi:.4g}] (largest core tank '{tanks[i].name}')")
 
 
 def _time_or_max_q(model, t):
@@ -196,6 +239,7 @@ def cmd_linearize(args) -> int:
     model = _model(args, v)
     lm = linearize(model, _time_or_max_q(model, args.time))
     if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         lm.save(args.out)
     modes = eigenmodes(lm)
     out = {"time": lm.time, "states": list(lm.states), "inputs": list(lm.inputs), "outputs": list(lm.outputs),
@@ -232,8 +276,6 @@ def cmd_sweep(args) -> int:
     model = _model(args, v)
     t = _time_or_max_q(model, args.time)
     lo, hi = args.range
-    if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo) or args.points < 2:
-        raise VehicleError("--range/--points", (lo, hi, args.points), "A < B and at least 2 points")
     sw = sweep(model, args.param, np.linspace(lo, hi, args.points), time=t, closed_loop_gains=_gains(args, model),
                progress=not args.json)
     bounds = sw.boundaries()
@@ -282,8 +324,6 @@ def cmd_flutter(args) -> int:
     t = _time_or_max_q(model, args.time)
     nominal = float(np.interp(t, model.trajectory.times, model.trajectory.speed))
     vmax = args.max_speed if args.max_speed is not None else 3 * max(nominal, 50.0)
-    if not vmax > 1.0:
-        raise VehicleError("--max-speed", vmax, "a speed above 1 m/s")
     sw = sweep(model, "speed", np.linspace(1.0, vmax, args.points), time=t, closed_loop_gains=_gains(args, model),
                progress=not args.json)
     rho = _density(model, t)
@@ -311,10 +351,6 @@ def cmd_margins(args) -> int:
     v = _vehicle(args)
     model = _model(args, v)
     t = _time_or_max_q(model, args.time)
-    if args.channel not in ("pitch", "yaw"):
-        raise VehicleError("--channel", args.channel, "pitch or yaw")
-    if args.design not in ("hold", "classical"):
-        raise VehicleError("--design", args.design, "hold or classical")
     lm = linearize(model, t)
     if args.design == "classical":
         from rocketflex.design.classical import reference_design
@@ -338,8 +374,6 @@ def cmd_report(args) -> int:
     from rocketflex.report import build_report
 
     v = _vehicle(args)
-    if args.workers < 1:
-        raise VehicleError("--workers", args.workers, "a positive number of processes")
     out = Path(args.out)
     log = None if args.json else (lambda line: print(line, flush=True))
     summary = build_report(v, out, source=args.vehicle, quick=args.quick, workers=args.workers, log=log)
@@ -358,6 +392,116 @@ def _density(model, t: float) -> float:
     return float(us76(float(np.interp(t, model.trajectory.times, model.trajectory.altitude))).density)
 
 
+def _export_vehicle(source: str, file: str) -> Path:
+    """Write the TOML text of ``source`` (a built-in vehicle: its packaged, commented file) to ``file``."""
+    from importlib import resources
+
+    from rocketflex.vehicle.io import BUILTIN
+
+    if source in BUILTIN:
+        text = resources.files("rocketflex.data").joinpath(BUILTIN[source]).read_text()
+    else:
+        text = Path(source).read_text(encoding="utf-8")
+    path = Path(file)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("x", encoding="utf-8") as f:        # "x": never overwrite (validate checked it does not exist)
+        f.write(text)
+    return path
+
+
+# ------------------------------------------------------------------------------------------------ validation
+#: output options: command -> (kind, suffixes); kind "folder" (created with its parents) or "file"
+OUTPUTS = {"simulate": ("folder", ()), "sweep": ("folder", ()), "report": ("folder", ()), "study": ("folder", ()),
+           "linearize": ("file", (".mat", ".npz"))}
+CHANNELS = ("pitch", "yaw")
+DESIGNS = ("hold", "classical")
+#: sweep parameters whose values cannot be negative (a speed, a pressure, a scale factor)
+NON_NEGATIVE_PARAMS = ("speed", "dynamic_pressure", "stiffness_scale", "slosh_damping_scale")
+
+
+def validate(args) -> None:
+    """Check every option value that needs no vehicle and no computation; raise VehicleError naming the flag.
+
+    Runs before the vehicle is loaded. The values that depend on the vehicle (``--time``, ``--t-final``, the
+    ``--range`` of a time or fill sweep) are checked as soon as it is loaded, before any model is built.
+    """
+    def choice(flag: str, value, allowed) -> None:
+        if value not in allowed:
+            raise VehicleError(flag, value, "one of " + ", ".join(allowed))
+
+    def positive(flag: str, value, expected: str = "a positive finite number") -> None:
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise VehicleError(flag, value, expected)
+
+    if getattr(args, "variant", None) is not None:
+        from rocketflex.eom.model import VARIANTS
+
+        choice("--variant", args.variant, tuple(VARIANTS))
+    if getattr(args, "param", None) is not None:
+        from rocketflex.analysis.stability import SWEEP_PARAMETERS
+
+        choice("--param", args.param, SWEEP_PARAMETERS)
+    if getattr(args, "channel", None) is not None:
+        choice("--channel", args.channel, CHANNELS)
+    if getattr(args, "design", None) is not None:
+        choice("--design", args.design, DESIGNS)
+    if getattr(args, "range", None) is not None:
+        lo, hi = args.range
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise VehicleError("--range", (lo, hi), "two finite numbers A < B")
+        if args.param in NON_NEGATIVE_PARAMS and lo < 0:
+            raise VehicleError("--range", (lo, hi), f"values >= 0 for {args.param}")
+        if args.param == "fill" and not 0.0 <= lo < hi <= 1.0:
+            raise VehicleError("--range", (lo, hi), "fill fractions in [0, 1]")
+    if getattr(args, "points", None) is not None and args.points < 2:
+        raise VehicleError("--points", args.points, "a whole number of sweep points >= 2")
+    if getattr(args, "workers", None) is not None and args.workers < 1:
+        raise VehicleError("--workers", args.workers, "a positive number of processes")
+    for flag in ("t_final", "dt", "rtol", "atol"):
+        positive("--" + flag.replace("_", "-"), getattr(args, flag, None))
+    max_speed = getattr(args, "max_speed", None)
+    if max_speed is not None and not (math.isfinite(max_speed) and max_speed > 1.0):
+        raise VehicleError("--max-speed", max_speed, "a finite speed above 1 m/s")
+    if getattr(args, "export", None):
+        _check_output("--export", args.export, "file", (".toml",), new=True)
+    out = getattr(args, "out", None)
+    if args.command == "study" and out is None and args.name and not args.list:
+        out = str(Path("out") / args.name)                    # the study's default folder (rocketflex.studies)
+    if out is not None and args.command in OUTPUTS:
+        _check_output("--out", out, *OUTPUTS[args.command])
+
+
+def _check_output(flag: str, value: str, kind: str, suffixes: tuple = (), new: bool = False) -> None:
+    """An output path can be written: a file name with one of ``suffixes`` (``new``: that does not exist yet) or a
+    folder, whose missing parents can be created (the nearest existing one is a writable folder)."""
+    path = Path(value)
+    if kind == "file":
+        if suffixes and path.suffix.lower() not in suffixes:
+            raise VehicleError(flag, value, "a file name ending in " + " or ".join(suffixes))
+        if path.is_dir():
+            raise VehicleError(flag, value, "a file name (this is an existing folder)")
+        if path.exists() and new:
+            raise VehicleError(flag, value, "a file that does not exist yet (an existing file is not overwritten)")
+        if path.exists() and not os.access(path, os.W_OK):
+            raise VehicleError(flag, value, "a file you can write (this one is read-only)")
+        folder = path.parent
+    else:
+        if path.exists() and not path.is_dir():
+            raise VehicleError(flag, value, "a folder (this is an existing file)")
+        folder = path
+    existing = folder
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise VehicleError(flag, value, f"a path that can be created ({existing} is a file, not a folder)")
+    try:        # a real probe (os.access says yes to root on a read-only or virtual file system)
+        with tempfile.TemporaryFile(dir=existing):
+            pass
+    except OSError as err:
+        raise VehicleError(flag, value, f"a path you can write to (cannot create a file in {existing}: "
+                           f"{err.strerror or err})") from None
+
+
 # ------------------------------------------------------------------------------------------------ parser
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line usage errors (plain argparse prints the usage block too); exit status 2."""
@@ -372,12 +516,9 @@ def build_parser() -> argparse.ArgumentParser:
                 "studies and a report of the whole chain.")
     sub = p.add_subparsers(dest="command", required=True)
 
-    def add(name, fn, help_, vehicle_required=False, json_=True, time_default=None):
+    def add(name, fn, help_, json_=True, time_default=None):
         sp = sub.add_parser(name, help=help_, description=help_)
-        if vehicle_required:
-            sp.add_argument("vehicle", help="vehicle TOML file or built-in name")
-        else:
-            sp.add_argument("vehicle", nargs="?", default="default", help=VEHICLE_HELP)
+        sp.add_argument("vehicle", nargs="?", default="default", help=VEHICLE_HELP)
         if json_:
             sp.add_argument("--json", action="store_true", help="print machine-readable JSON")
         if time_default is not None:
@@ -385,7 +526,10 @@ def build_parser() -> argparse.ArgumentParser:
         sp.set_defaults(func=fn)
         return sp
 
-    add("check", cmd_check, "validate a vehicle file", vehicle_required=True, json_=False)
+    ck = add("check", cmd_check, "validate a vehicle file (or a built-in vehicle)", json_=False)
+    ck.add_argument("--export", metavar="FILE.toml", default=None,
+                    help="also write the vehicle's TOML to FILE.toml, a new file (a built-in vehicle: its commented "
+                    "data file), to start your own vehicle from")
     add("mass", cmd_mass, "mass, CG and inertia against time of flight")
     add("modes", cmd_modes, "free-free elastic modes per family at a time of flight", time_default=0.0)
     add("slosh", cmd_slosh, "slosh analog of every tank at a time of flight", time_default=0.0)
@@ -443,6 +587,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        validate(args)
         return args.func(args)
     except RocketflexError as err:
         print(f"rocketflex {args.command}: error: {err}", file=sys.stderr)
@@ -451,6 +596,9 @@ def main(argv: list[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 1
+    except OSError as err:             # writing an output failed after all (disk full, a folder removed meanwhile)
+        print(f"rocketflex {args.command}: error: {err}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":
