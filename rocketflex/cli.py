@@ -513,16 +513,24 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="rocketflex", description="Coupled rigid-elastic-slosh dynamics of liquid "
                 "rockets: vehicle data, modes, slosh, simulation, linearisation, stability, control margins, "
-                "studies and a report of the whole chain.")
-    sub = p.add_subparsers(dest="command", required=True)
+                "studies and a report of the whole chain. Every command takes an optional VEHICLE (a TOML file or "
+                "a built-in name; default: the built-in vehicle).",
+                epilog="Start with 'rocketflex summary' (a second) or 'rocketflex report' (the whole chain: about 3 "
+                "minutes, a minute with --quick). 'rocketflex COMMAND --help' lists a command's options "
+                "(docs/cli.md).")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    from rocketflex.vehicle.io import BUILTIN
+
+    vehicle_help = f"{VEHICLE_HELP}; built-in names: {', '.join(BUILTIN)}"
 
     def add(name, fn, help_, json_=True, time_default=None):
         sp = sub.add_parser(name, help=help_, description=help_)
-        sp.add_argument("vehicle", nargs="?", default="default", help=VEHICLE_HELP)
+        sp.add_argument("vehicle", nargs="?", default="default", metavar="VEHICLE", help=vehicle_help)
         if json_:
             sp.add_argument("--json", action="store_true", help="print machine-readable JSON")
         if time_default is not None:
-            sp.add_argument("--time", type=float, default=time_default, help="time of flight [s] (default 0)")
+            sp.add_argument("--time", type=float, default=time_default, metavar="T",
+                            help="time of flight [s] in [0, end of the burn] (default 0)")
         sp.set_defaults(func=fn)
         return sp
 
@@ -535,51 +543,56 @@ def build_parser() -> argparse.ArgumentParser:
     add("slosh", cmd_slosh, "slosh analog of every tank at a time of flight", time_default=0.0)
     s = add("summary", cmd_summary, "mass, modes and slosh of a vehicle in one listing", json_=False)
     s.set_defaults(time=0.0, json=False)
+    variant_help = "rigid, rigid-elastic, rigid-slosh or rigid-elastic-slosh (default)"
+    time_help = "time of flight [s] within the burn (default: time of maximum dynamic pressure)"
     sim = add("simulate", cmd_simulate, "nonlinear flight simulation (IDAS) of a model variant")
-    sim.add_argument("--variant", default="rigid-elastic-slosh",
-                     help="rigid, rigid-elastic, rigid-slosh or rigid-elastic-slosh (default)")
-    sim.add_argument("--t-final", type=float, default=None, help="end time [s] (default: end of the burn)")
+    sim.add_argument("--variant", default="rigid-elastic-slosh", metavar="V", help=variant_help)
+    sim.add_argument("--t-final", type=float, default=None, metavar="T",
+                     help="end time [s], in (0, end of the burn] (default: end of the burn)")
     sim.add_argument("--open-loop", action="store_true", help="gimbals held at zero (no attitude hold)")
-    sim.add_argument("--out", default=None, help="folder for history.csv, history.npz and summary.json")
+    sim.add_argument("--out", default=None, metavar="DIR",
+                     help="folder for history.csv, history.npz and summary.json (created if missing)")
     sim.add_argument("--dt", type=float, default=0.1, help="output time step [s] (default 0.1)")
     sim.add_argument("--rtol", type=float, default=1e-6, help="IDAS relative tolerance (default 1e-6)")
     sim.add_argument("--atol", type=float, default=1e-6, help="IDAS absolute tolerance (default 1e-6)")
-    variant_help = "rigid, rigid-elastic, rigid-slosh or rigid-elastic-slosh (default)"
-    time_help = "time of flight [s] (default: time of maximum dynamic pressure)"
     lin = add("linearize", cmd_linearize, "exact linear model and labelled eigenvalues at a frozen flight time")
-    lin.add_argument("--time", type=float, default=None, help=time_help)
-    lin.add_argument("--out", default=None, help="export file, FILE.mat (MATLAB) or FILE.npz")
-    lin.add_argument("--variant", default="rigid-elastic-slosh", help=variant_help)
+    lin.add_argument("--time", type=float, default=None, metavar="T", help=time_help)
+    lin.add_argument("--out", default=None, metavar="FILE",
+                     help="export file, FILE.mat (MATLAB) or FILE.npz (its folder is created if missing)")
+    lin.add_argument("--variant", default="rigid-elastic-slosh", metavar="V", help=variant_help)
     sw = add("sweep", cmd_sweep, "eigenvalue sweep of a parameter at a frozen flight time, with boundaries")
-    sw.add_argument("--time", type=float, default=None, help=time_help)
-    sw.add_argument("--param", required=True, help="speed, dynamic_pressure, time, fill, stiffness_scale or "
-                    "slosh_damping_scale")
-    sw.add_argument("--range", type=float, nargs=2, required=True, metavar=("A", "B"), help="parameter range")
-    sw.add_argument("--points", type=int, default=40, help="number of sweep points (default 40)")
+    sw.add_argument("--time", type=float, default=None, metavar="T", help=time_help)
+    sw.add_argument("--param", required=True, metavar="P", help="speed, dynamic_pressure, time, fill, "
+                    "stiffness_scale or slosh_damping_scale")
+    sw.add_argument("--range", type=float, nargs=2, required=True, metavar=("A", "B"),
+                    help="parameter range, A < B (fill: fractions the flight reaches; time: within the burn)")
+    sw.add_argument("--points", type=int, default=40, metavar="N", help="number of sweep points, >= 2 (default 40)")
     sw.add_argument("--closed-loop", action="store_true", help="rigid-body DOFs under the attitude hold")
-    sw.add_argument("--out", default=None, help="folder for sweep.csv, vg_vf.png and boundaries.json")
-    sw.add_argument("--variant", default="rigid-elastic-slosh", help=variant_help)
+    sw.add_argument("--out", default=None, metavar="DIR",
+                    help="folder for sweep.csv, vg_vf.png and boundaries.json (created if missing)")
+    sw.add_argument("--variant", default="rigid-elastic-slosh", metavar="V", help=variant_help)
     fl = add("flutter", cmd_flutter, "flutter and divergence boundaries against flight speed at a frozen time")
-    fl.add_argument("--time", type=float, default=None, help=time_help)
-    fl.add_argument("--max-speed", type=float, default=None,
-                    help="top of the speed sweep [m/s] (default: three times the nominal speed at --time)")
-    fl.add_argument("--points", type=int, default=40, help="number of sweep points (default 40)")
+    fl.add_argument("--time", type=float, default=None, metavar="T", help=time_help)
+    fl.add_argument("--max-speed", type=float, default=None, metavar="V",
+                    help="top of the speed sweep [m/s], above 1 (default: three times the nominal speed at --time)")
+    fl.add_argument("--points", type=int, default=40, metavar="N", help="number of sweep points, >= 2 (default 40)")
     fl.add_argument("--closed-loop", action="store_true", help="rigid-body DOFs under the attitude hold")
-    fl.add_argument("--variant", default="rigid-elastic-slosh", help=variant_help)
-    from rocketflex.studies import add_study_command
-
-    add_study_command(sub)
+    fl.add_argument("--variant", default="rigid-elastic-slosh", metavar="V", help=variant_help)
     mg = add("margins", cmd_margins, "gain and phase margins of the attitude loop with flex and slosh modes")
-    mg.add_argument("--time", type=float, default=None, help=time_help)
+    mg.add_argument("--time", type=float, default=None, metavar="T", help=time_help)
     mg.add_argument("--channel", default="pitch", help="pitch (default) or yaw")
-    mg.add_argument("--variant", default="rigid-elastic-slosh", help=variant_help)
+    mg.add_argument("--variant", default="rigid-elastic-slosh", metavar="V", help=variant_help)
     mg.add_argument("--design", default="hold",
                     help="hold (the shipped rigid attitude hold, default) or classical (the reference design with "
                     "gyro blend, lead, notch, low-pass, delay and sampling)")
+    from rocketflex.studies import add_study_command
+
+    add_study_command(sub)
     rp = add("report", cmd_report, "the whole chain on one vehicle: a Markdown and HTML report with figures")
-    rp.add_argument("--out", default="report", help="output folder (default ./report)")
+    rp.add_argument("--out", default="report", metavar="DIR", help="output folder (default ./report)")
     rp.add_argument("--quick", action="store_true", help="the studies' quick modes (max q +- 3 s flights)")
-    rp.add_argument("--workers", type=int, default=2, help="processes for the four flights (default 2)")
+    rp.add_argument("--workers", type=int, default=2, metavar="N",
+                    help="processes for the four flights, >= 1 (default 2)")
     return p
 
 

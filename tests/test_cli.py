@@ -214,7 +214,7 @@ def test_time_outside_the_flight_is_a_one_line_error(capsys, argv):
 
 
 @pytest.mark.parametrize("argv, prog", [(("modes", "--time", "abc"), "rocketflex modes"),
-                                        (("check",), "rocketflex check"), (("slosh", "--frobnicate"), "rocketflex")])
+                                        (("sweep",), "rocketflex sweep"), (("slosh", "--frobnicate"), "rocketflex")])
 def test_bad_arguments_are_one_line_errors(capsys, argv, prog):
     """argparse's own errors (bad option value, missing argument) are one line too, without the usage block."""
     with pytest.raises(SystemExit) as exc:
