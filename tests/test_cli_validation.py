@@ -206,3 +206,14 @@ def test_check_defaults_to_the_built_in_vehicle_and_exports_it(capsys, tmp_path)
     assert vehicle_io.load_vehicle(str(target)) == vehicle_io.load_vehicle("default")
     assert main(["check", str(target)]) == 0
     assert capsys.readouterr().out.startswith(f"ok: {target}: 'generic-3.35m-4-booster'")
+
+
+def test_linearize_export_creates_its_folder(capsys, tmp_path):
+    """``linearize --out out/lin.mat`` (the README's example) on a fresh checkout: the missing folder is created, as
+    for the folder outputs, instead of a FileNotFoundError after the linearisation."""
+    from rocketflex.analysis.linearize import LinearModel
+
+    target = tmp_path / "new" / "deeper" / "lin.npz"
+    assert main(["linearize", "rigid-with-engine", "--variant", "rigid", "--json", "--out", str(target)]) == 0
+    capsys.readouterr()
+    assert LinearModel.load(target).A.shape[0] > 0
