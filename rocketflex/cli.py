@@ -23,9 +23,17 @@ VEHICLE_HELP = "vehicle TOML file or built-in name (default: the built-in defaul
 
 
 def _vehicle(args):
+    """The vehicle of the command, with the option values that depend on it checked (before any model is built)."""
     from rocketflex.vehicle.io import load_vehicle
 
-    return load_vehicle(args.vehicle)
+    vehicle = load_vehicle(args.vehicle)
+    if args.command in ("linearize", "sweep", "flutter", "margins"):
+        _check_flight_time(vehicle, args.time)
+    if getattr(args, "param", None) is not None:
+        _check_sweep_range(vehicle, args.param, args.range)
+    if args.command == "simulate" and args.t_final is not None and not 0 < args.t_final <= _flight_end(vehicle):
+        raise VehicleError("--t-final", args.t_final, f"a time in (0, {_flight_end(vehicle):g}] s")
+    return vehicle
 
 
 def _flight_end(vehicle) -> float:
@@ -162,15 +170,12 @@ def cmd_summary(args) -> int:
 
 
 def cmd_simulate(args) -> int:
+    v = _vehicle(args)
     from rocketflex.analysis.simulate import simulate
     from rocketflex.control import attitude_hold
     from rocketflex.eom.model import build_model
 
-    v = _vehicle(args)
-    t_end = _flight_end(v)
-    t_final = t_end if args.t_final is None else args.t_final
-    if not 0 < t_final <= t_end:
-        raise VehicleError("--t-final", t_final, f"a time in (0, {t_end:g}] s")
+    t_final = _flight_end(v) if args.t_final is None else args.t_final
     model = build_model(v, args.variant)
     feedback = None if args.open_loop else attitude_hold(model)
     result = simulate(model, t_final, dt=args.dt, feedback=feedback, rtol=args.rtol, atol=args.atol,
@@ -189,12 +194,8 @@ def cmd_simulate(args) -> int:
 
 
 def _model(args, vehicle):
-    """The coupled model of ``--variant``, after the vehicle-dependent option values are checked."""
     from rocketflex.eom.model import build_model
 
-    _check_flight_time(vehicle, args.time)
-    if getattr(args, "param", None) is not None:
-        _check_sweep_range(vehicle, args.param, args.range)
     return build_model(vehicle, args.variant)
 
 
@@ -232,10 +233,10 @@ def _time_or_max_q(model, t):
 
 
 def cmd_linearize(args) -> int:
+    v = _vehicle(args)                   # first: its checks come before the heavy imports
     from rocketflex.analysis.linearize import linearize
     from rocketflex.analysis.stability import eigenmodes
 
-    v = _vehicle(args)
     model = _model(args, v)
     lm = linearize(model, _time_or_max_q(model, args.time))
     if args.out:
@@ -270,9 +271,9 @@ def _gains(args, model):
 
 
 def cmd_sweep(args) -> int:
+    v = _vehicle(args)
     from rocketflex.analysis.stability import sweep
 
-    v = _vehicle(args)
     model = _model(args, v)
     t = _time_or_max_q(model, args.time)
     lo, hi = args.range
@@ -317,9 +318,9 @@ def _write_sweep(folder, sw, bounds) -> None:
 
 
 def cmd_flutter(args) -> int:
+    v = _vehicle(args)
     from rocketflex.analysis.stability import sweep
 
-    v = _vehicle(args)
     model = _model(args, v)
     t = _time_or_max_q(model, args.time)
     nominal = float(np.interp(t, model.trajectory.times, model.trajectory.speed))
@@ -344,11 +345,11 @@ def cmd_flutter(args) -> int:
 
 
 def cmd_margins(args) -> int:
+    v = _vehicle(args)
     from rocketflex.analysis.linearize import linearize
     from rocketflex.control import attitude_hold
     from rocketflex.design.margins import loop_margins
 
-    v = _vehicle(args)
     model = _model(args, v)
     t = _time_or_max_q(model, args.time)
     lm = linearize(model, t)
@@ -413,6 +414,10 @@ def _export_vehicle(source: str, file: str) -> Path:
 #: output options: command -> (kind, suffixes); kind "folder" (created with its parents) or "file"
 OUTPUTS = {"simulate": ("folder", ()), "sweep": ("folder", ()), "report": ("folder", ()), "study": ("folder", ()),
            "linearize": ("file", (".mat", ".npz"))}
+#: the names of rocketflex.eom.model.VARIANTS and rocketflex.analysis.stability.SWEEP_PARAMETERS, here so that a
+#: wrong value is found without importing CasADi (tests/test_cli_validation.py checks that they agree)
+VARIANT_NAMES = ("rigid", "rigid-elastic", "rigid-slosh", "rigid-elastic-slosh")
+SWEEP_PARAMETER_NAMES = ("speed", "dynamic_pressure", "time", "fill", "stiffness_scale", "slosh_damping_scale")
 CHANNELS = ("pitch", "yaw")
 DESIGNS = ("hold", "classical")
 #: sweep parameters whose values cannot be negative (a speed, a pressure, a scale factor)
@@ -423,7 +428,8 @@ def validate(args) -> None:
     """Check every option value that needs no vehicle and no computation; raise VehicleError naming the flag.
 
     Runs before the vehicle is loaded. The values that depend on the vehicle (``--time``, ``--t-final``, the
-    ``--range`` of a time or fill sweep) are checked as soon as it is loaded, before any model is built.
+    ``--range`` of a time or fill sweep) are checked as soon as it is loaded (:func:`_vehicle`), before any model is
+    built.
     """
     def choice(flag: str, value, allowed) -> None:
         if value not in allowed:
@@ -434,13 +440,9 @@ def validate(args) -> None:
             raise VehicleError(flag, value, expected)
 
     if getattr(args, "variant", None) is not None:
-        from rocketflex.eom.model import VARIANTS
-
-        choice("--variant", args.variant, tuple(VARIANTS))
+        choice("--variant", args.variant, VARIANT_NAMES)
     if getattr(args, "param", None) is not None:
-        from rocketflex.analysis.stability import SWEEP_PARAMETERS
-
-        choice("--param", args.param, SWEEP_PARAMETERS)
+        choice("--param", args.param, SWEEP_PARAMETER_NAMES)
     if getattr(args, "channel", None) is not None:
         choice("--channel", args.channel, CHANNELS)
     if getattr(args, "design", None) is not None:

@@ -217,3 +217,12 @@ def test_linearize_export_creates_its_folder(capsys, tmp_path):
     assert main(["linearize", "rigid-with-engine", "--variant", "rigid", "--json", "--out", str(target)]) == 0
     capsys.readouterr()
     assert LinearModel.load(target).A.shape[0] > 0
+
+
+def test_choice_lists_are_the_library_names():
+    """The CLI checks --variant and --param against its own copies of the names (no CasADi import for a typo)."""
+    from rocketflex.analysis.stability import SWEEP_PARAMETERS
+    from rocketflex.cli import SWEEP_PARAMETER_NAMES, VARIANT_NAMES
+
+    assert VARIANT_NAMES == tuple(eom_model.VARIANTS)
+    assert SWEEP_PARAMETER_NAMES == tuple(SWEEP_PARAMETERS)
