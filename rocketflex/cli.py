@@ -545,6 +545,9 @@ def build_parser() -> argparse.ArgumentParser:
                 epilog="Start with 'rocketflex summary' (a second) or 'rocketflex report' (the whole chain: about 3 "
                 "minutes, a minute with --quick). 'rocketflex COMMAND --help' lists a command's options "
                 "(docs/cli.md).")
+    from rocketflex import __version__
+
+    p.add_argument("--version", action="version", version=f"rocketflex {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     from rocketflex.vehicle.io import BUILTIN
 

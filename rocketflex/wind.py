@@ -212,3 +212,27 @@ class WindModel:
         if not isinstance(altitude, _CASADI_TYPES):
             altitude = ca.DM(float(altitude))
         return self.casadi_function(altitude)
+
+
+def wind_model(vehicle) -> WindModel:
+    """The wind of a vehicle's flight data (profile, shear and gust) as a :class:`WindModel`.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle; its ``flight.wind`` table is used.
+
+    Returns
+    -------
+    WindModel
+        Wind velocity in the launch frame against altitude.
+    """
+    w = vehicle.flight.wind
+    kw = {}
+    if w.gust is not None:
+        kw.update(gust_altitude=w.gust.altitude, gust_thickness=w.gust.thickness, gust_speed=w.gust.speed,
+                  gust_direction_deg=w.gust.direction_deg)
+    if w.shear is not None:
+        kw.update(shear_altitude=w.shear.altitude, shear_thickness=w.shear.thickness,
+                  shear_speed_change=w.shear.speed_change)
+    return WindModel(np.array(w.altitude), np.array(w.speed), np.array(w.direction_deg), **kw)

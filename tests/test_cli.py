@@ -240,3 +240,13 @@ def test_package_surface_resolves_every_public_name():
             assert obj is getattr(importlib.import_module(module), name)
     with pytest.raises(AttributeError, match="no_such_name"):
         _ = rf.no_such_name
+
+
+def test_version_flag(capsys):
+    """``rocketflex --version`` prints the installed package version (rocketflex.__version__)."""
+    import rocketflex
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"rocketflex {rocketflex.__version__}"

@@ -78,7 +78,7 @@ def test_max_q_is_defined_once_and_the_windy_operating_point_says_so(capsys, rig
     (the body velocity is the nominal one), so its q is the nominal q times (V_air / V_nominal)^2, and it names
     both sources."""
     from rocketflex.analysis.linearize import operating_point
-    from rocketflex.eom.model import _wind_model
+    from rocketflex.wind import wind_model
 
     traj = rigid.trajectory
     mq = traj.max_q
@@ -88,7 +88,7 @@ def test_max_q_is_defined_once_and_the_windy_operating_point_says_so(capsys, rig
     op = operating_point(rigid)
     assert op.time == mq.time
     v_l = np.array([traj.velocity[i, 0], traj.velocity[i, 1], 0.0])
-    v_air = np.linalg.norm(v_l - np.asarray(_wind_model(vehicle).velocity(mq.altitude)).ravel())
+    v_air = np.linalg.norm(v_l - np.asarray(wind_model(vehicle).velocity(mq.altitude)).ravel())
     # the CG's rotation term (pitch rate x CG offset, ~3 mm/s) is the only other part of the airspeed
     assert op.conditions["airspeed"] == pytest.approx(v_air, rel=1e-6)
     # the model's CasADi atmosphere matches us76() to 4.4e-5 in density at 11 km (measured): 1e-4

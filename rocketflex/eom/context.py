@@ -24,7 +24,7 @@ import numpy as np
 from rocketflex.atmosphere import us76_casadi
 from rocketflex.casadi_tools import quat_to_dcm
 from rocketflex.vehicle.schema import G0, Vehicle
-from rocketflex.wind import WindModel
+from rocketflex.wind import wind_model
 
 if TYPE_CHECKING:
     from rocketflex.aerodata import AeroStrips
@@ -158,17 +158,5 @@ class Context:
         g_l = ca.vertcat(-G0 if vehicle.flight.gravity else 0.0, 0, 0)
         g_b = ca.mtimes(clb, g_l)
         gust = self.u[self.layout.sl("wind_gust")]
-        wind_l = (_wind_model(vehicle).casadi(altitude) if vehicle.flight.atmosphere else ca.DM.zeros(3)) + gust
+        wind_l = (wind_model(vehicle).casadi(altitude) if vehicle.flight.atmosphere else ca.DM.zeros(3)) + gust
         return Environment(cbl, qn2, clb, altitude, rho, p_amb, a_snd, g_l, g_b, ca.mtimes(clb, wind_l))
-
-
-def _wind_model(vehicle: Vehicle) -> WindModel:
-    w = vehicle.flight.wind
-    kw = {}
-    if w.gust is not None:
-        kw.update(gust_altitude=w.gust.altitude, gust_thickness=w.gust.thickness, gust_speed=w.gust.speed,
-                  gust_direction_deg=w.gust.direction_deg)
-    if w.shear is not None:
-        kw.update(shear_altitude=w.shear.altitude, shear_thickness=w.shear.thickness,
-                  shear_speed_change=w.shear.speed_change)
-    return WindModel(np.array(w.altitude), np.array(w.speed), np.array(w.direction_deg), **kw)
