@@ -12,12 +12,16 @@ the root of the continuous margin function::
     g(V) = |lambda(V)| (zeta(V) - zeta_t + tol)         (= -Re lambda + |lambda| tol   for zeta_t = 0)
 
 found by ``scipy.optimize.brentq`` (bracketing, so it copes with the square-root onset of an undamped
-coalescence as well as with a transversal crossing). Inside the root finder every trial speed is solved
-anew and its roots are re-tracked (:func:`~rocketflex.analysis.eigen.track`) from the nearest already
-solved point on the unstable side of the bracket, so the same mode is followed even where two modes
-coalesce inside the bracket. ``kind`` is ``"flutter"`` if the crossing root is complex and ``"divergence"``
-if it is real (a real root passing through ``s = 0``, i.e. ``det K(V) = 0``); ``onset`` tells whether the
-mode becomes unstable (True) or recovers (False) with increasing speed.
+coalescence as well as with a transversal crossing). A root counts as unstable only where its real part exceeds
+its numerical resolution ``delta`` (:func:`resolution`: the first-order bound ``n eps |B|_1 kappa`` of the
+eigenvalue solver's error, ``B`` the balanced state matrix, ``kappa`` the root's condition number), which is
+added to ``g``: the nearly defective zero roots of a free rigid body (``|Re lambda| ~ 1e-12``) are neutral.
+Inside the root finder every trial speed is solved anew and its roots are re-tracked
+(:func:`~rocketflex.analysis.eigen.track`) from the nearest already solved point on the unstable side of the
+bracket, so the same mode is followed even where two modes coalesce inside the bracket. ``kind`` is
+``"flutter"`` if the crossing root is complex and ``"divergence"`` if it is real (a real root passing through
+``s = 0``, i.e. ``det K(V) = 0``); ``onset`` tells whether the mode becomes unstable (True) or recovers (False)
+with increasing speed.
 
 A model is three callables ``M(V), C(V), K(V)`` returning ``(n, n)`` arrays: Python callables, or
 ``casadi.Function`` objects of one scalar input (evaluated and converted with ``np.array``).
@@ -32,11 +36,12 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
+from scipy.linalg import matrix_balance
 from scipy.optimize import brentq
 from tqdm import tqdm
 
 from rocketflex.analysis.eigen import (
-    eig_first_order,
+    first_order,
     label_eigenvectors,
     modal_properties,
     normalize_eigenvectors,
@@ -45,7 +50,7 @@ from rocketflex.analysis.eigen import (
 from rocketflex.errors import AnalysisError
 
 __all__ = ["FlutterModel", "FirstOrderModel", "FlutterSweep", "Boundary", "Crossing", "DenseCheck", "as_flutter_model",
-           "flutter_sweep", "dense_check"]
+           "flutter_sweep", "dense_check", "resolution"]
 
 _REAL_TOL = 1e-8  # |Im lambda| <= _REAL_TOL * max|lambda| counts as a real root at a boundary
 
@@ -125,17 +130,49 @@ def as_flutter_model(model) -> FlutterModel:
                     "or an object with attributes M, C, K")
 
 
-def _solve_point(model, n_q: int | None, speed: float) -> tuple[np.ndarray, np.ndarray]:
+def _solve_point(model, n_q: int | None, speed: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Roots, normalized eigenvectors and the first-order state matrix at one speed."""
     if isinstance(model, FirstOrderModel):
-        return model.solve(speed)
-    M, C, K = model.matrices(speed)
-    return eig_first_order(M, C, K, n_q)
+        A = _evaluate(model.A, speed, "A")
+        lam, vec = np.linalg.eig(A)
+        return lam, normalize_eigenvectors(vec), A
+    A = first_order(*model.matrices(speed))
+    lam, vec = np.linalg.eig(A)
+    n = A.shape[0] // 2
+    return lam.astype(complex), normalize_eigenvectors(vec, n if n_q is None else n_q), A
 
 
-def _margin(lam, target: float, tol: float):
-    """``|lambda| (zeta - target + tol)``: negative exactly when the root is unstable."""
+def resolution(A, eigenvalues, eigenvectors) -> np.ndarray:
+    """Numerical resolution of each root of ``A``: ``n eps |B|_1 kappa_j``, at most ``max |lambda|``.
+
+    ``B = T^-1 A T`` is ``A`` balanced as LAPACK balances it before the eigen solve (``scipy.linalg.matrix_balance``),
+    so the computed roots are exact for ``B + E`` with ``|E| <= c(n) eps |B|`` (``c(n) = n`` is taken), and
+    ``kappa_j = |y_j| |x_j| / |y_j^H x_j|`` is the condition number of root ``j`` in those coordinates (left
+    eigenvectors from the inverse of the eigenvector matrix): to first order the computed root is within
+    ``kappa_j |E|`` of the exact one. A nearly defective root (a Jordan block of the free rigid body: ``kappa``
+    ~ 1e9 to 1e17) has a resolution far above its computed real part; a root whose resolution exceeds the
+    spectral radius is not resolved at all (capped there).
+    """
+    A = np.asarray(A)
+    lam = np.asarray(eigenvalues)
+    rho = float(np.max(np.abs(lam), initial=0.0))
+    B, T = matrix_balance(A)
+    Wb = np.linalg.solve(T, np.asarray(eigenvectors))
+    with np.errstate(over="ignore", invalid="ignore"):
+        try:
+            Y = np.linalg.inv(Wb)
+            kappa = np.linalg.norm(Y, axis=1) * np.linalg.norm(Wb, axis=0)
+        except np.linalg.LinAlgError:          # exactly repeated eigenvectors: a defective root, unresolved
+            kappa = np.full(lam.shape, np.inf)
+        delta = A.shape[0] * np.finfo(float).eps * np.linalg.norm(B, 1) * kappa
+    return np.minimum(np.nan_to_num(delta, nan=np.inf), rho)
+
+
+def _margin(lam, target: float, tol: float, delta=0.0):
+    """``|lambda| (zeta - target + tol) + delta``: negative exactly when the root is unstable (beyond its
+    resolution ``delta``)."""
     _, zeta = modal_properties(lam)
-    return np.abs(lam) * (zeta - target + tol)
+    return np.abs(lam) * (zeta - target + tol) + delta
 
 
 def _is_real(lam: complex, all_roots: np.ndarray) -> bool:
@@ -208,6 +245,8 @@ class FlutterSweep:
     coordinate_names : tuple of str
     n_q : int
         Number of leading displacement coordinates used for labels.
+    resolution : ndarray, shape (N, 2n)
+        Numerical resolution of each root (:func:`resolution`); a root is unstable only beyond it.
     """
 
     speeds: np.ndarray
@@ -222,6 +261,20 @@ class FlutterSweep:
     ambiguity: float = 0.1
     speed_label: str = "speed [m/s]"
     frequency_label: str = "frequency [Hz]"
+    resolution: np.ndarray | None = field(default=None, repr=False)
+
+    def __post_init__(self):
+        if self.resolution is None:
+            self.resolution = np.zeros(self.eigenvalues.shape)
+
+    def margins(self, target_damping: float = 0.0, tol: float | None = None) -> np.ndarray:
+        """Margin ``g`` of every tracked root, shape (N, 2n): negative exactly where the root is unstable."""
+        tol = self.tol if tol is None else tol
+        return _margin(self.eigenvalues, target_damping, tol, self.resolution)
+
+    def unstable(self, target_damping: float = 0.0, tol: float | None = None) -> np.ndarray:
+        """Whether each tracked root is unstable (damping ratio below the target, beyond its resolution)."""
+        return self.margins(target_damping, tol) < 0
 
     @property
     def frequencies_hz(self) -> np.ndarray:
@@ -277,8 +330,7 @@ class FlutterSweep:
 
         Conjugate duplicates (the partner of a complex crossing root in the same interval) are dropped.
         """
-        tol = self.tol if tol is None else tol
-        g = _margin(self.eigenvalues, target_damping, tol)
+        g = self.margins(target_damping, tol)
         unstable = g < 0
         raw = []
         for k, j in zip(*np.nonzero(unstable[1:] != unstable[:-1]), strict=True):
@@ -320,12 +372,20 @@ class FlutterSweep:
         # a crossing counts only where the number of unstable roots (counted without tracking) changes between
         # its grid points: this rejects tracking artefacts (two real roots swapped between grid points make a
         # jump of the tracked margin that brentq would converge onto)
-        unstable = np.sum(_margin(self.eigenvalues, target_damping, tol) < 0, axis=1)
-        out = []
+        unstable = np.sum(self.unstable(target_damping, tol), axis=1)
+        out: list[Boundary] = []
         for c in self.crossings(target_damping, tol):
             if unstable[c.index] == unstable[c.index + 1]:
                 continue
-            out.append(self._locate(c, target_damping, tol, rtol))
+            b = self._locate(c, target_damping, tol, rtol)
+            # the conjugate partner of a complex crossing root crosses at the same speed: one boundary (the
+            # partners of crossings in the same grid interval are already dropped by crossings())
+            if b.kind == "flutter" and any(
+                    o.kind == "flutter" and o.onset == b.onset
+                    and abs(o.speed - b.speed) <= 1e3 * rtol * max(abs(x) for x in b.bracket)
+                    and abs(o.eigenvalue - np.conj(b.eigenvalue)) <= 1e-6 * abs(b.eigenvalue) for o in out):
+                continue
+            out.append(b)
         return sorted(out, key=lambda b: (b.speed, b.mode_index))
 
     def _locate(self, c: Crossing, target: float, tol: float, rtol: float) -> Boundary:
@@ -333,16 +393,16 @@ class FlutterSweep:
         a, b = c.lower, c.upper
         ku = k + 1 if c.onset else k
         refs = [(float(self.speeds[ku]), self.eigenvalues[ku], self.eigenvectors[ku])]
-        ends = {a: float(_margin(self.eigenvalues[k, j], target, tol)),
-                b: float(_margin(self.eigenvalues[k + 1, j], target, tol))}
+        g = self.margins(target, tol)
+        ends = {a: float(g[k, j]), b: float(g[k + 1, j])}
 
         def margin_at(speed: float) -> float:
             if speed in ends:
                 return ends[speed]
-            lam_all, vec_all = _solve_point(self.model, self.n_q, speed)
+            lam_all, vec_all, A = _solve_point(self.model, self.n_q, speed)
             _, r_eig, r_vec = min(refs, key=lambda r: abs(r[0] - speed))
             E, W, _ = track([r_eig, lam_all], [r_vec, vec_all], sort_first=False, ambiguity=self.ambiguity)
-            value = float(_margin(E[1, j], target, tol))
+            value = float(_margin(E[1, j], target, tol, resolution(A, E[1], W[1])[j]))
             if value < 0:
                 refs.append((speed, E[1], W[1]))
             return value
@@ -401,6 +461,7 @@ def flutter_sweep(model, speeds, n_q: int | None = None, *, coordinate_names: Se
     results = list(tqdm(results, total=V.size, disable=not progress, desc="flutter sweep", unit="point"))
     eigs = [r[0] for r in results]
     vecs = [r[1] for r in results]
+    mats = [r[2] for r in results]
     n = eigs[0].size if isinstance(fm, FirstOrderModel) else eigs[0].size // 2
     n_q = n if n_q is None else int(n_q)
     if not 1 <= n_q <= n:
@@ -411,9 +472,10 @@ def flutter_sweep(model, speeds, n_q: int | None = None, *, coordinate_names: Se
         raise ValueError(f"{len(names)} coordinate names: expected n = {n} or n_q = {n_q}")
     E, W, corr = track(eigs, vecs, params=V, ambiguity=ambiguity)
     labels = tuple(label_eigenvectors(W[0], names[:n_q], groups, n_q))
+    res = np.array([resolution(A, e, w) for A, e, w in zip(mats, E, W, strict=True)])
     return FlutterSweep(speeds=V, eigenvalues=E, eigenvectors=W, correlation=corr, labels=labels,
                         coordinate_names=names, n_q=n_q, model=fm, tol=tol, ambiguity=ambiguity,
-                        speed_label=speed_label, frequency_label=frequency_label)
+                        speed_label=speed_label, frequency_label=frequency_label, resolution=res)
 
 
 @dataclass(frozen=True)

@@ -16,21 +16,35 @@ largest core tank along the nominal draining (the time at which it has that fill
 ``stiffness_scale`` scales every modal stiffness and ``slosh_damping_scale`` every slosh damping ratio at the
 frozen point. The grid points are linearised in bulk (one CasADi ``map`` call for all exact Jacobian blocks,
 batched numeric elimination); the root finder's extra points one at a time. Boundaries are located
-by the bracketing root finder of :mod:`rocketflex.analysis.flutter` on the tracked modes; a real root of a
-``rigid.*`` mode crossing zero is reported as ``rigid-instability`` (the static aerodynamic instability of a
-vehicle whose centre of pressure is ahead of its CG), not as divergence.
+by the bracketing root finder of :mod:`rocketflex.analysis.flutter` on the tracked modes; a root counts as
+unstable only beyond its numerical resolution (so the nearly defective zero roots of the free rigid body are
+neutral). Each boundary is labelled by the eigenvector of its tracked mode at the grid point on the stable side
+of its bracket (where two modes that coalesce into flutter are still distinct), not by the column label of the
+nominal point, which can belong to another physical mode; a complex root crossing is ``flutter``, a real one
+``divergence``, and either is ``rigid-instability`` when that eigenvector is rigid-body dominated (a ``rigid.*``
+label: e.g. the static aerodynamic instability of a vehicle whose centre of pressure is ahead of its CG). A mode
+that is unstable at the first sweep point is reported once (a conjugate pair is one mode) at that point, flagged
+``unstable_from_start`` (and ``unstable_throughout``
+if it stays unstable over the whole range), not as a boundary.
+
+Vacuum. Without atmosphere no force depends on the body velocity ``v_b``: its columns of the state matrix
+vanish outside its own rows, so ``v_b`` is driven by the other states and drives none of them, and the roots do
+not depend on the flight speed (the ``speed`` and ``dynamic_pressure`` sweeps have no boundary). ``v_b`` then
+does not characterise a mode and does not enter the labels, except where the rest of an eigenvector is round-off
+(a pure velocity drift); with air it enters as the flow angle ``v_b / V``.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from concurrent.futures import Executor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from rocketflex.analysis.eigen import modal_properties, normalize_eigenvectors
-from rocketflex.analysis.flutter import FirstOrderModel, FlutterSweep, flutter_sweep
+from rocketflex.analysis.flutter import FirstOrderModel, FlutterSweep, _is_real, flutter_sweep
 from rocketflex.analysis.linearize import (
     LinearModel,
     assemble,
@@ -156,38 +170,66 @@ class StabilitySweep:
     holds: str
     flutter: FlutterSweep
     closed: bool
+    # labels of all roots of one sweep point: (value, roots, eigenvectors) -> labels (default: the column labels)
+    labeller: Callable | None = field(default=None, repr=False, compare=False)
 
     def to_dataframe(self):
         df = self.flutter.to_dataframe()
         return df.rename(columns={"speed": self.parameter})
 
+    def labels_at(self, value: float, roots: np.ndarray, vectors: np.ndarray) -> list[str]:
+        """Labels of the tracked roots ``roots`` (eigenvectors ``vectors``) at the parameter value ``value``."""
+        return list(self.flutter.labels) if self.labeller is None else self.labeller(value, roots, vectors)
+
     def boundaries(self, target_damping: float = 0.0) -> list[dict]:
-        """Stability boundaries: ``unstable_side`` says whether the mode is unstable above or below the value
-        (a flutter speed: above; a stiffness scale: below); a rigid mode already unstable at the first point is
-        reported there (``unstable_from_start``)."""
+        """Stability boundaries and the modes unstable from the first point.
+
+        A boundary is labelled by the eigenvector of its mode at the grid point on the stable side of its bracket
+        (module docstring); ``kind`` is ``flutter`` (complex root) or ``divergence`` (real root), or
+        ``rigid-instability`` if that eigenvector is rigid-body dominated; ``unstable_side`` says whether the mode
+        is unstable above or below the value (a flutter speed: above; a stiffness scale: below). A mode already
+        unstable at the first point is one entry at that point (a conjugate pair is one mode), labelled and
+        classified there, with ``unstable_from_start`` and, if it is unstable at every point of the sweep,
+        ``unstable_throughout``: it is not a boundary."""
+        fs = self.flutter
+        unstable = fs.unstable(target_damping)
         out = []
-        _, zeta0 = modal_properties(self.flutter.eigenvalues[0])
-        seen = set()
-        for j, z in enumerate(zeta0):
-            label = self.flutter.labels[j]
-            if z < target_damping - 1e-9 and label.startswith("rigid.") and label not in seen:
-                seen.add(label)
-                lam = self.flutter.eigenvalues[0, j]
-                out.append({"label": label, "kind": "rigid-instability", self.parameter: float(self.values[0]),
-                            "frequency_hz": float(abs(lam.imag) / (2 * np.pi)), "unstable_from_start": True})
-        for b in self.flutter.boundaries(target_damping):
-            kind = "rigid-instability" if b.label.startswith("rigid.") else b.kind
-            out.append({"label": b.label, "kind": kind, self.parameter: float(b.speed),
+        lam0 = fs.eigenvalues[0]
+        labels0 = self.labels_at(float(self.values[0]), lam0, fs.eigenvectors[0])
+        scale = max(float(np.max(np.abs(lam0), initial=0.0)), np.finfo(float).tiny)
+        upper: list[int] = []                              # listed complex roots whose partner is not yet seen
+        for j in sorted(np.flatnonzero(unstable[0]), key=lambda j: lam0[j].imag < 0):
+            if lam0[j].imag < 0:
+                i = next((i for i in upper if abs(lam0[i] - np.conj(lam0[j])) <= 1e-8 * scale), None)
+                if i is not None:                          # the conjugate partner of a mode already listed
+                    upper.remove(i)
+                    continue
+            elif lam0[j].imag > 0:
+                upper.append(int(j))
+            out.append({"label": labels0[j], "kind": _kind(labels0[j], lam0[j], lam0), self.parameter:
+                        float(self.values[0]), "frequency_hz": float(abs(lam0[j].imag) / (2 * np.pi)),
+                        "unstable_from_start": True, "unstable_throughout": bool(unstable[:, j].all())})
+        for b in fs.boundaries(target_damping):
+            k = int(np.searchsorted(fs.speeds, b.bracket[0])) + (0 if b.onset else 1)      # stable side
+            label = self.labels_at(float(fs.speeds[k]), fs.eigenvalues[k], fs.eigenvectors[k])[b.mode_index]
+            kind = "rigid-instability" if label.startswith("rigid.") else b.kind
+            out.append({"label": label, "kind": kind, self.parameter: float(b.speed),
                         "frequency_hz": float(b.frequency_hz), "unstable_from_start": False,
-                        "unstable_side": "above" if b.onset else "below"})
+                        "unstable_throughout": False, "unstable_side": "above" if b.onset else "below"})
         return out
+
+
+def _kind(label: str, lam: complex, roots: np.ndarray) -> str:
+    if label.startswith("rigid."):
+        return "rigid-instability"
+    return "divergence" if _is_real(complex(lam), roots) else "flutter"
 
 
 def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = None, closed_loop_gains=None,
           executor: Executor | None = None, progress: bool = False) -> StabilitySweep:
     """Sweep ``parameter`` (one of ``SWEEP_PARAMETERS``) at the frozen condition of ``time``."""
     if parameter not in SWEEP_PARAMETERS:
-        raise VehicleError("--param", parameter, "one of " + ", ".join(SWEEP_PARAMETERS))
+        raise VehicleError("parameter", parameter, "one of " + ", ".join(SWEEP_PARAMETERS))
     values = np.asarray(values, dtype=float)
     time = model.trajectory.time_of_max_q if time is None else float(time)
     op = operating_point(model, time)
@@ -204,12 +246,17 @@ def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = N
                      "has that fill fraction (all tanks drain along the nominal burn), re-trimmed",
              "stiffness_scale": "the whole trimmed operating point; modal stiffness scaled",
              "slosh_damping_scale": "the whole trimmed operating point; slosh damping ratios scaled"}[parameter]
+    vacuum = not model.vehicle.flight.atmosphere
+    if vacuum and parameter in ("speed", "dynamic_pressure"):
+        holds += "; no atmosphere: the roots do not depend on the speed"
     K_index = _param_slice(model, "K")
     zeta_idx = [s for name in model.packer.names if name.endswith(".zeta") for s in [_param_slice(model, name)]]
+    airspeed: dict[float, float] = {}                 # airspeed of each point solved (for the labels)
 
     def point(value: float):
         """(t, x, a, u, p) of the linearisation point of one parameter value."""
         t, x, u, p = time, op.x, op.u, op.p.copy()
+        airspeed[value] = float(op.conditions["airspeed"])
         if parameter in ("speed", "dynamic_pressure"):
             speed = value if parameter == "speed" else np.sqrt(2 * max(value, 0.0) / rho)
             x = op.x.copy()
@@ -217,9 +264,11 @@ def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = N
             wind = x[nc:nc + 3] - reference_state(model, time, op.conditions["airspeed"])[nc:nc + 3]
             v_air = op.x[nc:nc + 3] - wind
             x[nc:nc + 3] = wind + max(speed, 1e-3) * v_air / np.linalg.norm(v_air)
+            airspeed[value] = float(max(speed, 1e-3))
         elif parameter in ("time", "fill"):
             o = operating_point(model, value if parameter == "time" else time_of_fill(model, value))
             t, x, u, p = o.time, o.x, o.u, o.p
+            airspeed[value] = float(o.conditions["airspeed"])
         elif parameter == "stiffness_scale":
             p[K_index] *= value
         else:
@@ -251,25 +300,43 @@ def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = N
         return to_A(pt[0], [np.array(b) for b in fn(*pt)])
 
     state_names = names + (tuple(f"controller.{c}" for c in ("pitch", "yaw", "roll")) if closed_loop_gains else ())
+    is_v = np.array([n.startswith("v_b.") for n in state_names])
+
+    def labeller(value: float, lam: np.ndarray, vec: np.ndarray) -> list[str]:
+        if vacuum:
+            # v_b drives no other state (module docstring): weight sqrt(eps), i.e. a share of eps, so that it names
+            # a mode only where every other entry is round-off; speed 1 leaves the rest to label_modes unscaled
+            return label_modes(lam, np.where(is_v, np.sqrt(np.finfo(float).eps), 1.0)[:, None] * vec,
+                               state_names, 1.0)
+        return label_modes(lam, vec, state_names, airspeed.get(float(value), op.conditions["airspeed"]))
+
     fo = FirstOrderModel(A_of, state_names)
     fs = flutter_sweep(fo, values, coordinate_names=state_names, groups=group_of, executor=executor,
                        progress=progress, speed_label=_label(parameter))
-    # label the tracked modes where the vehicle is nominal (the nominal speed, q, time, or scale 1), not at the
-    # first sweep point, where (e.g. at a tiny stiffness scale) the modes can be unrecognisable mixtures
-    nominal = {"speed": op.conditions["airspeed"], "dynamic_pressure": op.conditions["dynamic_pressure"],
-               "time": time, "fill": fill_at(model, time)}.get(parameter, 1.0)
+    # label the tracked modes where the vehicle is nominal (the nominal speed, q, time, fill, or scale 1), not at
+    # the first sweep point, where (e.g. at a tiny stiffness scale) the modes can be unrecognisable mixtures; the
+    # nominal fill is looked up only for a fill sweep (a vehicle without tanks has none)
+    if parameter == "speed":
+        nominal = op.conditions["airspeed"]
+    elif parameter == "dynamic_pressure":
+        nominal = op.conditions["dynamic_pressure"]
+    elif parameter == "time":
+        nominal = time
+    elif parameter == "fill":
+        nominal = fill_at(model, time)
+    else:
+        nominal = 1.0
     k_ref = int(np.argmin(np.abs(values - nominal)))
-    labels = label_modes(fs.eigenvalues[k_ref], fs.eigenvectors[k_ref], state_names,
-                         values[k_ref] if parameter == "speed" else op.conditions["airspeed"])
+    labels = labeller(float(values[k_ref]), fs.eigenvalues[k_ref], fs.eigenvectors[k_ref])
     fs = dataclasses.replace(fs, labels=tuple(labels))
-    return StabilitySweep(parameter, values, time, holds, fs, closed_loop_gains is not None)
+    return StabilitySweep(parameter, values, time, holds, fs, closed_loop_gains is not None, labeller)
 
 
 def _largest_core_tank(model) -> int:
     tanks = model.vehicle.tanks
     core = [i for i, t in enumerate(tanks) if t.body == "core"] or list(range(len(tanks)))
     if not core:
-        raise VehicleError("--param", "fill", "a vehicle with tanks")
+        raise VehicleError("parameter", "fill", "a vehicle with tanks (a fill sweep follows the largest core tank)")
     return max(core, key=lambda i: tanks[i].capacity)
 
 
@@ -291,7 +358,7 @@ def time_of_fill(model, fill: float) -> float:
     times = np.linspace(0.0, t_end, 2001)
     fills = tl.tank_masses(times)[:, i] / model.vehicle.tanks[i].capacity
     if not fills.min() - 1e-12 <= fill <= fills.max() + 1e-12:
-        raise VehicleError("--range", fill,
+        raise VehicleError("values", fill,
                            f"a fill fraction reached in flight, [{fills.min():.4g}, {fills.max():.4g}]")
     return float(np.interp(fill, fills[::-1], times[::-1]))
 
