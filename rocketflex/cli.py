@@ -234,8 +234,12 @@ def cmd_sweep(args) -> int:
     lo, hi = args.range
     if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo) or args.points < 2:
         raise VehicleError("--range/--points", (lo, hi, args.points), "A < B and at least 2 points")
-    sw = sweep(model, args.param, np.linspace(lo, hi, args.points), time=t, closed_loop_gains=_gains(args, model),
-               progress=not args.json)
+    try:
+        sw = sweep(model, args.param, np.linspace(lo, hi, args.points), time=t,
+                   closed_loop_gains=_gains(args, model), progress=not args.json)
+    except VehicleError as err:                     # the library names its arguments; the user typed flags
+        flag = {"parameter": "--param", "values": "--range"}.get(err.path)
+        raise err if flag is None else VehicleError(flag, err.value, err.expected, err.file) from None
     bounds = sw.boundaries()
     fs = sw.flutter
     out = {"time": t, "parameter": args.param, "holds": sw.holds, "closed_loop": bool(args.closed_loop),
@@ -253,8 +257,10 @@ def cmd_sweep(args) -> int:
     print(f"{v.name}: sweep of {args.param} from {lo:g} to {hi:g} ({args.points} points) at t = {t:.2f} s; "
           f"holds fixed: {sw.holds}")
     for b in bounds:
-        print(f"  {b['kind']:<18} {b['label']:<24} {args.param} = {b[args.param]:.6g}   {b['frequency_hz']:.4f} Hz")
-    if not bounds:
+        where = (("unstable throughout the range" if b["unstable_throughout"] else f"unstable from {args.param} = "
+                  f"{b[args.param]:.6g}") if b["unstable_from_start"] else f"{args.param} = {b[args.param]:.6g}")
+        print(f"  {b['kind']:<18} {b['label']:<24} {where}   {b['frequency_hz']:.4f} Hz")
+    if not any(not b["unstable_from_start"] for b in bounds):
         print("  no stability boundary in the range")
     return 0
 
@@ -287,18 +293,23 @@ def cmd_flutter(args) -> int:
     sw = sweep(model, "speed", np.linspace(1.0, vmax, args.points), time=t, closed_loop_gains=_gains(args, model),
                progress=not args.json)
     rho = _density(model, t)
+    # a mode unstable from 1 m/s is listed at 1 m/s, as before (the JSON entries keep their five keys)
+    found = [b for b in sw.boundaries() if b.get("unstable_side", "above") == "above"]
     bounds = [{"label": b["label"], "kind": b["kind"], "speed_mps": b["speed"],
-               "dynamic_pressure_pa": 0.5 * rho * b["speed"] ** 2, "frequency_hz": b["frequency_hz"]}
-              for b in sw.boundaries() if b.get("unstable_side", "above") == "above"]
+               "dynamic_pressure_pa": 0.5 * rho * b["speed"] ** 2, "frequency_hz": b["frequency_hz"]} for b in found]
     if args.json:
         _dump({"time": t, "boundaries": bounds})
         return 0
     print(f"{v.name}: flutter/divergence search at the frozen condition of t = {t:.2f} s, speed 1 to {vmax:.0f} m/s "
           f"({'closed loop' if args.closed_loop else 'open loop'})")
-    for b in bounds:
-        print(f"  {b['kind']:<18} {b['label']:<24} V = {b['speed_mps']:9.2f} m/s  "
-              f"q = {b['dynamic_pressure_pa']:10.1f} Pa  {b['frequency_hz']:.4f} Hz")
-    if not bounds:
+    for b, full in zip(bounds, found, strict=True):
+        if full["unstable_from_start"]:
+            span = "throughout the range" if full["unstable_throughout"] else "from 1 m/s (recovers above)"
+            print(f"  {b['kind']:<18} {b['label']:<24} unstable {span}  {b['frequency_hz']:.4f} Hz")
+        else:
+            print(f"  {b['kind']:<18} {b['label']:<24} V = {b['speed_mps']:9.2f} m/s  "
+                  f"q = {b['dynamic_pressure_pa']:10.1f} Pa  {b['frequency_hz']:.4f} Hz")
+    if not any(not b["unstable_from_start"] for b in found):
         print("  no flutter or divergence boundary up to the maximum speed")
     return 0
 

@@ -30,7 +30,7 @@ from matplotlib.figure import Figure
 from scipy.optimize import brentq
 
 from rocketflex.analysis.eigen import eig_first_order, modal_properties
-from rocketflex.analysis.flutter import FlutterModel, dense_check, flutter_sweep
+from rocketflex.analysis.flutter import FirstOrderModel, FlutterModel, dense_check, flutter_sweep
 from rocketflex.plots import root_locus, vg_vf
 
 HP = dict(a=-0.2, x_theta=0.1, mu=20.0, r2=0.24, sigma=0.4)  # Hodges & Pierce sec. 5.2
@@ -213,6 +213,35 @@ def test_progress_bar_and_inputs(capsys):
         flutter_sweep(object(), SPEEDS)
     with pytest.raises(ValueError, match="coordinate names"):
         flutter_sweep(section(**HP), SPEEDS[:3], coordinate_names=["a", "b", "c"])
+
+
+def test_defective_zero_root_is_no_boundary():
+    """A double zero root in a Jordan block (the free rigid body's phi' = omega, omega' = 0 seen in rotating
+    coordinates, R(V) J R(V)^T) is computed as two roots of |lambda| up to 2.4e-8 (measured) whose real parts change
+    sign from point to point by round-off; beside it a damped oscillator s +- 2i, s = 0.1 (V - 1), loses stability
+    at V = 1. Exactly one boundary: the oscillator's flutter at V = 1 (to 1e-7: the tolerance tol |lambda| = 2e-9
+    on the real part shifts it by 2e-8). The Jordan roots are never unstable: their resolution n eps |A| kappa
+    (1.9e-7 or more, measured) exceeds their real part. Without it they made 20 divergence boundaries here."""
+    def A_of(v):
+        c, s_ = np.cos(0.37 * v), np.sin(0.37 * v)
+        R = np.array([[c, -s_], [s_, c]])
+        J = R @ np.array([[0.0, 3.0], [0.0, 0.0]]) @ R.T
+        s = 0.1 * (v - 1.0)
+        return np.block([[J, np.zeros((2, 2))], [np.zeros((2, 2)), np.array([[s, 2.0], [-2.0, s]])]])
+
+    speeds = np.linspace(0.0, 3.0, 31)
+    sweep = flutter_sweep(FirstOrderModel(A_of, ("a", "b", "c", "d")), speeds)
+    jordan = np.abs(sweep.eigenvalues) < 1e-6
+    assert np.all(jordan.sum(axis=1) == 2)
+    assert np.any(sweep.eigenvalues[jordan].real > 0)             # round-off puts some on the unstable side
+    bounds = sweep.boundaries()
+    print("\nboundaries:", *[(b.kind, b.speed, b.eigenvalue) for b in bounds], sep="\n  ")
+    (b,) = bounds
+    assert b.kind == "flutter" and b.onset and b.speed == pytest.approx(1.0, abs=1e-7)
+    assert b.frequency_hz == pytest.approx(2.0 / (2 * np.pi), rel=1e-12)
+    assert not sweep.unstable()[jordan].any()
+    print("Jordan roots: max |lambda|", np.abs(sweep.eigenvalues[jordan]).max(), "max |Re|",
+          np.abs(sweep.eigenvalues[jordan].real).max(), "min resolution", sweep.resolution[jordan].min())
 
 
 def test_sweep_properties_and_dataframe(hp_sweep):

@@ -13,9 +13,9 @@ the root of the continuous margin function::
 
 found by ``scipy.optimize.brentq`` (bracketing, so it copes with the square-root onset of an undamped
 coalescence as well as with a transversal crossing). A root counts as unstable only where its real part exceeds
-its numerical resolution ``delta`` (:func:`resolution`: the first-order bound ``n eps |B|_1 kappa`` of the
-eigenvalue solver's error, ``B`` the balanced state matrix, ``kappa`` the root's condition number), which is
-added to ``g``: the nearly defective zero roots of a free rigid body (``|Re lambda| ~ 1e-12``) are neutral.
+its numerical resolution ``delta`` (:func:`resolution`: the first-order error ``n eps |A|_1 kappa`` of a
+backward-stable eigen solve, ``kappa`` the root's condition number), which is added to ``g``: the nearly
+defective zero roots of a free rigid body (``|Re lambda| ~ 1e-12``) are neutral.
 Inside the root finder every trial speed is solved anew and its roots are re-tracked
 (:func:`~rocketflex.analysis.eigen.track`) from the nearest already solved point on the unstable side of the
 bracket, so the same mode is followed even where two modes coalesce inside the bracket. ``kind`` is
@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
-from scipy.linalg import matrix_balance
+from scipy.linalg import eig
 from scipy.optimize import brentq
 from tqdm import tqdm
 
@@ -131,41 +131,45 @@ def as_flutter_model(model) -> FlutterModel:
 
 
 def _solve_point(model, n_q: int | None, speed: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Roots, normalized eigenvectors and the first-order state matrix at one speed."""
+    """Roots, normalized eigenvectors and the resolution of each root (:func:`resolution`) at one speed."""
     if isinstance(model, FirstOrderModel):
-        A = _evaluate(model.A, speed, "A")
-        lam, vec = np.linalg.eig(A)
-        return lam, normalize_eigenvectors(vec), A
-    A = first_order(*model.matrices(speed))
-    lam, vec = np.linalg.eig(A)
-    n = A.shape[0] // 2
-    return lam.astype(complex), normalize_eigenvectors(vec, n if n_q is None else n_q), A
+        A, rows = _evaluate(model.A, speed, "A"), None
+    else:
+        A = first_order(*model.matrices(speed))
+        rows = A.shape[0] // 2 if n_q is None else n_q
+    lam, left, right = eig(A, left=True, right=True)
+    return lam.astype(complex), normalize_eigenvectors(right, rows), resolution(A, lam, left, right)
 
 
-def resolution(A, eigenvalues, eigenvectors) -> np.ndarray:
-    """Numerical resolution of each root of ``A``: ``n eps |B|_1 kappa_j``, at most ``max |lambda|``.
+def resolution(A, eigenvalues, left, right) -> np.ndarray:
+    """Numerical resolution of each root of ``A``: ``n eps |A|_1 kappa_j``, at most ``max |lambda|``.
 
-    ``B = T^-1 A T`` is ``A`` balanced as LAPACK balances it before the eigen solve (``scipy.linalg.matrix_balance``),
-    so the computed roots are exact for ``B + E`` with ``|E| <= c(n) eps |B|`` (``c(n) = n`` is taken), and
-    ``kappa_j = |y_j| |x_j| / |y_j^H x_j|`` is the condition number of root ``j`` in those coordinates (left
-    eigenvectors from the inverse of the eigenvector matrix): to first order the computed root is within
-    ``kappa_j |E|`` of the exact one. A nearly defective root (a Jordan block of the free rigid body: ``kappa``
-    ~ 1e9 to 1e17) has a resolution far above its computed real part; a root whose resolution exceeds the
-    spectral radius is not resolved at all (capped there).
+    A backward-stable eigen solve returns the exact roots of ``A + E`` with ``|E| <= c(n) eps |A|`` (``c(n) = n`` is
+    taken), and to first order a root moves by at most ``kappa_j |E|``, ``kappa_j = |y_j| |x_j| / |y_j^H x_j|`` its
+    condition number (``y_j``, ``x_j``: its left and right eigenvectors, columns of ``left`` and ``right``). A
+    nearly defective root (a Jordan block of the free rigid body: ``kappa`` ~ 1e9 to 1e17) has a resolution far
+    above its computed real part; a root whose resolution exceeds the spectral radius is not resolved at all
+    (capped there). The norm is that of ``A`` itself, not of ``A`` balanced as LAPACK balances it: for a nearly
+    reducible matrix (a vehicle in vacuum) the balancing scales some entries by 2^55 and more, and the balanced
+    bound, rigorous but attained by no actual error, exceeds the real part of roots that agree across a sweep to
+    1e-13 (measured on Beal's follower-thrust beam).
     """
     A = np.asarray(A)
     lam = np.asarray(eigenvalues)
     rho = float(np.max(np.abs(lam), initial=0.0))
-    B, T = matrix_balance(A)
-    Wb = np.linalg.solve(T, np.asarray(eigenvectors))
-    with np.errstate(over="ignore", invalid="ignore"):
-        try:
-            Y = np.linalg.inv(Wb)
-            kappa = np.linalg.norm(Y, axis=1) * np.linalg.norm(Wb, axis=0)
-        except np.linalg.LinAlgError:          # exactly repeated eigenvectors: a defective root, unresolved
-            kappa = np.full(lam.shape, np.inf)
-        delta = A.shape[0] * np.finfo(float).eps * np.linalg.norm(B, 1) * kappa
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        s = np.abs(np.sum(np.conj(left) * right, axis=0))
+        kappa = np.linalg.norm(left, axis=0) * np.linalg.norm(right, axis=0) / s
+        delta = A.shape[0] * np.finfo(float).eps * np.linalg.norm(A, 1) * kappa
     return np.minimum(np.nan_to_num(delta, nan=np.inf), rho)
+
+
+def _carry(values: np.ndarray, raw_vectors: np.ndarray, tracked_vectors: np.ndarray) -> np.ndarray:
+    """``values`` (one per raw root) in the column order that :func:`track` gave the raw eigenvectors."""
+    index: dict[bytes, list[int]] = {}
+    for i in range(raw_vectors.shape[1]):
+        index.setdefault(raw_vectors[:, i].tobytes(), []).append(i)
+    return np.array([values[index[tracked_vectors[:, j].tobytes()].pop(0)] for j in range(tracked_vectors.shape[1])])
 
 
 def _margin(lam, target: float, tol: float, delta=0.0):
@@ -399,10 +403,10 @@ class FlutterSweep:
         def margin_at(speed: float) -> float:
             if speed in ends:
                 return ends[speed]
-            lam_all, vec_all, A = _solve_point(self.model, self.n_q, speed)
+            lam_all, vec_all, res = _solve_point(self.model, self.n_q, speed)
             _, r_eig, r_vec = min(refs, key=lambda r: abs(r[0] - speed))
             E, W, _ = track([r_eig, lam_all], [r_vec, vec_all], sort_first=False, ambiguity=self.ambiguity)
-            value = float(_margin(E[1, j], target, tol, resolution(A, E[1], W[1])[j]))
+            value = float(_margin(E[1, j], target, tol, _carry(res, vec_all, W[1])[j]))
             if value < 0:
                 refs.append((speed, E[1], W[1]))
             return value
@@ -461,7 +465,7 @@ def flutter_sweep(model, speeds, n_q: int | None = None, *, coordinate_names: Se
     results = list(tqdm(results, total=V.size, disable=not progress, desc="flutter sweep", unit="point"))
     eigs = [r[0] for r in results]
     vecs = [r[1] for r in results]
-    mats = [r[2] for r in results]
+    res = [r[2] for r in results]
     n = eigs[0].size if isinstance(fm, FirstOrderModel) else eigs[0].size // 2
     n_q = n if n_q is None else int(n_q)
     if not 1 <= n_q <= n:
@@ -472,7 +476,7 @@ def flutter_sweep(model, speeds, n_q: int | None = None, *, coordinate_names: Se
         raise ValueError(f"{len(names)} coordinate names: expected n = {n} or n_q = {n_q}")
     E, W, corr = track(eigs, vecs, params=V, ambiguity=ambiguity)
     labels = tuple(label_eigenvectors(W[0], names[:n_q], groups, n_q))
-    res = np.array([resolution(A, e, w) for A, e, w in zip(mats, E, W, strict=True)])
+    res = np.array([_carry(r, v, w) for r, v, w in zip(res, vecs, W, strict=True)])
     return FlutterSweep(speeds=V, eigenvalues=E, eigenvectors=W, correlation=corr, labels=labels,
                         coordinate_names=names, n_q=n_q, model=fm, tol=tol, ambiguity=ambiguity,
                         speed_label=speed_label, frequency_label=frequency_label, resolution=res)

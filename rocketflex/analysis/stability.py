@@ -30,8 +30,10 @@ if it stays unstable over the whole range), not as a boundary.
 Vacuum. Without atmosphere no force depends on the body velocity ``v_b``: its columns of the state matrix
 vanish outside its own rows, so ``v_b`` is driven by the other states and drives none of them, and the roots do
 not depend on the flight speed (the ``speed`` and ``dynamic_pressure`` sweeps have no boundary). ``v_b`` then
-does not characterise a mode and does not enter the labels, except where the rest of an eigenvector is round-off
-(a pure velocity drift); with air it enters as the flow angle ``v_b / V``.
+does not characterise a mode: the sweep's state matrix (``flutter.model.A``) and eigenvectors measure it in units
+of ``1/sqrt(eps)`` (a similarity, the same roots), so that it neither enters the labels, except where the rest of
+an eigenvector is round-off (a pure velocity drift), nor the tracking; with air it enters the labels as the flow
+angle ``v_b / V``.
 """
 
 from __future__ import annotations
@@ -293,22 +295,25 @@ def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = N
         blocks = [np.array(b)[:, k * fn.size2_out(i):(k + 1) * fn.size2_out(i)] for i, b in enumerate(out)]
         grid_A[float(v)] = to_A(pts[k][0], blocks)
 
+    state_names = names + (tuple(f"controller.{c}" for c in ("pitch", "yaw", "roll")) if closed_loop_gains else ())
+    # vacuum: v_b drives no other state (module docstring), but its eigenvector entries grow with the speed and would
+    # dominate the tracking (it then swaps the two branches of a coalesced flutter pair) and the labels; the sweep
+    # measures v_b in units of 1/sqrt(eps) instead, the similarity D A D^-1 (the same roots), so that v_b carries a
+    # share of eps of an eigenvector and names a mode only where every other entry is round-off (a velocity drift)
+    w = np.where([n.startswith("v_b.") for n in state_names], np.sqrt(np.finfo(float).eps), 1.0)
+
     def A_of(value: float) -> np.ndarray:
         if float(value) in grid_A:
-            return grid_A[float(value)]
-        pt = point(float(value))
-        return to_A(pt[0], [np.array(b) for b in fn(*pt)])
-
-    state_names = names + (tuple(f"controller.{c}" for c in ("pitch", "yaw", "roll")) if closed_loop_gains else ())
-    is_v = np.array([n.startswith("v_b.") for n in state_names])
+            A = grid_A[float(value)]
+        else:
+            pt = point(float(value))
+            A = to_A(pt[0], [np.array(b) for b in fn(*pt)])
+        return w[:, None] * A / w[None, :] if vacuum else A
 
     def labeller(value: float, lam: np.ndarray, vec: np.ndarray) -> list[str]:
-        if vacuum:
-            # v_b drives no other state (module docstring): weight sqrt(eps), i.e. a share of eps, so that it names
-            # a mode only where every other entry is round-off; speed 1 leaves the rest to label_modes unscaled
-            return label_modes(lam, np.where(is_v, np.sqrt(np.finfo(float).eps), 1.0)[:, None] * vec,
-                               state_names, 1.0)
-        return label_modes(lam, vec, state_names, airspeed.get(float(value), op.conditions["airspeed"]))
+        # in vacuum the eigenvectors are already in the scaled coordinates (speed 1: no further v_b scaling)
+        return label_modes(lam, vec, state_names,
+                           1.0 if vacuum else airspeed.get(float(value), op.conditions["airspeed"]))
 
     fo = FirstOrderModel(A_of, state_names)
     fs = flutter_sweep(fo, values, coordinate_names=state_names, groups=group_of, executor=executor,
