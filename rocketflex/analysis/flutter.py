@@ -14,8 +14,9 @@ the root of the continuous margin function::
 found by ``scipy.optimize.brentq`` (bracketing, so it copes with the square-root onset of an undamped
 coalescence as well as with a transversal crossing). A root counts as unstable only where its real part exceeds
 its numerical resolution ``delta`` (:func:`resolution`: the first-order error ``n eps |A|_1 kappa`` of a
-backward-stable eigen solve, ``kappa`` the root's condition number), which is added to ``g``: the nearly
-defective zero roots of a free rigid body (``|Re lambda| ~ 1e-12``) are neutral.
+backward-stable eigen solve, ``kappa`` the root's condition number): the nearly defective zero roots of a free
+rigid body (``|Re lambda| ~ 1e-12``) are neutral. A boundary is located on ``g`` (the axis crossing), or on
+``g + delta`` where the root at the stable end of the bracket is already beyond the axis within its resolution.
 Inside the root finder every trial speed is solved anew and its roots are re-tracked
 (:func:`~rocketflex.analysis.eigen.track`) from the nearest already solved point on the unstable side of the
 bracket, so the same mode is followed even where two modes coalesce inside the bracket. ``kind`` is
@@ -397,8 +398,13 @@ class FlutterSweep:
         a, b = c.lower, c.upper
         ku = k + 1 if c.onset else k
         refs = [(float(self.speeds[ku]), self.eigenvalues[ku], self.eigenvectors[ku])]
-        g = self.margins(target, tol)
-        ends = {a: float(g[k, j]), b: float(g[k + 1, j])}
+        # the boundary is where the root crosses (the margin without its resolution) if that margin changes sign
+        # across the bracket; if the root at the stable end is already beyond the axis, within its resolution, it
+        # is where the root leaves its resolution (the margin with it)
+        ks = k if c.onset else k + 1
+        with_delta = bool(_margin(self.eigenvalues[ks, j], target, tol) < 0)
+        g = _margin(self.eigenvalues[k:k + 2, j], target, tol, self.resolution[k:k + 2, j] if with_delta else 0.0)
+        ends = {a: float(g[0]), b: float(g[1])}
 
         def margin_at(speed: float) -> float:
             if speed in ends:
@@ -406,7 +412,8 @@ class FlutterSweep:
             lam_all, vec_all, res = _solve_point(self.model, self.n_q, speed)
             _, r_eig, r_vec = min(refs, key=lambda r: abs(r[0] - speed))
             E, W, _ = track([r_eig, lam_all], [r_vec, vec_all], sort_first=False, ambiguity=self.ambiguity)
-            value = float(_margin(E[1, j], target, tol, _carry(res, vec_all, W[1])[j]))
+            delta = _carry(res, vec_all, W[1])[j] if with_delta else 0.0
+            value = float(_margin(E[1, j], target, tol, delta))
             if value < 0:
                 refs.append((speed, E[1], W[1]))
             return value
