@@ -125,9 +125,9 @@ def test_cli_sweeps_and_flutter_without_tanks(capsys):
 def test_vacuum_has_no_flutter_boundary(capsys, vehicle, time):
     """Without air no force depends on the body velocity, so the roots do not depend on the speed: the same at 1
     and 150 m/s (to 1e-9 of the spectral radius; the free rigid body's zero roots to their resolution).
-    `rocketflex flutter` reports no boundary (it reported 15 to 20 `rigid-instability` boundaries at q = 0 Pa,
-    0 Hz: the nearly defective zero roots of the free rigid body changing sign by round-off) and no mode unstable
-    throughout (the rigid roots are neutral, slosh and bending stable)."""
+    `rocketflex flutter` reports no boundary (it reported 15 to 19, mostly `rigid-instability` at q = 0 Pa, 0 Hz:
+    the nearly defective zero roots of the free rigid body changing sign by round-off; uniform-beam failed for want
+    of tanks) and no mode unstable throughout (the rigid roots are neutral, slosh and bending stable)."""
     code, out, err = cli(capsys, ["flutter", vehicle, "--time", str(time), "--json"])
     assert code == 0, err
     assert json.loads(out) == {"time": time, "boundaries": []}

@@ -24,8 +24,8 @@ nominal point, which can belong to another physical mode; a complex root crossin
 ``divergence``, and either is ``rigid-instability`` when that eigenvector is rigid-body dominated (a ``rigid.*``
 label: e.g. the static aerodynamic instability of a vehicle whose centre of pressure is ahead of its CG). A mode
 that is unstable at the first sweep point is reported once (a conjugate pair is one mode) at that point, flagged
-``unstable_from_start`` (and ``unstable_throughout``
-if it stays unstable over the whole range), not as a boundary.
+``unstable_from_start`` (and ``unstable_throughout`` if it stays unstable over the whole range), not as a
+boundary.
 
 Vacuum. Without atmosphere no force depends on the body velocity ``v_b``: its columns of the state matrix
 vanish outside its own rows, so ``v_b`` is driven by the other states and drives none of them, and the roots do
