@@ -359,10 +359,12 @@ def cmd_flutter(args) -> int:
     sw = sweep(model, "speed", np.linspace(1.0, vmax, args.points), time=t, closed_loop_gains=_gains(args, model),
                progress=not args.json)
     rho = _density(model, t)
-    # a mode unstable from 1 m/s is listed at 1 m/s, as before (the JSON entries keep their five keys)
+    # a mode unstable from 1 m/s is listed at 1 m/s and flagged (unstable_from_start / unstable_throughout)
     found = [b for b in sw.boundaries() if b.get("unstable_side", "above") == "above"]
     bounds = [{"label": b["label"], "kind": b["kind"], "speed_mps": b["speed"],
-               "dynamic_pressure_pa": 0.5 * rho * b["speed"] ** 2, "frequency_hz": b["frequency_hz"]} for b in found]
+               "dynamic_pressure_pa": 0.5 * rho * b["speed"] ** 2, "frequency_hz": b["frequency_hz"],
+               "unstable_from_start": bool(b["unstable_from_start"]),
+               "unstable_throughout": bool(b.get("unstable_throughout", False))} for b in found]
     if args.json:
         _dump({"time": t, "boundaries": bounds})
         return 0

@@ -620,7 +620,8 @@ def test_linearize_default_outputs_without_sensors():
 LINEARIZE_KEYS = {"time", "states", "inputs", "outputs", "eigenvalues"}
 EIGEN_KEYS = {"label", "real", "imag", "frequency_hz", "damping_ratio"}
 FLUTTER_KEYS = {"time", "boundaries"}
-BOUNDARY_KEYS = {"label", "kind", "speed_mps", "dynamic_pressure_pa", "frequency_hz"}
+BOUNDARY_KEYS = {"label", "kind", "speed_mps", "dynamic_pressure_pa", "frequency_hz", "unstable_from_start",
+                 "unstable_throughout"}
 KINDS = ("flutter", "divergence", "rigid-instability")
 
 
@@ -677,6 +678,9 @@ def test_cli_flutter_json(capsys, default_vehicle):
             assert b["kind"] == "rigid-instability", b
     pitch = [b for b in out["boundaries"] if b["label"] == "rigid.pitch"]
     assert pitch and all(b["kind"] == "rigid-instability" for b in pitch)
+    for b in out["boundaries"]:             # an entry at the first point is flagged, not a boundary there
+        assert b["unstable_from_start"] == (b["speed_mps"] == 1.0) or not b["unstable_from_start"], b
+        assert b["unstable_from_start"] or not b["unstable_throughout"], b
     print("\nflutter boundaries:", *out["boundaries"], sep="\n  ")
 
 
