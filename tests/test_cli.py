@@ -214,7 +214,7 @@ def test_time_outside_the_flight_is_a_one_line_error(capsys, argv):
 
 
 @pytest.mark.parametrize("argv, prog", [(("modes", "--time", "abc"), "rocketflex modes"),
-                                        (("check",), "rocketflex check"), (("slosh", "--frobnicate"), "rocketflex")])
+                                        (("sweep",), "rocketflex sweep"), (("slosh", "--frobnicate"), "rocketflex")])
 def test_bad_arguments_are_one_line_errors(capsys, argv, prog):
     """argparse's own errors (bad option value, missing argument) are one line too, without the usage block."""
     with pytest.raises(SystemExit) as exc:
@@ -240,3 +240,13 @@ def test_package_surface_resolves_every_public_name():
             assert obj is getattr(importlib.import_module(module), name)
     with pytest.raises(AttributeError, match="no_such_name"):
         _ = rf.no_such_name
+
+
+def test_version_flag(capsys):
+    """``rocketflex --version`` prints the installed package version (rocketflex.__version__)."""
+    import rocketflex
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"rocketflex {rocketflex.__version__}"
