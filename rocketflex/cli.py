@@ -38,7 +38,7 @@ def _vehicle(args):
 
 def _flight_end(vehicle) -> float:
     """End of the nominal ascent: ``flight.t_final``, else the last engine cutoff (``nominal_trajectory``)."""
-    return float(vehicle.flight.t_final or max((e.cutoff_time for e in vehicle.engines), default=10.0))
+    return float(vehicle.t_final)
 
 
 def _check_flight_time(vehicle, t: float | None) -> float | None:
@@ -54,7 +54,7 @@ def _dump(obj) -> None:
 
 
 def _check_time(vehicle, t: float) -> float:
-    t_end = vehicle.flight.t_final or max((e.cutoff_time for e in vehicle.engines), default=0.0)
+    t_end = vehicle.t_final
     if not 0.0 <= t <= max(t_end, 0.0):
         raise VehicleError("--time", t, f"a time of flight in [0, {t_end:g}] s")
     return t
@@ -77,7 +77,7 @@ def mass_table(vehicle, step: float = 5.0) -> dict:
     from rocketflex.vehicle.mass import MassModel
 
     mm = MassModel(vehicle)
-    t_end = vehicle.flight.t_final or max((e.cutoff_time for e in vehicle.engines), default=0.0)
+    t_end = vehicle.t_final
     times = np.unique(np.concatenate([np.arange(0.0, t_end, step), [t_end],
                                       [e.cutoff_time for e in vehicle.engines if e.cutoff_time <= t_end]]))
     props = [mm.at(float(t)) for t in times]

@@ -61,8 +61,7 @@ def environment(vehicle: Vehicle, altitude: float) -> Environment:
 
 def thrust_total(vehicle: Vehicle, t: float, pressure: float) -> float:
     """Sum of burning engines' thrust along their axes [N] at ambient pressure ``pressure`` [Pa]."""
-    return sum(e.thrust_vac - pressure * e.exit_area for e in vehicle.engines
-               if e.ignition_time <= t < e.cutoff_time)
+    return sum(e.thrust(pressure) for e in vehicle.burning_engines(t))
 
 
 @dataclass(frozen=True)
@@ -130,7 +129,7 @@ def nominal_trajectory(vehicle: Vehicle, t_final: float | None = None, dt: float
                        mass_model: MassModel | None = None) -> NominalTrajectory:
     """Integrate the point-mass ascent and tabulate it every ``dt`` seconds."""
     mm = mass_model or MassModel(vehicle)
-    t_final = t_final or vehicle.flight.t_final or max((e.cutoff_time for e in vehicle.engines), default=10.0)
+    t_final = t_final or vehicle.t_final
     prog = vehicle.flight.pitch_program
     ca = AxialForceTable(np.array(vehicle.aero.axial_mach), np.array(vehicle.aero.axial_ca))
     s_ref = reference_area(vehicle)

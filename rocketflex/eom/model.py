@@ -26,6 +26,7 @@ from rocketflex.eom.data import SliceData, slice_arrays
 from rocketflex.eom.layout import Layout
 from rocketflex.eom.pack import Packer
 from rocketflex.errors import VehicleError
+from rocketflex.interp import interp_rows
 from rocketflex.structure.build import mode_counts, slice_times, tracked_slices
 from rocketflex.vehicle.mass import MassModel
 from rocketflex.vehicle.schema import Vehicle
@@ -134,7 +135,7 @@ class CoupledModel:
         theta = nom["pitch"]
         x[L.sl("q")] = [np.cos(theta / 2), 0.0, 0.0, np.sin(theta / 2)]
         x[L.sl("r_L")] = [nom["altitude"] - self.vehicle.flight.launch_altitude, nom["downrange"], 0.0]
-        vl = np.array([np.interp(t, self.trajectory.times, self.trajectory.velocity[:, k]) for k in range(2)])
+        vl = interp_rows(t, self.trajectory.times, self.trajectory.velocity)
         c, s = np.cos(theta), np.sin(theta)
         v, om = (slice(nc + g.start, nc + g.stop) for g in (L.sl("v_b"), L.sl("omega_b")))
         x[v] = [c * vl[0] + s * vl[1], -s * vl[0] + c * vl[1], 0.0]

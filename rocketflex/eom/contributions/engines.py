@@ -77,7 +77,7 @@ def gimbal_bodies(ctx: Context) -> dict[str, GimbalBody]:
         axis = axis0 + ca.cross(theta, axis0)
         om_rel = ca.vertcat(0, 0, -dltd[2 * k]) + ca.mtimes(rz, ca.vertcat(0, -dltd[2 * k + 1], 0))
         om_e = ctx.om + (ca.mtimes(ctx.P[key + ".B"], ctx.etad) if ctx.n else 0) + om_rel
-        inertia = (e.inertia_gimbal - e.mass * e.arm**2) * (ca.SX.eye(3) - ca.mtimes(axis0, axis0.T))
+        inertia = e.inertia_cg * (ca.SX.eye(3) - ca.mtimes(axis0, axis0.T))
         out[e.name] = GimbalBody(e.mass, gpt, axis0, axis, gpt - e.arm * axis, om_e, inertia)
     return out
 
@@ -97,7 +97,7 @@ def thrust(ctx: Context) -> Thrust:
     Q = ctx.zeros_q()
     force_total, moment_origin = ca.SX.zeros(3), ca.SX.zeros(3)
     for e in ctx.vehicle.engines:
-        mag = thrust_factor(ctx.t, e.ignition_time, e.cutoff_time) * (e.thrust_vac - ctx.env.p_amb * e.exit_area)
+        mag = thrust_factor(ctx.t, e.ignition_time, e.cutoff_time) * e.thrust(ctx.env.p_amb)
         magnitude[e.name] = mag
         pt, axis = vectors[e.name]
         force = mag * axis
