@@ -4,8 +4,11 @@ The pipeline's verbs and nouns (``import rocketflex as rf``)::
 
     vehicle = rf.load_vehicle(path_or_builtin)      # Vehicle (frozen, validated dataclasses)
     rf.MassModel(vehicle).at(t)                     # mass properties at a time of flight
+    rf.mass_table(vehicle)                          # MassTable over the burn (to_dict, to_dataframe)
     rf.modes_at(vehicle, t)                         # ModalBasis (free-free beam modes, all families)
-    rf.tank_states(vehicle, t, a_x)                 # slosh analog of every tank
+    rf.modes_summary(vehicle, t)                    # ModesSummary per family (to_dict, to_dataframe)
+    rf.tank_states(vehicle, t, a_x)                 # slosh analog of every tank (TankState)
+    rf.slosh_summary(vehicle, t)                    # SloshSummary on the nominal ascent (to_dict, to_dataframe)
     rf.nominal_trajectory(vehicle)                  # point-mass nominal ascent
     model = rf.build_model(vehicle, variant)        # CoupledModel: CasADi equations of motion
     rf.simulate(model, t_final, feedback=rf.attitude_hold(model))
@@ -20,7 +23,7 @@ The pipeline's verbs and nouns (``import rocketflex as rf``)::
 from importlib import import_module
 from importlib.metadata import PackageNotFoundError, version
 
-from rocketflex.errors import AnalysisError, RocketflexError, VehicleError
+from rocketflex.errors import AnalysisError, ArgumentError, RocketflexError, VehicleError
 from rocketflex.vehicle.io import load_vehicle, save_vehicle
 from rocketflex.vehicle.mass import MassModel
 from rocketflex.vehicle.schema import Vehicle
@@ -29,6 +32,10 @@ from rocketflex.vehicle.schema import Vehicle
 _LAZY = {
     "modes_at": "rocketflex.structure.build", "modal_slices": "rocketflex.structure.build",
     "tank_states": "rocketflex.propellant", "nominal_trajectory": "rocketflex.trajectory",
+    "mass_table": "rocketflex.vehicle.mass", "MassTable": "rocketflex.vehicle.mass",
+    "modes_summary": "rocketflex.structure.build", "ModesSummary": "rocketflex.structure.build",
+    "slosh_summary": "rocketflex.propellant", "SloshSummary": "rocketflex.propellant",
+    "TankState": "rocketflex.propellant",
     "build_model": "rocketflex.eom.model", "simulate": "rocketflex.analysis.simulate",
     "attitude_hold": "rocketflex.control", "operating_point": "rocketflex.analysis.linearize",
     "linearize": "rocketflex.analysis.linearize", "sweep": "rocketflex.analysis.stability",
@@ -44,8 +51,8 @@ try:
 except PackageNotFoundError:          # a source tree on sys.path without an install
     __version__ = "0+unknown"
 
-__all__ = ["AnalysisError", "RocketflexError", "VehicleError", "Vehicle", "load_vehicle", "save_vehicle",
-           "MassModel", *_LAZY]
+__all__ = ["AnalysisError", "ArgumentError", "RocketflexError", "VehicleError", "Vehicle", "load_vehicle",
+           "save_vehicle", "MassModel", *_LAZY]
 
 
 def __dir__():

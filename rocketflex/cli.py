@@ -13,9 +13,15 @@ from pathlib import Path
 
 import numpy as np
 
-from rocketflex.errors import RocketflexError, VehicleError
+from rocketflex.errors import ArgumentError, RocketflexError, VehicleError
 
 VEHICLE_HELP = "vehicle TOML file or built-in name (default: the built-in default vehicle)"
+
+#: the flag that feeds each library argument, for errors raised in the library's terms (``ArgumentError``): the
+#: one-line message names what the user typed (``sweep``'s ``parameter`` and ``values`` come from ``--param`` and
+#: ``--range``, ``LinearModel.save``'s ``path`` from ``linearize --out``, ``operating_point``'s ``time`` from
+#: ``--time``)
+OPTION_OF = {"parameter": "--param", "values": "--range", "path": "--out", "out": "--out", "time": "--time"}
 
 
 def _vehicle(args):
@@ -46,22 +52,11 @@ def cmd_check(args) -> int:
     return 0
 
 
-def mass_table(vehicle, step: float = 5.0) -> dict:
-    from rocketflex.vehicle.mass import MassModel
-
-    mm = MassModel(vehicle)
-    t_end = vehicle.flight.t_final or max((e.cutoff_time for e in vehicle.engines), default=0.0)
-    times = np.unique(np.concatenate([np.arange(0.0, t_end, step), [t_end],
-                                      [e.cutoff_time for e in vehicle.engines if e.cutoff_time <= t_end]]))
-    props = [mm.at(float(t)) for t in times]
-    return {"times": [float(t) for t in times], "mass_kg": [p.mass for p in props],
-            "cg_station_m": [p.cg_station for p in props],
-            "inertia_kgm2": [[float(v) for v in np.diag(p.inertia)] for p in props]}
-
-
 def cmd_mass(args) -> int:
+    from rocketflex.vehicle.mass import mass_table
+
     v = _vehicle(args)
-    table = mass_table(v)
+    table = mass_table(v).to_dict()
     if args.json:
         _dump(table)
         return 0
@@ -73,46 +68,16 @@ def cmd_mass(args) -> int:
     return 0
 
 
-#: ``mass_model`` of a modal basis: how each tank's liquid enters the beam (rocketflex/structure/build.py)
-MASS_MODELS = {
-    "slosh-masses-removed": "slosh masses out of the beam, each tank's fixed mass in it (the slosh masses are "
-                            "degrees of freedom of their own): the basis of the rigid-elastic-slosh model",
-    "liquid-frozen": "liquid frozen into the beam, slosh masses at rest in it: the basis of the rigid-elastic model",
-}
-
-
-def mass_model_name(slosh: bool) -> str:
-    """The ``mass_model`` key of the modal basis built with ``slosh`` (as ``modes_at(..., slosh=slosh)``)."""
-    return "slosh-masses-removed" if slosh else "liquid-frozen"
-
-
-def generalized_mass_unit(family: str) -> str:
-    """Unit of a mode's generalized mass: torsion shapes are scaled to a peak twist of 1 rad (kg m^2), the other
-    families to a peak translation of 1 m (kg) (docs/structure.md, section 8)."""
-    return "kg m^2" if family == "torsion" else "kg"
-
-
-def modes_summary(vehicle, t: float, slosh: bool = True) -> dict:
-    """Free-free modes at ``t``; ``slosh``: the slosh masses are taken out of the beam (the basis of the
-    rigid-elastic-slosh model, the default) or, with False, frozen into it (the rigid-elastic model's basis)."""
-    from rocketflex.structure.build import modes_at
-
-    basis = modes_at(vehicle, t, slosh=slosh)
-    families: dict[str, list] = {f: [] for f in ("bend_y", "bend_z", "torsion", "axial")}
-    for m in basis.modes:
-        families.setdefault(m.family, []).append(
-            {"index": m.index, "frequency_hz": m.omega / (2 * np.pi), "damping_ratio": m.damping_ratio,
-             "generalized_mass": m.generalized_mass, "generalized_mass_unit": generalized_mass_unit(m.family)})
-    return {"time": t, "families": families, "mass_model": mass_model_name(slosh)}
-
-
 def cmd_modes(args) -> int:
+    from rocketflex.structure.build import modes_summary
+
     v = _vehicle(args)
-    out = modes_summary(v, _check_time(v, args.time))
+    summary = modes_summary(v, _check_time(v, args.time))
+    out = summary.to_dict()
     if args.json:
         _dump(out)
         return 0
-    print(f"{v.name}: free-free modes at t = {args.time:g} s, {MASS_MODELS[out['mass_model']]}; generalized mass "
+    print(f"{v.name}: free-free modes at t = {args.time:g} s, {summary.description}; generalized mass "
           "for a unit peak translation (torsion: unit peak twist)")
     for fam, modes in out["families"].items():
         for m in modes:
@@ -121,28 +86,11 @@ def cmd_modes(args) -> int:
     return 0
 
 
-def slosh_summary(vehicle, t: float) -> dict:
-    from rocketflex.propellant import tank_states
-    from rocketflex.trajectory import nominal_trajectory
-
-    traj = nominal_trajectory(vehicle)
-    a_x = float(np.interp(t, traj.times, traj.axial_accel))
-    tanks = []
-    for ts in tank_states(vehicle, t, a_x):
-        m = ts.model
-        modes = [{"frequency_hz": float(m.frequencies_hz[k]), "slosh_mass_kg": float(m.slosh_masses[k]),
-                  "station_m": float(ts.slosh_stations[k]), "pendulum_length_m": float(m.pendulum_lengths[k]),
-                  "hinge_station_m": float(ts.hinge_stations[k]), "damping_ratio": float(m.damping_ratios[k])}
-                 for k in range(len(m.slosh_masses))]
-        tanks.append({"name": ts.name, "radius_m": ts.tank.radius, "fill_height_m": ts.fill_height,
-                      "liquid_mass_kg": ts.liquid_mass, "axial_accel_mps2": a_x, "modes": modes,
-                      "fixed_mass_kg": float(m.fixed_mass), "fixed_mass_station_m": ts.fixed_station})
-    return {"time": t, "tanks": tanks}
-
-
 def cmd_slosh(args) -> int:
+    from rocketflex.propellant import slosh_summary
+
     v = _vehicle(args)
-    out = slosh_summary(v, _check_time(v, args.time))
+    out = slosh_summary(v, _check_time(v, args.time)).to_dict()
     if args.json:
         _dump(out)
         return 0
@@ -469,6 +417,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
+    except ArgumentError as err:          # said in the library's terms: name the flag instead
+        flag = OPTION_OF.get(err.argument)
+        print(f"rocketflex {args.command}: error: {err.named(flag) if flag else err}", file=sys.stderr)
+        return 2
     except RocketflexError as err:
         print(f"rocketflex {args.command}: error: {err}", file=sys.stderr)
         return 2

@@ -32,6 +32,34 @@ class VehicleError(RocketflexError, ValueError):
         return VehicleError(self.path, self.value, self.expected, file)
 
 
+class ArgumentError(RocketflexError, ValueError):
+    """A function was called with an argument outside what it accepts (not a vehicle field).
+
+    Parameters
+    ----------
+    argument : str
+        The parameter's name in the function's signature (``"parameter"``, ``"values"``, ``"path"``), so that a
+        caller can say it in its own terms: the CLI names the flag that fed the argument
+        (``rocketflex.cli.OPTION_OF``).
+    value : object
+        The value received.
+    expected : str
+        What the argument accepts, as a phrase ("one of speed, time", "a file name ending in .mat or .npz").
+
+    The message is ``argument 'ARGUMENT' = VALUE: expected EXPECTED``.
+    """
+
+    def __init__(self, argument: str, value: object, expected: str):
+        self.argument = argument
+        self.value = value
+        self.expected = expected
+        super().__init__(f"argument {argument!r} = {_short(value)}: expected {expected}")
+
+    def named(self, name: str) -> str:
+        """The message with the argument called ``name`` (e.g. the CLI flag ``--param``)."""
+        return f"{name} = {_short(self.value)}: expected {self.expected}"
+
+
 class AnalysisError(RocketflexError, RuntimeError):
     """An analysis could not be carried out (e.g. trim failed); the message says why."""
 

@@ -8,6 +8,12 @@
   variants, with/without a term) overlaid in each with one consistent style per case.
 * :func:`mode_shapes`: the first few mode shapes of each family (bending y/z, torsion, axial, booster) against
   station, normalised, with booster centres of gravity marked and the frequencies in the legend.
+* :func:`nominal_ascent`: altitude, speed, dynamic pressure and Mach number of a nominal ascent against time.
+* :func:`mass_properties`: mass, CG station and moments of inertia of a mass table against time.
+* :func:`modal_frequencies`: free-free modal frequencies against time of flight, one line per mode.
+* :func:`eigenvalue_map`: roots of linear models at a few flight times in the complex plane, one marker per time.
+* :func:`margins_against_time`: rigid-body gain, aerodynamic gain and phase margins of attitude loops against
+  time of flight, one line style per controller.
 
 Figures are built with :class:`matplotlib.figure.Figure` (no pyplot state, no GUI backend needed); save
 them with ``fig.savefig(path)``.
@@ -20,7 +26,8 @@ from collections.abc import Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
-__all__ = ["vg_vf", "root_locus", "time_histories", "mode_shapes", "CASE_STYLES"]
+__all__ = ["vg_vf", "root_locus", "time_histories", "mode_shapes", "nominal_ascent", "mass_properties",
+           "modal_frequencies", "eigenvalue_map", "margins_against_time", "CASE_STYLES"]
 
 #: colour, line style, width of the four model variants (and reused in order for other case names)
 CASE_STYLES = {"rigid": ("k", "-", 2.2), "rigid-elastic": ("C0", "--", 1.6), "rigid-slosh": ("C1", "-.", 1.6),
@@ -336,5 +343,193 @@ def mode_shapes(basis, families: Sequence[str] = ("bend_y", "bend_z", "torsion",
                  fontsize=7, color="0.35")
     if title:
         fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    return fig
+
+
+def _grid(ax) -> None:
+    ax.grid(True, lw=0.4, alpha=0.6)
+
+
+def nominal_ascent(trajectory, *, title: str | None = None) -> Figure:
+    """Altitude [km], speed [m/s], dynamic pressure [kPa] and Mach number [-] against time of flight, 2 x 2 panels.
+
+    Parameters
+    ----------
+    trajectory : NominalTrajectory
+        The ascent (:func:`rocketflex.trajectory.nominal_trajectory`): ``times`` [s], ``altitude`` [m], ``speed``
+        [m/s], ``dynamic_pressure`` [Pa], ``mach`` [-].
+    title : str, optional
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    traj = trajectory
+    fig = Figure(figsize=(8.0, 5.0))
+    axes = fig.subplots(2, 2, sharex=True).ravel()
+    for ax, (y, label) in zip(axes, ((traj.altitude / 1000, "altitude [km]"), (traj.speed, "speed [m/s]"),
+                                     (traj.dynamic_pressure / 1000, "dynamic pressure [kPa]"),
+                                     (traj.mach, "Mach number [-]")), strict=True):
+        ax.plot(traj.times, y, lw=1.4)
+        ax.set_ylabel(label)
+        _grid(ax)
+    for ax in axes[2:]:
+        ax.set_xlabel("time of flight [s]")
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def mass_properties(table) -> Figure:
+    """Mass [t], CG station [m] and the three moments of inertia [10^6 kg m^2] against time of flight.
+
+    Parameters
+    ----------
+    table : MassTable
+        From :func:`rocketflex.vehicle.mass.mass_table`: ``times`` [s], ``mass`` [kg], ``cg_station`` [m],
+        ``inertia`` (n, 3) [kg m^2].
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    t, inertia = np.asarray(table.times), np.asarray(table.inertia)
+    fig = Figure(figsize=(8.0, 6.0))
+    ax_m, ax_c, ax_i = fig.subplots(3, 1, sharex=True)
+    ax_m.plot(t, np.asarray(table.mass) / 1000, lw=1.4)
+    ax_m.set_ylabel("mass [t]")
+    ax_c.plot(t, table.cg_station, lw=1.4)
+    ax_c.set_ylabel("CG station [m]")
+    for k, name in enumerate(("I_xx (roll)", "I_yy", "I_zz")):
+        ax_i.plot(t, inertia[:, k] / 1e6, lw=1.4, ls=("-", "--", ":")[k], label=name)
+    ax_i.set_ylabel("inertia [10^6 kg m^2]")
+    ax_i.legend(fontsize=8)
+    ax_i.set_xlabel("time of flight [s]")
+    for ax in (ax_m, ax_c, ax_i):
+        _grid(ax)
+    fig.tight_layout()
+    return fig
+
+
+#: line style of each mode family in :func:`modal_frequencies`
+_FAMILY_STYLES = {"bend_y": "-", "bend_z": ":", "torsion": "--", "axial": "-.", "booster": (0, (1, 2))}
+
+
+def modal_frequencies(times, frequencies, *, reference=None, title: str | None = None) -> Figure:
+    """Modal frequencies [Hz] against time of flight [s], one line per mode, line style by family.
+
+    Parameters
+    ----------
+    times : array_like, shape (n,)
+        Times of flight [s].
+    frequencies : dict of str to array_like, shape (n,)
+        Mode label (``"bend_y.1"``: family, dot, index) -> frequency at each time [Hz].
+    reference : tuple of (str, array_like), optional
+        ``(legend label, frequencies [Hz])`` of one more curve drawn in thin black dashes (e.g. the first bending
+        mode of another mass model).
+    title : str, optional
+        Axes title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    times = np.asarray(times, dtype=float)
+    fig = Figure(figsize=(8.0, 4.5))
+    ax = fig.subplots()
+    for k, (name, f) in enumerate(frequencies.items()):
+        if len(f) != len(times):
+            raise ValueError(f"{len(f)} frequencies of {name} for {len(times)} times")
+        ax.plot(times, f, ls=_FAMILY_STYLES.get(name.split(".")[0], "-"), color=f"C{k % 10}", lw=1.5, label=name)
+    if reference is not None and np.isfinite(np.asarray(reference[1], dtype=float)).any():
+        ax.plot(times, reference[1], color="k", lw=0.9, ls=(0, (4, 2)), label=reference[0])
+    ax.set_xlabel("time of flight [s]")
+    ax.set_ylabel("frequency [Hz]")
+    if title:
+        ax.set_title(title, fontsize=9)
+    _grid(ax)
+    ax.legend(fontsize=7, ncol=2, loc="upper left")
+    fig.tight_layout()
+    return fig
+
+
+def eigenvalue_map(roots, *, f_max: float = 15.0, re_min: float = -15.0, time_unit: str = "s") -> Figure:
+    """Roots of a few linear models in the complex plane, one marker and colour per case.
+
+    Parameters
+    ----------
+    roots : dict of str to array_like of complex
+        Case label (``"max q (52 s)"``) -> eigenvalues [1/s].
+    f_max : float
+        Only roots with ``|Im lambda| < 2 pi f_max`` are drawn [Hz].
+    re_min : float
+        Only roots with ``Re lambda > re_min`` are drawn [1/s].
+    time_unit : str
+        Unit of time of the axis labels.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig = Figure(figsize=(8.0, 4.5))
+    ax = fig.subplots()
+    for k, (name, lam) in enumerate(roots.items()):
+        lam = np.asarray(lam, dtype=complex)
+        show = (np.abs(lam.imag) < 2 * np.pi * f_max) & (lam.real > re_min)
+        ax.scatter(lam.real[show], lam.imag[show], s=14, marker="ox+sd^v"[k % 7], color=f"C{k % 10}", label=name)
+    ax.axvline(0.0, color="k", lw=0.8)
+    ax.set_xlabel(f"Re \u03bb [1/{time_unit}]")
+    ax.set_ylabel(f"Im \u03bb [rad/{time_unit}]")
+    _grid(ax)
+    ax.legend(fontsize=8)
+    ax.set_title(f"open-loop roots below {f_max:g} Hz, Re \u03bb > {re_min:g} 1/{time_unit}", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+#: (line style, marker) of each controller in :func:`margins_against_time`, in order
+_DESIGN_STYLES = (("-", "o"), ("--", "s"), ("-.", "^"), (":", "d"))
+
+
+def margins_against_time(times, margins, *, mark_time: float | None = None, mark_label: str = "max q") -> Figure:
+    """Rigid-body gain and aerodynamic gain margins [dB] (left) and phase margin [deg] (right) against time.
+
+    Parameters
+    ----------
+    times : array_like, shape (n,)
+        Times of flight [s].
+    margins : dict of str to list of dict
+        Controller name -> one :meth:`rocketflex.design.margins.LoopMargins.to_dict` per time; its ``rigid``
+        entry gives ``gain_margin_db``, ``aero_gain_margin_db`` [dB] and ``phase_margin_deg`` [deg] (None where
+        the margin does not exist: a gap in the line).
+    mark_time : float, optional
+        A time drawn as a dotted vertical line in both panels [s] (e.g. max q).
+    mark_label : str
+        What ``mark_time`` is, named in the time axis label.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig = Figure(figsize=(8.0, 4.0))
+    ax_g, ax_p = fig.subplots(1, 2)
+    for k, (name, recs) in enumerate(margins.items()):
+        ls, mk = _DESIGN_STYLES[k % len(_DESIGN_STYLES)]
+        for key, label, ax, c in (("gain_margin_db", "rigid GM", ax_g, "C0"),
+                                  ("aero_gain_margin_db", "aero GM", ax_g, "C1"),
+                                  ("phase_margin_deg", "rigid PM", ax_p, "C0")):
+            y = [np.nan if m["rigid"][key] is None else m["rigid"][key] for m in recs]
+            ax.plot(times, y, marker=mk, ls=ls, color=c, lw=1.4, ms=4, label=f"{label}, {name}")
+    ax_g.set_ylabel("gain margin [dB]")
+    ax_p.set_ylabel("phase margin [deg]")
+    for ax in (ax_g, ax_p):
+        if mark_time is not None:
+            ax.axvline(mark_time, color="0.5", lw=0.8, ls=":")
+        ax.set_xlabel("time of flight [s]" + (f" (dotted: {mark_label})" if mark_time is not None else ""))
+        _grid(ax)
+        ax.legend(fontsize=7)
     fig.tight_layout()
     return fig

@@ -19,10 +19,44 @@ from rocketflex.slosh import SloshModel, cylinder_slosh, smooth_wall_damping
 from rocketflex.vehicle.mass import MassModel, liquid_height
 from rocketflex.vehicle.schema import G0, Tank, Vehicle
 
+#: unit of each column of :meth:`TankState.to_dataframe` and :meth:`SloshSummary.to_dataframe`
+SLOSH_UNITS = {"tank": "-", "mode": "-", "frequency_hz": "Hz", "slosh_mass_kg": "kg", "station_m": "m",
+               "pendulum_length_m": "m", "hinge_station_m": "m", "damping_ratio": "-", "radius_m": "m",
+               "fill_height_m": "m", "liquid_mass_kg": "kg", "axial_accel_mps2": "m/s^2", "fixed_mass_kg": "kg",
+               "fixed_mass_station_m": "m"}
+
 
 @dataclass(frozen=True)
 class TankState:
-    """One tank's liquid at one time, with its slosh analog located by station."""
+    """One tank's liquid at one time, with its slosh analog located by station.
+
+    Parameters
+    ----------
+    tank : Tank
+        The tank's description.
+    index : int
+        Position of the tank in ``vehicle.tanks``.
+    liquid_mass : float
+        Liquid in the tank [kg].
+    fill_height : float
+        Height of the settled liquid in the tank's equivalent flat-bottom cylinder [m].
+    axial_accel : float
+        Apparent axial acceleration the analog was built for [m/s^2] (as given; the analog clips it at 0).
+    model : SloshModel
+        The slosh analog: per mode frequency [rad/s], slosh mass [kg], heights and pendulum length [m], damping
+        ratio [-]; the fixed mass [kg] and its height [m].
+    position_yz : tuple of float
+        Lateral position of the tank axis (booster tanks) [m].
+
+    Attributes
+    ----------
+    name : str
+        The tank's name.
+    slosh_stations, hinge_stations : ndarray
+        Stations of the slosh masses at rest and of the pendulum hinges [m], per mode.
+    fixed_station, liquid_cg_station : float
+        Stations of the fixed (non-sloshing) mass and of the liquid's centre of gravity [m].
+    """
 
     tank: Tank
     index: int
@@ -55,6 +89,46 @@ class TankState:
     @property
     def liquid_cg_station(self) -> float:
         return float(self.station(self.fill_height / 2))
+
+    def mode_dicts(self) -> list[dict]:
+        """Per slosh mode ``{frequency_hz [Hz], slosh_mass_kg [kg], station_m [m], pendulum_length_m [m],
+        hinge_station_m [m], damping_ratio [-]}`` (the ``modes`` list of :meth:`to_dict`)."""
+        m = self.model
+        return [{"frequency_hz": float(m.frequencies_hz[k]), "slosh_mass_kg": float(m.slosh_masses[k]),
+                 "station_m": float(self.slosh_stations[k]), "pendulum_length_m": float(m.pendulum_lengths[k]),
+                 "hinge_station_m": float(self.hinge_stations[k]), "damping_ratio": float(m.damping_ratios[k])}
+                for k in range(len(m.slosh_masses))]
+
+    def to_dict(self) -> dict:
+        """The tank's entry of ``slosh --json`` (docs/cli.md).
+
+        Returns
+        -------
+        dict
+            ``name``, ``radius_m`` [m], ``fill_height_m`` [m], ``liquid_mass_kg`` [kg], ``axial_accel_mps2``
+            [m/s^2], ``modes`` (:meth:`mode_dicts`), ``fixed_mass_kg`` [kg], ``fixed_mass_station_m`` [m].
+        """
+        return {"name": self.name, "radius_m": float(self.tank.radius), "fill_height_m": float(self.fill_height),
+                "liquid_mass_kg": float(self.liquid_mass), "axial_accel_mps2": float(self.axial_accel),
+                "modes": self.mode_dicts(), "fixed_mass_kg": float(self.model.fixed_mass),
+                "fixed_mass_station_m": self.fixed_station}
+
+    def to_dataframe(self):
+        """One row per slosh mode: ``tank``, ``mode`` (1-based) and the :meth:`mode_dicts` columns, then the
+        tank's ``radius_m``, ``fill_height_m``, ``liquid_mass_kg``, ``axial_accel_mps2``, ``fixed_mass_kg`` and
+        ``fixed_mass_station_m`` repeated (units in the names and in ``attrs["units"]``).
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        import pandas as pd
+
+        tank = {k: v for k, v in self.to_dict().items() if k not in ("name", "modes")}
+        rows = [{"tank": self.name, "mode": k, **md, **tank} for k, md in enumerate(self.mode_dicts(), 1)]
+        df = pd.DataFrame(rows, columns=list(SLOSH_UNITS))
+        df.attrs["units"] = dict(SLOSH_UNITS)
+        return df
 
 
 def tank_model(tank: Tank, liquid_mass: float, axial_accel: float) -> SloshModel:
@@ -100,3 +174,72 @@ def tank_states(vehicle: Vehicle, t: float, axial_accel: float, mass_model: Mass
         out.append(TankState(tank, i, m, liquid_height(tank, m), axial_accel, tank_model(tank, m, axial_accel),
                              mm.tank_position(tank)))
     return tuple(out)
+
+
+@dataclass(frozen=True)
+class SloshSummary:
+    """The slosh analog of every tank at one time of flight, on the nominal ascent (``rocketflex slosh``).
+
+    Parameters
+    ----------
+    time : float
+        Time of flight [s].
+    tanks : tuple of TankState
+        Every tank, in ``vehicle.tanks`` order, its analog built for the nominal ascent's apparent axial
+        acceleration at ``time`` (each ``TankState.axial_accel``, m/s^2).
+
+    Attributes
+    ----------
+    time, tanks
+        As the parameters.
+    """
+
+    time: float
+    tanks: tuple[TankState, ...]
+
+    def to_dict(self) -> dict:
+        """The ``slosh --json`` layout (docs/cli.md).
+
+        Returns
+        -------
+        dict
+            ``time`` [s] and ``tanks``, one :meth:`TankState.to_dict` per tank.
+        """
+        return {"time": float(self.time), "tanks": [ts.to_dict() for ts in self.tanks]}
+
+    def to_dataframe(self):
+        """One row per tank and slosh mode (every tank has at least one mode), columns as
+        :meth:`TankState.to_dataframe`; ``attrs``: ``units`` (per column) and ``time_s``.
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        import pandas as pd
+
+        frames = [ts.to_dataframe() for ts in self.tanks]
+        df = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=list(SLOSH_UNITS))
+        df.attrs.update(units=dict(SLOSH_UNITS), time_s=float(self.time))
+        return df
+
+
+def slosh_summary(vehicle: Vehicle, t: float, mass_model: MassModel | None = None) -> SloshSummary:
+    """Every tank's slosh analog at time ``t`` under the nominal ascent's apparent axial acceleration.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    t : float
+        Time of flight [s].
+    mass_model : MassModel, optional
+        The vehicle's mass model, if already built.
+
+    Returns
+    -------
+    SloshSummary
+    """
+    from rocketflex.trajectory import nominal_trajectory
+
+    traj = nominal_trajectory(vehicle)
+    a_x = float(np.interp(t, traj.times, traj.axial_accel))
+    return SloshSummary(float(t), tank_states(vehicle, t, a_x, mass_model))

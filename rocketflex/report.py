@@ -21,13 +21,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from matplotlib.figure import Figure
 
+from rocketflex import plots
 from rocketflex.analysis.simulate import ALPHA_GATE_AIRSPEED
-from rocketflex.cli import MASS_MODELS, mass_model_name, mass_table, modes_summary, slosh_summary
 from rocketflex.eom.model import VARIANTS
 from rocketflex.errors import RocketflexError
+from rocketflex.propellant import slosh_summary
+from rocketflex.structure.build import MASS_MODELS, mass_model_name, modes_summary
 from rocketflex.studies import STUDIES, prefetch_flights, run_study
+from rocketflex.vehicle.mass import mass_table
 from rocketflex.vehicle.schema import G0
 
 #: flight studies shown after ``variants`` when registered (they reuse the four cached flights)
@@ -114,47 +116,19 @@ def _vehicle_section(r: _Report, vehicle, model) -> None:
         "(`NominalTrajectory.max_q`): every section's \"max q\" is this time. The flights and the trimmed operating "
         "points fly through the vehicle's wind profile and so see another airspeed and dynamic pressure at the same "
         "time (the eigenvalue section gives them).")
-    fig = Figure(figsize=(8.0, 5.0))
-    axes = fig.subplots(2, 2, sharex=True).ravel()
-    for ax, (y, label) in zip(axes, ((traj.altitude / 1000, "altitude [km]"), (traj.speed, "speed [m/s]"),
-                                     (traj.dynamic_pressure / 1000, "dynamic pressure [kPa]"),
-                                     (traj.mach, "Mach number [-]")), strict=True):
-        ax.plot(traj.times, y, lw=1.4)
-        ax.set_ylabel(label)
-        ax.grid(True, lw=0.4, alpha=0.6)
-    for ax in axes[2:]:
-        ax.set_xlabel("time of flight [s]")
-    fig.suptitle(f"{vehicle.name}: nominal ascent (no wind)", fontsize=10)
-    fig.tight_layout()
+    fig = plots.nominal_ascent(traj, title=f"{vehicle.name}: nominal ascent (no wind)")
     fig.savefig(r.out / "trajectory.png", dpi=100)
     r.figure(r.out / "trajectory.png", "Nominal ascent (no wind): altitude, speed, dynamic pressure and Mach number.")
 
 
 def _mass_section(r: _Report, vehicle) -> None:
     tab = mass_table(vehicle, step=2.0)
-    t = np.array(tab["times"])
-    m = np.array(tab["mass_kg"])
-    cg = np.array(tab["cg_station_m"])
-    inertia = np.array(tab["inertia_kgm2"])
+    t, m, cg, inertia = tab.times, tab.mass, tab.cg_station, tab.inertia
     r.numbers["mass"] = {"burnout_mass_kg": float(m[-1]), "cg_travel_m": float(cg.max() - cg.min())}
     r.h(2, "Mass properties over the flight")
     r.p(f"Frozen-liquid mass properties about the instantaneous CG (body axes; station measured aft from the nose). "
         f"Mass falls from {m[0] / 1000:.1f} t to {m[-1] / 1000:.1f} t; the CG moves {cg.max() - cg.min():.2f} m.")
-    fig = Figure(figsize=(8.0, 6.0))
-    ax_m, ax_c, ax_i = fig.subplots(3, 1, sharex=True)
-    ax_m.plot(t, m / 1000, lw=1.4)
-    ax_m.set_ylabel("mass [t]")
-    ax_c.plot(t, cg, lw=1.4)
-    ax_c.set_ylabel("CG station [m]")
-    for k, name in enumerate(("I_xx (roll)", "I_yy", "I_zz")):
-        ax_i.plot(t, inertia[:, k] / 1e6, lw=1.4, ls=("-", "--", ":")[k], label=name)
-    ax_i.set_ylabel("inertia [10^6 kg m^2]")
-    ax_i.legend(fontsize=8)
-    ax_i.set_xlabel("time of flight [s]")
-    for ax in (ax_m, ax_c, ax_i):
-        ax.grid(True, lw=0.4, alpha=0.6)
-    fig.tight_layout()
-    fig.savefig(r.out / "mass.png", dpi=100)
+    plots.mass_properties(tab).savefig(r.out / "mass.png", dpi=100)
     r.figure(r.out / "mass.png", "Mass, CG station and moments of inertia against time of flight.")
     pick = np.unique(np.concatenate([np.searchsorted(t, np.arange(0.0, t[-1], 20.0)), [len(t) - 1]]))
     r.table(["t [s]", "mass [t]", "CG station [m]", "I_xx [kg m²]", "I_yy [kg m²]", "I_zz [kg m²]"],
@@ -172,7 +146,7 @@ MODE_FAMILIES = ("bend_y", "bend_z", "torsion", "axial", "booster")
 
 def _modes_table(vehicle, key: dict[str, float], slosh: bool) -> tuple[list, dict]:
     """Rows (first two modes of each family at the key times) and their frequencies, for one mass model."""
-    sums = {k: modes_summary(vehicle, t, slosh=slosh)["families"] for k, t in key.items()}
+    sums = {k: modes_summary(vehicle, t, slosh=slosh).to_dict()["families"] for k, t in key.items()}
     rows = []
     for f in MODE_FAMILIES:
         for i in range(2):
@@ -189,11 +163,11 @@ def _modes_section(r: _Report, vehicle, model) -> None:
     times = np.linspace(0.0, float(traj.times[-1]) - 1.0, 13)
     hist, frozen_bend = {}, []
     for t in times:
-        fam = modes_summary(vehicle, float(t))["families"]
+        fam = modes_summary(vehicle, float(t)).to_dict()["families"]
         for f in MODE_FAMILIES:
             for md in fam.get(f, [])[:2]:
                 hist.setdefault(f"{f}.{md['index']}", []).append(md["frequency_hz"])
-        frozen = modes_summary(vehicle, float(t), slosh=False)["families"]["bend_y"]
+        frozen = modes_summary(vehicle, float(t), slosh=False).to_dict()["families"]["bend_y"]
         frozen_bend.append(frozen[0]["frequency_hz"] if frozen else np.nan)
     removed, frozen = mass_model_name(True), mass_model_name(False)
     r.h(2, "Free-free structural modes")
@@ -204,20 +178,9 @@ def _modes_section(r: _Report, vehicle, model) -> None:
         f"`{removed}`: {MASS_MODELS[removed]}, which the eigenvalue and margins sections use. The second table "
         f"uses `{frozen}`: {MASS_MODELS[frozen]}, which the flutter section uses. Frozen into the beam, the slosh "
         "masses add lateral mass and lower the bending frequencies.")
-    fig = Figure(figsize=(8.0, 4.5))
-    ax = fig.subplots()
-    styles = {"bend_y": "-", "bend_z": ":", "torsion": "--", "axial": "-.", "booster": (0, (1, 2))}
-    for k, (name, f) in enumerate(hist.items()):
-        if len(f) == len(times):
-            ax.plot(times, f, ls=styles[name.split(".")[0]], color=f"C{k % 10}", lw=1.5, label=name)
-    if np.isfinite(frozen_bend).any():
-        ax.plot(times, frozen_bend, color="k", lw=0.9, ls=(0, (4, 2)), label=f"bend_y.1, {frozen}")
-    ax.set_xlabel("time of flight [s]")
-    ax.set_ylabel("frequency [Hz]")
-    ax.set_title(f"mass model: {removed} (thin black dashes: first bending, {frozen})", fontsize=9)
-    ax.grid(True, lw=0.4, alpha=0.6)
-    ax.legend(fontsize=7, ncol=2, loc="upper left")
-    fig.tight_layout()
+    fig = plots.modal_frequencies(times, {name: f for name, f in hist.items() if len(f) == len(times)},
+                                  reference=(f"bend_y.1, {frozen}", frozen_bend),
+                                  title=f"mass model: {removed} (thin black dashes: first bending, {frozen})")
     fig.savefig(r.out / "modes.png", dpi=100)
     r.figure(r.out / "modes.png", f"Free-free modal frequencies against time of flight, mass model `{removed}` "
              f"(the first bending mode also with `{frozen}`).")
@@ -236,7 +199,7 @@ def _modes_section(r: _Report, vehicle, model) -> None:
 
 def _slosh_section(r: _Report, vehicle, model) -> None:
     key = _key_times(model)
-    data = {k: {tk["name"]: tk for tk in slosh_summary(vehicle, t)["tanks"]} for k, t in key.items()}
+    data = {k: {tk["name"]: tk for tk in slosh_summary(vehicle, t).to_dict()["tanks"]} for k, t in key.items()}
     r.h(2, "Propellant slosh")
     r.p("First slosh mode of each tank (equivalent mechanical analog from potential theory): frequency and slosh "
         "mass at lift-off, max q and burnout (empty tanks show n/a).")
@@ -366,10 +329,8 @@ def _eigen_section(r: _Report, vehicle) -> None:
         "centre of pressure is ahead of its CG. The elastic roots are those of the coupled model (the free-free "
         "modes of its `slosh-masses-removed` basis with the slosh, aerodynamic, axial-load and thrust couplings), "
         "so their frequencies differ from the free-free ones of the modes section.")
-    fig = Figure(figsize=(8.0, 4.5))
-    ax = fig.subplots()
-    record = {}
-    for k, (name, t) in enumerate(_key_times(model).items()):
+    record, roots = {}, {}
+    for name, t in _key_times(model).items():
         op = operating_point(model, t)
         lm = linearize(model, op)
         modes = eigenmodes(lm)
@@ -393,16 +354,8 @@ def _eigen_section(r: _Report, vehicle) -> None:
                                        "dynamic_pressure_pa": c["dynamic_pressure"], "altitude_m": c["altitude"]},
                         "unstable": [{"label": m.label, "eigenvalue_re": m.eigenvalue.real,
                                       "eigenvalue_im": m.eigenvalue.imag} for m in unstable]}
-        show = (np.abs(lam.imag) < 2 * np.pi * EIGEN_F_MAX) & (lam.real > -15.0)
-        ax.scatter(lam.real[show], lam.imag[show], s=14, marker="ox+"[k], color=f"C{k}", label=f"{name} ({t:.0f} s)")
-    ax.axvline(0.0, color="k", lw=0.8)
-    ax.set_xlabel("Re λ [1/s]")
-    ax.set_ylabel("Im λ [rad/s]")
-    ax.grid(True, lw=0.4, alpha=0.6)
-    ax.legend(fontsize=8)
-    ax.set_title(f"open-loop roots below {EIGEN_F_MAX:g} Hz, Re λ > -15 1/s", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(r.out / "eigenvalues.png", dpi=100)
+        roots[f"{name} ({t:.0f} s)"] = lam
+    plots.eigenvalue_map(roots, f_max=EIGEN_F_MAX, re_min=-15.0).savefig(r.out / "eigenvalues.png", dpi=100)
     r.figure(r.out / "eigenvalues.png", "Open-loop roots at lift-off, max q and burnout.")
     r.numbers["eigenvalues"] = record
 
@@ -479,22 +432,7 @@ def _margins_section(r: _Report, vehicle, quick: bool) -> None:
     r.table(["t [s]", "hold GM [dB]", "hold PM [deg]", "hold aero GM [dB]", "hold least flex att. [dB]",
              "classical GM [dB]", "classical PM [deg]", "classical aero GM [dB]", "classical least flex att. [dB]"],
             rows)
-    fig = Figure(figsize=(8.0, 4.0))
-    ax_g, ax_p = fig.subplots(1, 2)
-    for name, ls, mk in (("hold", "-", "o"), ("classical", "--", "s")):
-        for key, label, ax, c in (("gain_margin_db", "rigid GM", ax_g, "C0"), ("aero_gain_margin_db", "aero GM", ax_g,
-                                                                                  "C1"),
-                                  ("phase_margin_deg", "rigid PM", ax_p, "C0")):
-            y = [np.nan if m["rigid"][key] is None else m["rigid"][key] for m in rec[name]]
-            ax.plot(times, y, marker=mk, ls=ls, color=c, lw=1.4, ms=4, label=f"{label}, {name}")
-    ax_g.set_ylabel("gain margin [dB]")
-    ax_p.set_ylabel("phase margin [deg]")
-    for ax in (ax_g, ax_p):
-        ax.axvline(model.trajectory.time_of_max_q, color="0.5", lw=0.8, ls=":")
-        ax.set_xlabel("time of flight [s] (dotted: max q)")
-        ax.grid(True, lw=0.4, alpha=0.6)
-        ax.legend(fontsize=7)
-    fig.tight_layout()
+    fig = plots.margins_against_time(times, rec, mark_time=float(model.trajectory.time_of_max_q))
     fig.savefig(r.out / "margins.png", dpi=100)
     r.figure(r.out / "margins.png", "Rigid-body margins of the pitch loop against time of flight, both controllers.")
     r.numbers["margins"] = rec["hold"]

@@ -37,7 +37,7 @@ from rocketflex.analysis.stability import closed_loop, eigenmodes, sweep
 from rocketflex.cli import main
 from rocketflex.control import attitude_hold
 from rocketflex.eom.model import build_model
-from rocketflex.errors import VehicleError
+from rocketflex.errors import ArgumentError, VehicleError
 from rocketflex.propellant import tank_states
 from rocketflex.structure.build import modes_at
 from rocketflex.vehicle.io import load_vehicle
@@ -584,7 +584,7 @@ def test_export_mat_and_npz_round_trip(default_rigid_lm, tmp_path):
         assert (back.states, back.inputs, back.outputs) == (lm.states, lm.inputs, lm.outputs), suffix
         assert all(isinstance(n, str) for n in back.states + back.inputs + back.outputs)
         assert back.time == lm.time
-    with pytest.raises(VehicleError, match="mat or .npz"):
+    with pytest.raises(ArgumentError, match="argument .path. = .*mat or .npz"):
         lm.save(tmp_path / "lm.txt")
 
 

@@ -29,7 +29,7 @@ import numpy as np
 
 from rocketflex.casadi_tools import quat_multiply
 from rocketflex.eom.model import CoupledModel, _mixing
-from rocketflex.errors import AnalysisError, VehicleError
+from rocketflex.errors import AnalysisError, ArgumentError, VehicleError
 
 DEFAULT_OUTPUTS = ("alpha", "beta", "q_alpha", "q_beta", "att_err.", "omega_b.", "sensor.", "load.My.", "load.Mz.")
 
@@ -65,7 +65,7 @@ def operating_point(model: CoupledModel, time: float | None = None, *, speed: fl
     time = model.trajectory.time_of_max_q if time is None else float(time)
     t_end = float(model.trajectory.times[-1])
     if not 0.0 <= time <= t_end:
-        raise VehicleError("time", time, f"a time of flight in [0, {t_end:g}] s")
+        raise ArgumentError("time", time, f"a time of flight in [0, {t_end:g}] s")
     x = reference_state(model, time, speed) if x is None else np.asarray(x, dtype=float).copy()
     u = np.zeros(model.n_u)
     p = model.parameters_at(time)
@@ -212,7 +212,7 @@ class LinearModel:
             np.savez(path, **{k: (np.array(v, dtype=str) if k in ("states", "inputs", "outputs") else v)
                               for k, v in data.items()})
         else:
-            raise VehicleError("--out", path, "a file name ending in .mat or .npz")
+            raise ArgumentError("path", path, "a file name ending in .mat or .npz")
 
     @classmethod
     def load(cls, path) -> LinearModel:

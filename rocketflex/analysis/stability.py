@@ -40,7 +40,7 @@ from rocketflex.analysis.linearize import (
     state_labels,
 )
 from rocketflex.eom.model import CoupledModel
-from rocketflex.errors import VehicleError
+from rocketflex.errors import ArgumentError, VehicleError
 
 SWEEP_PARAMETERS = ("speed", "dynamic_pressure", "time", "fill", "stiffness_scale", "slosh_damping_scale")
 RIGID = {"phi.x": "rigid.roll", "phi.y": "rigid.yaw", "phi.z": "rigid.pitch", "omega_b.x": "rigid.roll",
@@ -187,7 +187,7 @@ def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = N
           executor: Executor | None = None, progress: bool = False) -> StabilitySweep:
     """Sweep ``parameter`` (one of ``SWEEP_PARAMETERS``) at the frozen condition of ``time``."""
     if parameter not in SWEEP_PARAMETERS:
-        raise VehicleError("--param", parameter, "one of " + ", ".join(SWEEP_PARAMETERS))
+        raise ArgumentError("parameter", parameter, "one of " + ", ".join(SWEEP_PARAMETERS))
     values = np.asarray(values, dtype=float)
     time = model.trajectory.time_of_max_q if time is None else float(time)
     op = operating_point(model, time)
@@ -269,7 +269,7 @@ def _largest_core_tank(model) -> int:
     tanks = model.vehicle.tanks
     core = [i for i, t in enumerate(tanks) if t.body == "core"] or list(range(len(tanks)))
     if not core:
-        raise VehicleError("--param", "fill", "a vehicle with tanks")
+        raise ArgumentError("parameter", "fill", "a vehicle with tanks")
     return max(core, key=lambda i: tanks[i].capacity)
 
 
@@ -291,8 +291,8 @@ def time_of_fill(model, fill: float) -> float:
     times = np.linspace(0.0, t_end, 2001)
     fills = tl.tank_masses(times)[:, i] / model.vehicle.tanks[i].capacity
     if not fills.min() - 1e-12 <= fill <= fills.max() + 1e-12:
-        raise VehicleError("--range", fill,
-                           f"a fill fraction reached in flight, [{fills.min():.4g}, {fills.max():.4g}]")
+        raise ArgumentError("values", fill,
+                            f"a fill fraction reached in flight, [{fills.min():.4g}, {fills.max():.4g}]")
     return float(np.interp(fill, fills[::-1], times[::-1]))
 
 

@@ -16,6 +16,8 @@ Mass bookkeeping (DESIGN 3.1):
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from rocketflex.errors import VehicleError
@@ -31,7 +33,7 @@ from rocketflex.structure.fem import (
     free_free_slices,
     refine_nodes,
 )
-from rocketflex.structure.modal import ModalBasis, ModalSlices
+from rocketflex.structure.modal import ModalBasis, ModalSlices, generalized_mass_unit
 from rocketflex.vehicle.mass import MassModel, Part, combine, radial_position
 from rocketflex.vehicle.schema import Vehicle
 
@@ -235,3 +237,119 @@ def tracked_slices(vehicle: Vehicle, times=None, n_per_family: dict[str, int] | 
     beams = [beam_model(vehicle, float(t), float(accel(t)), slosh, mm, tk) for t, tk in zip(slices.times, tanks,
                                                                                              strict=True)]
     return slices, beams, tanks
+
+
+#: ``mass_model`` of a modal basis: how each tank's liquid enters the beam (:func:`beam_model`'s ``slosh``)
+MASS_MODELS = {
+    "slosh-masses-removed": "slosh masses out of the beam, each tank's fixed mass in it (the slosh masses are "
+                            "degrees of freedom of their own): the basis of the rigid-elastic-slosh model",
+    "liquid-frozen": "liquid frozen into the beam, slosh masses at rest in it: the basis of the rigid-elastic model",
+}
+
+#: families listed first in :meth:`ModesSummary.to_dict` (present even when empty), then the others in basis order
+SUMMARY_FAMILIES = ("bend_y", "bend_z", "torsion", "axial")
+
+
+def mass_model_name(slosh: bool) -> str:
+    """The :data:`MASS_MODELS` key of the modal basis built with ``slosh`` (as ``modes_at(..., slosh=slosh)``)."""
+    return "slosh-masses-removed" if slosh else "liquid-frozen"
+
+
+@dataclass(frozen=True, eq=False)
+class ModesSummary:
+    """The free-free modes of a vehicle at one time of flight, per family (``rocketflex modes``).
+
+    Parameters
+    ----------
+    time : float
+        Time of flight [s].
+    basis : ModalBasis
+        The modal basis (:func:`modes_at`).
+    mass_model : str
+        How the liquid enters the beam, a key of :data:`MASS_MODELS`: ``"slosh-masses-removed"`` (the
+        rigid-elastic-slosh model's basis) or ``"liquid-frozen"`` (the rigid-elastic model's).
+
+    Attributes
+    ----------
+    time, basis, mass_model
+        As the parameters.
+    description : str
+        The sentence of :data:`MASS_MODELS` for ``mass_model``.
+
+    Notes
+    -----
+    Per mode: ``frequency_hz`` [Hz], ``damping_ratio`` [-] (fraction of critical), ``generalized_mass`` in
+    ``generalized_mass_unit`` (kg for shapes scaled to a peak translation of 1 m, kg m^2 for torsion, scaled to
+    a peak twist of 1 rad; docs/structure.md, section 8).
+    """
+
+    time: float
+    basis: ModalBasis
+    mass_model: str
+
+    #: unit of each :meth:`to_dataframe` column (``generalized_mass``: the row's ``generalized_mass_unit``)
+    UNITS = {"family": "-", "index": "-", "frequency_hz": "Hz", "damping_ratio": "-",
+             "generalized_mass": "generalized_mass_unit", "generalized_mass_unit": "-"}
+
+    @property
+    def description(self) -> str:
+        return MASS_MODELS[self.mass_model]
+
+    def _rows(self) -> dict[str, list[dict]]:
+        families: dict[str, list[dict]] = {f: [] for f in SUMMARY_FAMILIES}
+        for m in self.basis.modes:
+            families.setdefault(m.family, []).append(
+                {"index": int(m.index), "frequency_hz": float(m.omega / (2 * np.pi)),
+                 "damping_ratio": float(m.damping_ratio), "generalized_mass": float(m.generalized_mass),
+                 "generalized_mass_unit": generalized_mass_unit(m.family)})
+        return families
+
+    def to_dict(self) -> dict:
+        """The ``modes --json`` layout (docs/cli.md).
+
+        Returns
+        -------
+        dict
+            ``time`` [s]; ``families``: family name -> list of ``{index, frequency_hz [Hz], damping_ratio [-],
+            generalized_mass, generalized_mass_unit}`` in basis order (``bend_y``, ``bend_z``, ``torsion``,
+            ``axial`` always present, then any other family); ``mass_model``.
+        """
+        return {"time": float(self.time), "families": self._rows(), "mass_model": self.mass_model}
+
+    def to_dataframe(self):
+        """One row per mode, in :meth:`to_dict` order; columns ``family``, ``index``, ``frequency_hz``,
+        ``damping_ratio``, ``generalized_mass``, ``generalized_mass_unit``. ``attrs``: ``units`` (per column),
+        ``time_s`` and ``mass_model``.
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        import pandas as pd
+
+        rows = [{"family": fam, **md} for fam, mds in self._rows().items() for md in mds]
+        df = pd.DataFrame(rows, columns=list(self.UNITS))
+        df.attrs.update(units=dict(self.UNITS), time_s=float(self.time), mass_model=self.mass_model)
+        return df
+
+
+def modes_summary(vehicle: Vehicle, t: float, slosh: bool = True, mass_model: MassModel | None = None
+                  ) -> ModesSummary:
+    """Free-free modes of ``vehicle`` at time ``t``, per family.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    t : float
+        Time of flight [s].
+    slosh : bool
+        True (default): the slosh masses are taken out of the beam (the rigid-elastic-slosh model's basis);
+        False: they are frozen into it (the rigid-elastic model's basis).
+    mass_model : MassModel, optional
+        The vehicle's mass model, if already built.
+
+    Returns
+    -------
+    ModesSummary
+    """
+    return ModesSummary(float(t), modes_at(vehicle, t, slosh=slosh, mass_model=mass_model), mass_model_name(slosh))

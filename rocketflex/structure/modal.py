@@ -61,6 +61,7 @@ __all__ = [
     "ModalSlices",
     "shape_functions",
     "normalisation_factor",
+    "generalized_mass_unit",
     "limit_blas_threads",
     "mac",
     "track_modes",
@@ -256,6 +257,12 @@ def normalisation_factor(core: np.ndarray, boosters: np.ndarray, family: str) ->
             raise ValueError("cannot normalise an identically zero mode")
         sign = math.copysign(1.0, flat[int(np.argmax(np.abs(flat) >= 1e-2 * scale))])
     return sign / scale
+
+
+def generalized_mass_unit(family: str) -> str:
+    """Unit of a mode's generalized mass under :func:`normalisation_factor`: ``"kg m^2"`` for ``torsion`` (shapes
+    scaled to a peak twist of 1 rad), ``"kg"`` for the other families (a peak translation of 1 m)."""
+    return "kg m^2" if family == "torsion" else "kg"
 
 
 # ----------------------------------------------------------------------------------------------------

@@ -229,3 +229,94 @@ def combine(parts: tuple[Part, ...], t: float = 0.0) -> MassProperties:
     for p, mi, di in zip(parts, m, d, strict=True):
         inertia += np.diag(p.inertia) + mi * (np.dot(di, di) * np.eye(3) - np.outer(di, di))
     return MassProperties(t, total, float(cg[0]), (float(cg[1]), float(cg[2])), inertia, parts)
+
+
+def burn_end(vehicle: Vehicle) -> float:
+    """End of the flight's burn [s]: ``flight.t_final`` when given, else the last engine cutoff (0 without engines)."""
+    return vehicle.flight.t_final or max((e.cutoff_time for e in vehicle.engines), default=0.0)
+
+
+@dataclass(frozen=True, eq=False)
+class MassTable:
+    """Frozen-liquid mass properties sampled over the burn (``rocketflex mass``).
+
+    Parameters
+    ----------
+    times : (n,) ndarray
+        Times of flight [s], increasing.
+    mass : (n,) ndarray
+        Total mass [kg].
+    cg_station : (n,) ndarray
+        Station of the centre of gravity [m], measured aft from the nose.
+    inertia : (n, 3) ndarray
+        Moments of inertia ``I_xx`` (roll), ``I_yy``, ``I_zz`` about the CG in body axes [kg m^2] (the diagonal of
+        :attr:`MassProperties.inertia`).
+
+    Attributes
+    ----------
+    times, mass, cg_station, inertia
+        As the parameters.
+    """
+
+    times: np.ndarray
+    mass: np.ndarray
+    cg_station: np.ndarray
+    inertia: np.ndarray
+
+    #: unit of each :meth:`to_dataframe` column
+    UNITS = {"time_s": "s", "mass_kg": "kg", "cg_station_m": "m", "ixx_kgm2": "kg m^2", "iyy_kgm2": "kg m^2",
+             "izz_kgm2": "kg m^2"}
+
+    def to_dict(self) -> dict:
+        """The ``mass --json`` layout (docs/cli.md).
+
+        Returns
+        -------
+        dict
+            ``times`` [s], ``mass_kg`` [kg], ``cg_station_m`` [m] (lists of floats) and ``inertia_kgm2``
+            (a list of ``[I_xx, I_yy, I_zz]`` [kg m^2] per time).
+        """
+        return {"times": [float(t) for t in self.times], "mass_kg": [float(m) for m in self.mass],
+                "cg_station_m": [float(s) for s in self.cg_station],
+                "inertia_kgm2": [[float(v) for v in row] for row in self.inertia]}
+
+    def to_dataframe(self):
+        """One row per time; columns ``time_s``, ``mass_kg``, ``cg_station_m``, ``ixx_kgm2``, ``iyy_kgm2``,
+        ``izz_kgm2`` (units in the names and in ``attrs["units"]``).
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        import pandas as pd
+
+        df = pd.DataFrame({"time_s": self.times, "mass_kg": self.mass, "cg_station_m": self.cg_station,
+                           "ixx_kgm2": self.inertia[:, 0], "iyy_kgm2": self.inertia[:, 1],
+                           "izz_kgm2": self.inertia[:, 2]})
+        df.attrs["units"] = dict(self.UNITS)
+        return df
+
+
+def mass_table(vehicle: Vehicle, step: float = 5.0, mass_model: MassModel | None = None) -> MassTable:
+    """Mass properties every ``step`` seconds from lift-off to the end of the burn, and at every engine cutoff.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    step : float
+        Sampling interval [s]; the end of the burn (:func:`burn_end`) and each engine cutoff up to it are added.
+    mass_model : MassModel, optional
+        The vehicle's mass model, if already built.
+
+    Returns
+    -------
+    MassTable
+    """
+    mm = mass_model or MassModel(vehicle)
+    t_end = burn_end(vehicle)
+    times = np.unique(np.concatenate([np.arange(0.0, t_end, step), [t_end],
+                                      [e.cutoff_time for e in vehicle.engines if e.cutoff_time <= t_end]]))
+    props = [mm.at(float(t)) for t in times]
+    return MassTable(times=times.astype(float), mass=np.array([p.mass for p in props], dtype=float),
+                     cg_station=np.array([p.cg_station for p in props], dtype=float),
+                     inertia=np.array([np.diag(p.inertia) for p in props], dtype=float).reshape(len(props), 3))

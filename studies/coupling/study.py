@@ -26,9 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from rocketflex.cli import slosh_summary
 from rocketflex.errors import RocketflexError
 from rocketflex.plots import time_histories
+from rocketflex.propellant import slosh_summary
 from rocketflex.structure.build import modes_at
 from rocketflex.studies import nominal_flight
 from rocketflex.trajectory import nominal_trajectory
@@ -93,8 +93,8 @@ def run(vehicle, out, quick: bool = False) -> dict:
     dt = DT
     traj = nominal_trajectory(vehicle)
     t_q = float(traj.time_of_max_q)
-    f_slosh = {tk["name"]: tk["modes"][0]["frequency_hz"] for tk in slosh_summary(vehicle, t_q)["tanks"]
-               if tk["modes"]}
+    f_slosh = {ts.name: float(ts.model.frequencies_hz[0]) for ts in slosh_summary(vehicle, t_q).tanks
+               if len(ts.model.frequencies_hz)}
     if not f_slosh:             # checked before the flights are flown
         raise RocketflexError("study coupling: the vehicle has no sloshing tank (it compares slosh with bending)")
     a_x = float(np.interp(t_q, traj.times, traj.axial_accel))

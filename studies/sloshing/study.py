@@ -10,7 +10,7 @@ about the CG. The dominant frequency of a tank is the peak of the amplitude spec
 lateral displacement (y and z together; linear trend removed, Hann window, zero-padded), in the whole quick window
 or, in full mode, in max q +- 5 s and in successive 10 s windows over the burn (compared where the spectral
 amplitude is at least 1 mm), searched between 0.5 and 2 times the
-analog's first-mode frequency (:func:`rocketflex.cli.slosh_summary`) at the window's centre and compared with it
+analog's first-mode frequency (:func:`rocketflex.propellant.slosh_summary`) at the window's centre and compared with it
 (below that band the slosh masses follow the closed-loop rigid attitude motion, about 0.2 Hz: a forced response,
 not the slosh frequency).
 """
@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from rocketflex.cli import slosh_summary
 from rocketflex.errors import RocketflexError
 from rocketflex.plots import time_histories
+from rocketflex.propellant import slosh_summary
 from rocketflex.studies import nominal_flight
 from rocketflex.trajectory import nominal_trajectory
 
@@ -61,7 +61,7 @@ def dominant_frequency(t: np.ndarray, y: np.ndarray, z: np.ndarray | None, band)
 
 def _analog(vehicle, t: float) -> dict:
     """Tank name -> first slosh mode (frequency_hz, slosh_mass_kg, ...) of the analog at time t."""
-    return {tk["name"]: tk["modes"][0] for tk in slosh_summary(vehicle, t)["tanks"] if tk["modes"]}
+    return {ts.name: ts.mode_dicts()[0] for ts in slosh_summary(vehicle, t).tanks if ts.mode_dicts()}
 
 
 def _intervals(t: np.ndarray, mask: np.ndarray) -> list[list[float]]:

@@ -13,8 +13,8 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from rocketflex.analysis.simulate import ALPHA_GATE_AIRSPEED
-from rocketflex.cli import slosh_summary
 from rocketflex.eom.model import VARIANTS
+from rocketflex.propellant import slosh_summary
 from rocketflex.studies import nominal_flight
 
 
@@ -42,7 +42,7 @@ def _first_frequencies(model, t: float, elastic: bool, slosh: bool) -> dict:
         out["first_bending_hz"] = float(min(f["bend_y"] + f["bend_z"]))
         out["first_torsion_hz"] = float(min(f["torsion"])) if f["torsion"] else None
     if slosh:
-        tanks = [(md["frequency_hz"], tk["name"]) for tk in slosh_summary(vehicle, t)["tanks"] for md in tk["modes"]]
+        tanks = [(float(f), ts.name) for ts in slosh_summary(vehicle, t).tanks for f in ts.model.frequencies_hz]
         if tanks:
             out["first_slosh_hz"], out["first_slosh_tank"] = min(tanks)
     return out
