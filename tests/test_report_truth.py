@@ -12,10 +12,10 @@ import pandas as pd
 import pytest
 
 from rocketflex.analysis.simulate import ALPHA_GATE_AIRSPEED, GATED_ANGLES, simulate
-from rocketflex.cli import main, modes_summary
+from rocketflex.cli import main
 from rocketflex.control import attitude_hold
 from rocketflex.eom.model import build_model
-from rocketflex.structure.build import modes_at
+from rocketflex.structure.build import modes_at, modes_summary
 from rocketflex.vehicle.io import load_vehicle
 
 
@@ -42,7 +42,7 @@ def test_modes_json_names_its_mass_model(capsys, vehicle):
     ref = {s: [m for m in modes_at(vehicle, t, slosh=s).modes if m.family == "bend_y"][0].omega / (2 * np.pi)
            for s in (True, False)}
     assert f_removed == pytest.approx(ref[True], rel=1e-12)
-    frozen = modes_summary(vehicle, t, slosh=False)
+    frozen = modes_summary(vehicle, t, slosh=False).to_dict()
     assert frozen["mass_model"] == "liquid-frozen"
     assert frozen["families"]["bend_y"][0]["frequency_hz"] == pytest.approx(ref[False], rel=1e-12)
     # the numbers: 2.796 Hz with the slosh masses out, 2.678 Hz frozen (more mass: lower frequency)
