@@ -293,6 +293,7 @@ class ModesSummary:
 
     @property
     def description(self) -> str:
+        """How the liquid enters the beam, in words (:data:`MASS_MODELS`)."""
         return MASS_MODELS[self.mass_model]
 
     def _rows(self) -> dict[str, list[dict]]:
