@@ -461,28 +461,28 @@ def _check_output(flag: str, value: str, kind: str, suffixes: tuple = (), new: b
     path = Path(value)
     if kind == "file":
         if suffixes and path.suffix.lower() not in suffixes:
-            raise VehicleError(flag, value, "a file name ending in " + " or ".join(suffixes))
+            raise VehicleError(flag, path, "a file name ending in " + " or ".join(suffixes))
         if path.is_dir():
-            raise VehicleError(flag, value, "a file name (this is an existing folder)")
+            raise VehicleError(flag, path, "a file name (this is an existing folder)")
         if path.exists() and new:
-            raise VehicleError(flag, value, "a file that does not exist yet (an existing file is not overwritten)")
+            raise VehicleError(flag, path, "a file that does not exist yet (an existing file is not overwritten)")
         if path.exists() and not os.access(path, os.W_OK):
-            raise VehicleError(flag, value, "a file you can write (this one is read-only)")
+            raise VehicleError(flag, path, "a file you can write (this one is read-only)")
         folder = path.parent
     else:
         if path.exists() and not path.is_dir():
-            raise VehicleError(flag, value, "a folder (this is an existing file)")
+            raise VehicleError(flag, path, "a folder (this is an existing file)")
         folder = path
     existing = folder
     while not existing.exists() and existing != existing.parent:
         existing = existing.parent
     if not existing.is_dir():
-        raise VehicleError(flag, value, f"a path that can be created ({existing} is a file, not a folder)")
+        raise VehicleError(flag, path, f"a path that can be created ({existing} is a file, not a folder)")
     try:        # a real probe (os.access says yes to root on a read-only or virtual file system)
         with tempfile.TemporaryFile(dir=existing):
             pass
     except OSError as err:
-        raise VehicleError(flag, value, f"a path you can write to (cannot create a file in {existing}: "
+        raise VehicleError(flag, path, f"a path you can write to (cannot create a file in {existing}: "
                            f"{err.strerror or err})") from None
 
 

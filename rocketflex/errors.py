@@ -1,5 +1,7 @@
 """Errors raised for user mistakes: one line naming where, what and what was expected."""
 
+import os
+
 
 class RocketflexError(Exception):
     """Base class of the errors the CLI prints as one line (no traceback)."""
@@ -65,5 +67,9 @@ class AnalysisError(RocketflexError, RuntimeError):
 
 
 def _short(value: object) -> str:
+    """The value as the message shows it: a file path whole (its end is what names the file), anything else
+    (escaped by repr) cut to 80 characters."""
+    if isinstance(value, os.PathLike):
+        return repr(os.fspath(value))
     text = repr(value)
     return text if len(text) <= 80 else text[:77] + "..."

@@ -18,7 +18,7 @@ import pytest
 import rocketflex.eom.model as eom_model
 import rocketflex.vehicle.io as vehicle_io
 from rocketflex.cli import main
-from rocketflex.errors import VehicleError
+from rocketflex.errors import ArgumentError, VehicleError
 
 
 def _fail(what):
@@ -178,7 +178,7 @@ def test_fill_check_agrees_with_the_sweep():
     for bad in ((lo - 1e-6, hi), (lo, hi + 1e-6)):
         with pytest.raises(VehicleError, match="--range"):
             _check_sweep_range(v, "fill", bad)
-        with pytest.raises(VehicleError, match="--range"):
+        with pytest.raises(ArgumentError, match="'values'"):
             time_of_fill(stub, bad[0] if bad[0] < lo else bad[1])
 
 

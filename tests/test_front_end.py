@@ -244,7 +244,7 @@ def test_linear_model_save_error_names_path(tmp_path):
      "rocketflex sweep: error: --param = 'foo': expected one of speed, dynamic_pressure, time, fill, "
      "stiffness_scale, slosh_damping_scale"),
     (("sweep", "beam-with-tank", "--variant", "rigid", "--param", "fill", "--range", "0.5", "2", "--points", "2"),
-     "rocketflex sweep: error: --range = 0.5: expected a fill fraction reached in flight"),
+     "rocketflex sweep: error: --range = (0.5, 2.0): expected fill fractions in [0, 1]"),
     (("linearize", "beam-with-tank", "--variant", "rigid", "--out", "lm.txt"),
      "rocketflex linearize: error: --out = 'lm.txt': expected a file name ending in .mat or .npz"),
 ])
@@ -254,3 +254,19 @@ def test_cli_prints_the_flag_of_a_library_argument_error(capsys, tmp_path, monke
     out, err = capsys.readouterr()
     assert out == "" and err.splitlines() == [err.strip()] and err.startswith(line), err
     assert "argument '" not in err
+
+
+def test_cli_translates_an_argument_error_raised_inside_the_library(capsys, monkeypatch):
+    """The CLI checks most option values itself before any work (tests/test_cli_validation.py); an
+    ArgumentError that the library raises during the work is translated too: its argument name becomes the flag
+    (cli.OPTION_OF), value and expectation unchanged."""
+    import rocketflex.analysis.stability as stability
+
+    def refuse(*args, **kwargs):
+        raise ArgumentError("values", 0.5, "a fill fraction reached in flight")
+
+    monkeypatch.setattr(stability, "sweep", refuse)
+    argv = ["sweep", "beam-with-tank", "--variant", "rigid", "--param", "speed", "--range", "1", "2", "--points", "2"]
+    assert main(argv) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err == "rocketflex sweep: error: --range = 0.5: expected a fill fraction reached in flight\n"

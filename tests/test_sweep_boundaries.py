@@ -23,7 +23,7 @@ from scipy.optimize import linear_sum_assignment
 import rocketflex as rf
 from rocketflex.cli import main
 from rocketflex.eom.model import build_model
-from rocketflex.errors import VehicleError
+from rocketflex.errors import ArgumentError
 from rocketflex.vehicle.io import load_vehicle
 from rocketflex.vehicle.schema import Damping, Engine, Tank
 
@@ -92,12 +92,12 @@ def test_sweeps_of_a_vehicle_without_tanks():
         if param == "stiffness_scale":
             np.testing.assert_allclose(w / w[-1], np.sqrt(values), rtol=1e-9)
         assert sw.boundaries() == []
-    with pytest.raises(VehicleError) as err:
+    with pytest.raises(ArgumentError) as err:
         rf.sweep(model, "fill", [0.5, 1.0], time=0.0)
-    assert err.value.path == "parameter" and "--" not in str(err.value)
-    with pytest.raises(VehicleError) as err:
+    assert err.value.argument == "parameter" and "--" not in str(err.value)
+    with pytest.raises(ArgumentError) as err:
         rf.sweep(model, "altitude", [0.5, 1.0], time=0.0)
-    assert err.value.path == "parameter" and "--" not in str(err.value)
+    assert err.value.argument == "parameter" and "--" not in str(err.value)
 
 
 def test_cli_sweeps_and_flutter_without_tanks(capsys):
@@ -116,7 +116,8 @@ def test_cli_sweeps_and_flutter_without_tanks(capsys):
     code, _, err = cli(capsys, ["sweep", "uniform-beam", "--param", "fill", "--range", "0.5", "1"])
     assert code == 2 and "--param = 'fill': expected a vehicle with tanks" in err and "Traceback" not in err
     code, _, err = cli(capsys, ["sweep", "rigid-with-tank", "--param", "fill", "--range", "0.1", "0.7"])
-    assert code == 2 and err.count("\n") == 1 and "--range = 0.1: expected a fill fraction reached in flight" in err
+    assert code == 2 and err.count("\n") == 1
+    assert "--range = (0.1, 0.7): expected fill fractions reached in flight" in err
 
 
 # ------------------------------------------------------------------------------------------ 2. vacuum
