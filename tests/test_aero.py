@@ -1,4 +1,17 @@
-"""Tests of rocketflex.aero: slender-body normal force, strip integration and smooth Mach tables."""
+"""Tests of rocketflex.aero: slender-body normal force, strip integration and smooth Mach tables.
+
+Tolerances (measured values and margins in docs/testing.md):
+
+* rel 1e-14 / 1e-13 on slender-body totals and centres of pressure: each is a sum of at most 40 terms of size
+  O(1) (strip areas, nodal values times trapezoid weights) divided by another such sum; the rounding error of
+  an n-term sum is at most (n - 1) u sum|x_i| (u = 1.1e-16; Higham, *Accuracy and Stability of Numerical
+  Algorithms*, 2002, sec. 4.2), at most 4e-15 relative for n = 40 and sum|x_i| <= 2 |sum x_i| (the boat-tail
+  and flare profiles have terms of both signs); measured <= 4.4e-16 (2 ulp), so 1e-13 leaves 25x on the
+  bound and 1e-14 leaves 2.8x (used only where n <= 17: bound 3.5e-15);
+* atol 1e-14 / 1e-13, rtol 1e-12 on spline evaluations at nodes and CasADi-vs-NumPy: a cubic of values
+  <= 0.62 evaluated by a different sequence of a dozen operations differs by a few ulp (measured
+  1.1e-16 absolute, 4.9e-15 relative on the smallest values); the bounds are 12 eps |c| and 100 eps |c|.
+"""
 
 from __future__ import annotations
 
@@ -73,6 +86,10 @@ def test_cone_cylinder_center_of_pressure_and_strip_convergence():
     edges = np.linspace(0.0, 30.0, 301)
     strips = aero.strip_cn_alpha(edges, s, d, S_CYL)
     mid = 0.5 * (edges[1:] + edges[:-1])
+    # Derived bound: the nose load is linear in s, and a strip [a, a + h] of it moves its moment by c h^3/12
+    # when lumped at its midpoint; over ln/h strips the CP moves by h^2/(6 ln), i.e. h^2/(4 ln^2) = 6.94e-5
+    # relative for h = 0.1 m (measured 6.944e-5: this exact discretisation error, platform independent). rel 1e-4
+    # is 1.44x that value; a strip load off by 0.01 % of the nose's share would fail.
     assert float(strips @ mid / strips.sum()) == pytest.approx(2.0 * ln / 3.0, rel=1e-4)
 
 
@@ -182,6 +199,9 @@ def test_tables_are_c1_and_hold_end_values(method):
     m = ca.SX.sym("mach")
     g = ca.Function("g", [m], [axial.casadi(m), ca.jacobian(axial.casadi(m), m)])
     for node in MACH:
+        # a C1 table changes its value by 2e-9 |CA'| and its slope by 2e-9 |CA''| over the +-1e-9 step: |CA'| <= 1.7
+        # (largest table slope) gives <= 3.4e-9 (measured 3.3e-9, abs 1e-8: 3x), |CA''| < 100 gives <= 2e-7
+        # (measured 8.7e-8, abs 1e-6: 11x); a jump in the value or the slope of 1e-8 / 1e-6 would be caught
         left, right = g(node - 1e-9), g(node + 1e-9)
         assert float(left[0]) == pytest.approx(float(right[0]), abs=1e-8)
         assert float(left[1]) == pytest.approx(float(right[1]), abs=1e-6)
@@ -215,6 +235,10 @@ def test_single_mach_table_is_constant_and_mx_works():
 
 
 def test_prandtl_glauert_factor():
+    """The regularised factor is the Prandtl-Glauert one times (1 + r^2)^(-1/4), r = epsilon/|1 - M^2|: a relative
+    deviation 1 - (1 + r^2)^(-1/4) ~ r^2/4 (derived bound), 6.2e-4 at M = 0 (r = 0.05; measured 6.24e-4, rel
+    2e-3: 3.2x) and at most 1 - 1.04^(-1/4) = 9.8e-3 where the docstring promises 1 % (|1 - M^2| >= 5 epsilon,
+    r <= 0.2; worst listed Mach 0.8: 4.77e-3 measured, 4.80e-3 derived); rel 1.01e-2 is that promise."""
     assert aero.prandtl_glauert_factor(0.0) == pytest.approx(1.0, rel=2e-3)
     for mach in (0.3, 0.5, 0.8, 1.2, 2.0, 3.0):
         beta = np.sqrt(abs(1.0 - mach**2))
