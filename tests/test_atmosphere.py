@@ -21,7 +21,10 @@ import pytest
 
 from rocketflex import atmosphere as atm
 
-REL_TOL = 1e-3  # 0.1 %: tolerance required by DESIGN
+# 0.1 %: the design requirement on the atmosphere (docs/aero.md). Largest measured deviations from the printed
+# tables, identical here and in docs/aero.md (a deterministic function): T 3.1e-4 at 85 km (the transcription note
+# of docs/aero.md: 3.3x), p 7.0e-5 (14x), rho 4.6e-5 (22x); the tables print 5 significant digits (<= 5e-5).
+REL_TOL = 1e-3
 
 # (geometric altitude [m], T [K], p [Pa], rho [kg/m^3]) -- US76 Table I
 TABLE_I = [
@@ -130,6 +133,9 @@ def test_us76_continuity_at_layer_boundaries_and_86_km():
     hb = np.array([11, 20, 32, 47, 51, 71, 84.852]) * 1e3
     zb = np.concatenate([atm.R_EARTH * hb / (atm.R_EARTH - hb), [80000.0, 86000.0]])
     lo, hi = atm.us76(zb - 1e-6), atm.us76(zb + 1e-6)
+    # Derived bound: a continuous profile changes by 2e-6 m / H over the step, H >= 5.47 km the smallest scale
+    # height (the isothermal layer above 84.852 km'): <= 3.7e-10 (measured 3.56e-10: 2.8x); a jump at a layer
+    # boundary of more than 1e-9 relative fails.
     for f in ("temperature", "pressure", "density", "speed_of_sound"):
         np.testing.assert_allclose(getattr(lo, f), getattr(hi, f), rtol=1e-9)
     # temperature at 86 km is the US76 value T7 = 186.8673 K and is then held constant
@@ -170,7 +176,8 @@ def test_casadi_max_relative_error_below_design_limit(dense):
         "a": np.max(np.abs(a / s.speed_of_sound - 1.0)),
     }
     assert max(errors.values()) < REL_TOL, errors
-    # measured (docs/aero.md): rho 1.8e-4, p 2.6e-5, a 9.1e-5 -- guard against silent regressions
+    # measured (docs/aero.md, and the same here: the spline fit and the 1 m grid are deterministic, so the two stacks
+    # differ only by round-off, ~1e-15): rho 1.8e-4, p 2.6e-5, a 9.1e-5 -- a regression guard with 1.4x, 1.9x, 1.6x
     assert errors["rho"] < 2.5e-4 and errors["p"] < 5e-5 and errors["a"] < 1.5e-4, errors
 
 
