@@ -13,6 +13,12 @@ References, independent of the code under test:
 - The nonlinear law linearised at a time (CasADi Jacobians) must be the StateSpace used for the margins.
 - Nonlinear against linear: the closed-loop linear model's response from a perturbed slosh coordinate must
   match the nonlinear simulation's (same design, small amplitude).
+
+Tolerances: rel 1e-12 .. 1e-9 compare two evaluations of the same rational function of degree <= 8 (a
+state-space realisation against polynomial coefficients, a CasADi Jacobian against python-control): each is a
+few dozen operations on O(1) coefficients at |s| <= 40, rounding error <= ~50 u = 5.5e-15 per evaluation for
+well-separated poles (measured <= 1.3e-15), so 1e-12 leaves 180x on that bound. The brentq crossover
+(xtol 1e-14) and the phase margins (abs 1e-6 deg) sit 1e5x above their measured 7e-15 and 9e-14.
 """
 
 from __future__ import annotations
@@ -276,7 +282,14 @@ t_final = 20.0
 def test_closed_loop_linear_poles_match_the_nonlinear_response(tmp_path):
     """Rigid-slosh vehicle, classical design (gyro, lead, low-pass, delay): the nonlinear response to a 2 cm slosh
     displacement equals the linear closed loop's (eigenvalues and residues), within 0.5 % of its amplitude; the
-    oscillation frequency from the nonlinear zero crossings is the closed-loop slosh pole's."""
+    oscillation frequency from the nonlinear zero crossings is the closed-loop slosh pole's.
+
+    The simulation runs at rtol 1e-10, atol 1e-12: at simulate's defaults (1e-6, 1e-6) the difference is the
+    integrator's absolute error on the slosh coordinate, ~2e-5 m whatever the amplitude and not monotone in it
+    (measured 2.2e-3, 4.2e-3, 1.1e-3 of the amplitude at 0.5, 1 and 2 cm: 1.2x from the threshold at 1 cm).
+    At the tight tolerance it is 7.6e-4 of the amplitude at 1, 2 and 4 cm alike (and at rtol 1e-8): a linear
+    discrepancy (frozen-time model), not noise; 5e-3 is 6.6x that. The zero-crossing frequency agrees to 4.2e-5
+    (rel 1e-3: 24x; crossings sampled at dt = 0.01 s over ~5 periods)."""
     import scipy.signal
 
     from rocketflex import load_vehicle
@@ -303,14 +316,14 @@ def test_closed_loop_linear_poles_match_the_nonlinear_response(tmp_path):
     z0[cl.states.index(name)] = amp
     x0 = np.concatenate([op.x, design.steady_state(t0, op.u[:3])])
     x0[model.layout.states.names.index(name)] += amp
-    res = simulate(model, t0 + 6.0, t0=t0, x0=x0, dt=0.01, feedback=design)
+    res = simulate(model, t0 + 6.0, t0=t0, x0=x0, dt=0.01, feedback=design, rtol=1e-10, atol=1e-12)
     assert res.ok
     t = res.times - t0
     y_nl = res.signal(name) - res.signal(name)[0] + amp
     _, y_lin, _ = scipy.signal.lsim(scipy.signal.StateSpace(cl.A, np.zeros((len(z0), 1)),
                                                             cl.C[[cl.outputs.index(name)]], np.zeros((1, 1))),
                                     np.zeros_like(t), t, X0=z0)
-    assert np.max(np.abs(y_nl - y_lin)) < 5e-3 * amp            # measured 1.1e-3
+    assert np.max(np.abs(y_nl - y_lin)) < 5e-3 * amp            # measured 7.6e-4 (see the docstring)
     slosh = [m for m in eigenmodes(cl) if m.label == name and m.eigenvalue.imag > 0]
     (mode,) = slosh
     zc = t[1:][np.diff(np.sign(y_nl)) != 0]
