@@ -3,6 +3,10 @@
 Reference values are computed here from closed forms (roots of ``m s^2 + c s + k``, the characteristic
 polynomial ``det(s^2 M + s C + K)`` by polynomial products), not from the module, so that an error in the
 module's algebra, its conventions or its tracking makes these tests fail.
+
+Tolerances: rtol 1e-14 / 1e-15 and atol 1e-15 on ``modal_properties`` bound the two or three rounded operations
+(|lambda|, a division by 2 pi) of each value, <= 3 u = 3.3e-16 (measured <= 1.4e-16); rtol 1e-10 .. 1e-12 on
+eigen-solutions of 2-DOF systems with condition numbers <= 10 sit 1e3x above their measured 1e-14.
 """
 
 import numpy as np
@@ -176,6 +180,9 @@ def test_track_follows_modes_through_a_frequency_crossing(scale):
                 phi = W[k, :2, j]
                 assert abs(np.vdot(shape, phi)) / np.linalg.norm(phi) > 0.999
             w_undamped = np.sqrt(scale * k_mode[mode](params))
+            # derived: C = 0.02 sqrt(scale) I gives zeta = 0.01/sqrt(k) <= 0.01, so |Im lambda| = w sqrt(1 - zeta^2)
+            # is below the undamped w by zeta^2/2 <= 5e-5 (measured 5.0e-5 at k = 1); 2e-4 is 4x that, and the other
+            # mode's frequency, 0.86 % away at the grid point nearest the crossing, is 43x outside
             np.testing.assert_allclose(np.abs(E[:, j].imag), w_undamped, rtol=2e-4)
         np.testing.assert_allclose(E[:, cols[1]], np.conj(E[:, cols[0]]), rtol=1e-12)
         assert np.all(E[:, cols[0]].imag > 0)
