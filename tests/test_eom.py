@@ -15,6 +15,9 @@ Measured on the reference machine (2 cores):
   1.5e-11, 1.1e-12, 3.0e-13 for rtol 1e-8 ... 1e-11; the momenta sit at 1e-12 .. 1e-11 (not monotone in rtol
   at that level) and reach 1e-14 at rtol 1e-11;
 * production (invariants) against reference (particles): residual and Jacobians within ~5e-12 (block-relative);
+  on a second stack 1.3e-11 on the test's 6 states and 8.2e-11 worst of 50 random states, all in the moment/v
+  block, whose entries (~45) are a cancellation of terms of the moment row's size (1.5e6): round-off of 1.2e-14
+  of the row, hence the round-off floor of test_production_matches_particle_reference_two_slices;
 * free vibration (uniform-beam): simulated frequencies within 1e-13 (bending), 2e-12 (torsion), 1e-10 (axial)
   of the modal basis, linearised ones within 1e-15;
 * pendulum slosh on a thrusting body: closed form 4.765303 rad/s, linearised within 2e-16, simulated within
@@ -138,17 +141,23 @@ def state_groups(model) -> dict[str, slice]:
     return {k: s for k, s in out.items() if s.stop > s.start}
 
 
-def blockwise_error(ref: np.ndarray, other: np.ndarray, rows: dict, cols: dict | None) -> tuple[float, str]:
-    """Largest block-relative difference max|other - ref| / max|ref| over row (x column) groups."""
+def blockwise_error(ref: np.ndarray, other: np.ndarray, rows: dict, cols: dict | None,
+                    row_floor: float = 0.0) -> tuple[float, str]:
+    """Largest block-relative difference max|other - ref| / max|ref| over row (x column) groups.
+
+    ``row_floor`` > 0 measures a block against at least that fraction of its row group's largest entry (all
+    columns): a block that is a cancellation of larger terms (each entry a sum over particles of terms of the
+    row's size) has a round-off floor of the row's size, not of its own."""
     worst, where = 0.0, ""
     col_items = cols.items() if cols is not None else [("", slice(0, ref.shape[1] if ref.ndim > 1 else 1))]
     for rn, rs in rows.items():
         if rs.stop <= rs.start:
             continue
+        row_max = np.max(np.abs(ref[rs])) if ref[rs].size else 0.0
         for cn, cs in col_items:
             r = ref[rs, cs] if ref.ndim > 1 else ref[rs]
             o = other[rs, cs] if other.ndim > 1 else other[rs]
-            scale = np.max(np.abs(r)) if r.size else 0.0
+            scale = max(np.max(np.abs(r)) if r.size else 0.0, row_floor * row_max)
             diff = np.max(np.abs(o - r)) if r.size else 0.0
             if scale == 0.0:
                 err = 0.0 if diff == 0.0 else np.inf
@@ -273,10 +282,17 @@ def flexible_tank_vehicle():
 
 
 def test_production_matches_particle_reference_two_slices():
-    """The production kinetic energy from the inertia invariants (rocketflex.eom.data, DESIGN 3.5) equals the
+    """The production kinetic energy from the inertia invariants (rocketflex.eom.data, docs/eom.md) equals the
     particle-by-particle sum (``reference=True``) exactly: residual, dR/dx and dR/da agree to 1e-10 relative (per
     row/column block) on random states at both modal slices of a draining, flexible vehicle with a pendulum tank;
-    the kinetic energy itself to 1e-12."""
+    the kinetic energy itself to 1e-12.
+
+    Round-off floor of dR/dx: the moment/v block (entries ~45, m r_cg x omega-like) is a cancellation of particle
+    terms of the moment row's size (~1.5e6), so its block-relative round-off reaches 8.2e-11 over 50 random
+    states (1.3e-11 on these 6; ~5e-12 on the reference machine), against 1.2e-14 of the row: 1e-10 block-relative
+    had 1.2x left. Each block is therefore measured against at least 1e-2 of its row's largest entry (a floor of
+    1e-12 of the row, 80x the measured 1.2e-14); an error of 3e-8 of the moment/v block itself still fails.
+    Kinetic energy: a sum over ~1e3 particles, <= 1e3 u = 1.1e-13 (measured 2.5e-16): 1e-12 is 9x that bound."""
     v = flexible_tank_vehicle()
     nm = {"bend_y": 2, "bend_z": 2, "torsion": 1, "axial": 1}
     times = [0.0, 20.0]
@@ -297,7 +313,7 @@ def test_production_matches_particle_reference_two_slices():
             op = [np.array(o) for o in jp(tk, x, a, u, p_prod)]
             orf = [np.array(o) for o in jr(tk, x, a, u, p_ref)]
             err_r, at_r = blockwise_error(orf[0].ravel(), op[0].ravel(), rows, None)
-            err_x, at_x = blockwise_error(orf[1], op[1], rows, cols)
+            err_x, at_x = blockwise_error(orf[1], op[1], rows, cols, row_floor=1e-2)
             err_a, at_a = blockwise_error(orf[2], op[2], rows, {"a": slice(0, prod.n_a)})
             assert err_r < 1e-10, (tk, "R", at_r, err_r)
             assert err_x < 1e-10, (tk, "dR/dx", at_x, err_x)
@@ -586,7 +602,13 @@ def test_beal_follower_thrust_flutter():
     eigenvalues with 10 bending modes in one plane; within 0.5 % of Beal's value (the band edges themselves are
     checked stable/unstable), and within 1e-4 of the independent finite-element value (109.689,
     beal_fe_reference). Convergence with 4, 6, 8, 10 modes: 109.954, 109.770, 109.710, 109.690
-    (test_beal_convergence)."""
+    (test_beal_convergence).
+
+    Tolerances: 0.5 % covers Beal's printed 109.9 against the converged 109.689 (0.19 %: 2.6x; Beal's own
+    discretisation); 1e-4 against the finite-element value is derived: 10-mode truncation (+9.7e-4, the
+    convergence sequence) plus the bisection half-width 1.1/2^11 = 5.4e-4, <= 1.4e-5 relative (measured 8.8e-6):
+    7x on that bound. The finite-element value itself is converged to 1.7e-5 (80 elements 109.689214, 160
+    elements 109.689198)."""
     p10 = beal_critical(10, BEAL_PUBLISHED * 0.995, BEAL_PUBLISHED * 1.005, 10)
     p_fe = beal_fe_reference()
     print(f"\nP_cr L^2/EI: 10 modes {p10:.4f}, finite elements {p_fe:.4f}, Beal (1965) {BEAL_PUBLISHED}")
@@ -597,11 +619,15 @@ def test_beal_follower_thrust_flutter():
 @pytest.mark.slow
 def test_beal_convergence():
     """Modal convergence of the Beal flutter thrust (see test_beal_follower_thrust_flutter): monotone, from
-    above, toward the finite-element value; 4, 6, 8, 10 modes give 109.954, 109.770, 109.710, 109.690."""
+    above, toward the finite-element value; 4, 6, 8, 10 modes give 109.954, 109.770, 109.710, 109.690.
+
+    "From above" allows 1e-4 below the finite-element value (109.6892): the bisection half-width 10/2^17 = 7.6e-5
+    plus the reference's own discretisation error 1.7e-5 (80 against 160 elements) is derived 9.3e-5; the
+    10-mode value is 1.3e-3 above it (109.6905). (Was 1e-3: a 10-mode value below the reference passed.)"""
     values = {n: beal_critical(n, 105.0, 115.0, 16) for n in (4, 6, 8, 10)}
     print("\n" + ", ".join(f"{n} modes: {p:.4f}" for n, p in values.items()))
     p = list(values.values())
-    assert p[0] > p[1] > p[2] > p[3] > beal_fe_reference() - 1e-3
+    assert p[0] > p[1] > p[2] > p[3] > beal_fe_reference() - 1e-4
 
 
 # ------------------------------------------------------------------------------------------------ 8 divergence
