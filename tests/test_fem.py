@@ -203,7 +203,11 @@ def test_uniform_free_free_beam_frequencies():
     7.853204624, 10.99560784, 14.13716549, 17.27875966.  Axial and torsion [Blevins; Rao]:
     ``omega_n = n pi/L sqrt(EA/m)`` and ``n pi/L sqrt(GJ/I_p)``.  EI_y != EI_z separates the planes (EI_z
     governs u_y, i.e. ``bend_y``).  120 linear elements are needed for 0.1 % on the 5th axial mode
-    (error ~ (5 pi/N)^2/24)."""
+    (error ~ (5 pi/N)^2/24).
+
+    Both tolerances sit on the elements' own (platform-independent) discretisation error, derived: the linear
+    consistent-mass bar's (n pi/N)^2/24 = 7.14e-4 for n = 5 (measured 7.14e-4; rtol 1e-3: 1.4x), the Hermite
+    beam's (beta h)^4/1440 = 2.98e-7 for the 5th bending mode (measured 2.98e-7; rtol 1e-6: 3.4x)."""
     L, m, ei_y, ei_z, ea, gj, ip = 12.0, 20.0, 3.0e6, 5.0e6, 4.0e8, 2.0e6, 1.5
     beam = uniform_beam(120, L, m, ei_y, ei_z, gj, ea, ip)
     mb = free_free_modes(beam, 5, damping={"bend_y": 0.01, "axial": 0.02})
@@ -258,24 +262,42 @@ def test_convergence_rates():
         ea_.append(mb.omegas[mb.family("axial")[2]] / (3 * math.pi / L * math.sqrt(ea / m)) - 1)
         et.append(mb.omegas[mb.family("torsion")[2]] / (3 * math.pi / L * math.sqrt(gj / ip)) - 1)
     assert min(eb) > 0 and min(ea_) > 0          # consistent mass: upper bounds
+    # fitted rates, +-10 % around the theory's 4 and 2 (measured 3.89, 2.01, 2.01: deterministic, the 3rd bending
+    # mode on 8 elements is not yet asymptotic); a wrong element order would give 2 or 0
     p_b, p_a, p_t = _observed_rate(ns, eb), _observed_rate(ns, ea_), _observed_rate(ns, et)
     assert 3.6 < p_b < 4.4, p_b
     assert 1.8 < p_a < 2.2, p_a
     assert 1.8 < p_t < 2.2, p_t
 
 
+def _free_free_slope_ratio(n: int, L: float) -> float:
+    """int phi'^2 ds / int phi^2 ds of the free-free Euler-Bernoulli mode n [1/m^2] (mode shape [Blevins,
+    Table 8-1]: cosh + cos - sigma (sinh + sin)), by the trapezoidal rule on 20001 points."""
+    bl = BETA_L[n - 1]
+    b = bl / L
+    sig = (math.cosh(bl) - math.cos(bl)) / (math.sinh(bl) - math.sin(bl))
+    x = b * np.linspace(0.0, L, 20001)
+    phi = np.cosh(x) + np.cos(x) - sig * (np.sinh(x) + np.sin(x))
+    dphi = b * (np.sinh(x) - np.sin(x) - sig * (np.cosh(x) + np.cos(x)))
+    return float(np.trapezoid(dphi**2) / np.trapezoid(phi**2))
+
+
 def test_rotary_inertia_lowers_frequencies_by_rayleigh_correction():
-    """Rotary inertia lowers the bending frequencies; for slender beams the relative drop of mode n is
-    ~ (1/2) (r/m) beta_n^2 (1 + ...) (Rayleigh correction; [Rao], Rayleigh beam).  Checked to 15 % on the
-    first mode and monotonic in the mode number."""
+    """Rotary inertia lowers the bending frequencies by the Rayleigh correction ([Rao], Rayleigh beam): the
+    Rayleigh quotient with the free-free mode shape gives omega_r^2 = omega^2 / (1 + (r/m) int phi'^2/int phi^2),
+    a drop of 1.2e-3, 2.7e-3, 4.6e-3 for the first three modes here. Checked to 1 % on each mode, and monotonic in
+    the mode number. The quotient is stationary, so its error is second order in the shape change, O(drop) <= 4.6e-3
+    relative to the drop (measured <= 1.5e-4, platform independent: FE and quadrature only).
+
+    (This replaces a band 0.8 .. 2.5 times (1/2) (r/m) beta_n^2, an interior-wavelength estimate whose
+    coefficient is 2.2 for the free-free first mode: the measured drop sat 1.14x below the band's top.)"""
     L, m, r = 10.0, 10.0, 0.05
     a = free_free_modes(uniform_beam(40, L, m), {"bend_z": 3})
     b = free_free_modes(uniform_beam(40, L, m, rot=r), {"bend_z": 3})
     drop = 1 - b.omegas / a.omegas
     assert np.all(np.diff(drop) > 0)
-    # Rayleigh: omega^2 ~ EI b^4 / (m + r b^2) in the interior; free-free first mode coefficient ~ 0.5..1
-    est = 0.5 * r / m * (BETA_L[:3] / L) ** 2
-    assert 0.8 * est[0] < drop[0] < 2.5 * est[0]
+    rayleigh = np.array([1 - (1 + r / m * _free_free_slope_ratio(n, L)) ** -0.5 for n in (1, 2, 3)])
+    np.testing.assert_allclose(drop, rayleigh, rtol=1e-2)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -290,6 +312,8 @@ def test_degenerate_pairs_rotated_into_planes(method):
     ys, zs = mb.family("bend_y"), mb.family("bend_z")
     assert len(ys) == len(zs) == 4
     for jy, jz in zip(ys, zs, strict=True):
+        # the members of a pair are split only by the eigensolver's rounding, ~ u lambda_max/lambda_j (measured
+        # <= 8.7e-11 here; see docs/testing.md for the second stack): 1e-9 is 11x that
         assert abs(mb.modes[jy].omega / mb.modes[jz].omega - 1) < 1e-9
         assert jy < jz                                      # x-y member first within the pair
         assert mb.modes[jy].energy_shares["bend_y"] > 0.999
@@ -381,6 +405,8 @@ def test_off_node_point_mass_is_consistent_with_refined_mesh():
             np.testing.assert_allclose(R.T @ M @ R, MR0, rtol=1e-12, atol=1e-9)
     wa = free_free_modes(coarse, {"bend_y": 3}).omegas
     wb = free_free_modes(fine, {"bend_y": 3}).omegas
+    # the two meshes' discretisation difference (deterministic; measured 2.0e-5): 2e-4 is 10x that; the same point
+    # mass lumped at either neighbouring node moves the three frequencies by 2 .. 6 %
     np.testing.assert_allclose(wa, wb, rtol=2e-4)
 
 
