@@ -81,6 +81,7 @@ def hp_sweep():
 def test_closed_form_values():
     """Hand check of the closed forms (guards the reference itself)."""
     vf, wf, vd = closed_form(**HP)
+    # the printed values are rounded to 6 decimals (<= 5e-7; measured 1.3e-7 and 2.9e-7): abs 1e-6 is 2x that
     assert vf == pytest.approx(1.842517, abs=1e-6)
     assert wf == pytest.approx(0.556787, abs=1e-6)
     assert vd == pytest.approx(2 * np.sqrt(2), rel=1e-15)
@@ -133,7 +134,7 @@ def test_root_finder_agrees_with_dense_grid(hp_sweep):
     for b in hp_sweep.boundaries():
         chk = dense_check(section(**HP), b, 0.0, 3.0, n=2000)
         assert chk.contains, (b, chk)
-        assert chk.within_spacing and abs(chk.estimate - b.speed) <= chk.spacing
+        assert chk.within_spacing and abs(chk.estimate - b.speed) <= chk.spacing     # same grid cell (derived)
         assert chk.upper - chk.lower == pytest.approx(chk.spacing)
         assert b.bracket[0] <= b.speed <= b.bracket[1]
 

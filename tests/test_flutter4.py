@@ -54,7 +54,12 @@ def beam_mode(k, L, s):
 
 
 def frequencies(M, K):
-    w2 = eig(K, M, right=False)
+    """Undamped frequencies of (M, K), solved as the diagonally scaled pencil D K D, D M D with D = diag(M)^-1/2
+    (the same roots): a slosh mass of 1e-6 kg beside generalized masses of 1e5 kg makes cond(M) = 1.2e11, and
+    the unscaled pencil's rounding error u cond(M) = 1.3e-5 (measured 1.7e-6 here, 3.7e-6 on a second BLAS);
+    scaled, cond = 1 and the error is 3e-13 on both."""
+    d = np.diag(1.0 / np.sqrt(np.diag(M)))
+    w2 = eig(d @ K @ d, d @ M @ d, right=False)
     assert np.allclose(w2.imag, 0, atol=1e-9 * np.abs(w2).max())
     return np.sort(np.sqrt(w2.real))
 
@@ -118,7 +123,9 @@ def test_zero_speed_frequencies_of_the_default_vehicle(default_vehicle, default_
                             thrust_disp=np.zeros((0, 2, p.n)), thrust_slope=np.zeros((0, 2, p.n)), slosh_mass=1e-6)
     M, C, K = flutter4_matrices(q, 0.0, slosh=True)
     expect = np.sort(np.concatenate([p.omega, [p.slosh_frequency] * 2]))
-    assert frequencies(M, K) == pytest.approx(expect, rel=1e-5)     # eig of M with entries 1e-6 .. 1e5
+    # measured 3.3e-12 (both stacks; the coupling of a 1e-6 kg slosh mass is ~1e-11): 300x. Was rel 1e-5 on the
+    # unscaled pencil, at its rounding bound u cond(M) = 1.3e-5 (measured 1.7e-6 and 3.7e-6: 2.7x on stack B)
+    assert frequencies(M, K) == pytest.approx(expect, rel=1e-9)
 
 
 def test_matrix_structure(synthetic):
@@ -212,7 +219,8 @@ def test_synthetic_flutter_root_finder_and_dense_grid_agree(synthetic, synthetic
             lam = np.linalg.eigvals(np.block([[np.zeros_like(M), np.eye(len(M))],
                                               [-np.linalg.solve(M, K), -np.linalg.solve(M, C)]]))
             assert (lam.real.max() > 0) == unstable
-    # numbers of the documented case (docs/flutter4.md sec. 6)
+    # numbers of the documented case (docs/flutter4.md sec. 6), printed to 1 m/s: measured 2231.9 and 2176.4, the
+    # rounding of the printed value (<= 0.5) plus 1.5 m/s for a different root-finder bracket
     assert synthetic_result[False]["flutter_speed_mps"] == pytest.approx(2232, abs=2)
     assert synthetic_result[True]["flutter_speed_mps"] == pytest.approx(2176, abs=2)
 
@@ -245,6 +253,9 @@ def test_slosh_effect_sign_follows_the_frequency_gap(synthetic, synthetic_result
     phi = p.tank_disp[0, 0]
     r = p.slosh_frequency**2 / (w**2 - p.slosh_frequency**2)
     predicted = w0 / math.sqrt(1 - p.slosh_mass * phi**2 * (1 + r) / p.generalized_mass[0])
+    # one-mode dynamic-mass estimate, neglecting the coupling through the other modes: measured 1.8e-3 off
+    # (deterministic: eigenvalues of 7 x 7 matrices), rel 5e-3 is 2.8x; the node check below measures 4.8e-4
+    # (the slosh coupling through the tank's slope at the node), rel 2e-3 is 4x
     assert w == pytest.approx(predicted, rel=0.005)
     assert w > 1.05 * w0
     assert f[True]["eta.bend_y.2"] == pytest.approx(f[False]["eta.bend_y.2"], rel=2e-3)   # node: unchanged
@@ -285,7 +296,7 @@ def test_torsion_couples_only_through_asymmetry():
     wt, ws = q.omega[-1], q.slosh_frequency
     e2 = q.tank_disp[0, -1] ** 2
     predicted = wt / math.sqrt(1 - q.slosh_mass * e2 * (1 + ws**2 / (wt**2 - ws**2)) / q.generalized_mass[-1])
-    assert w_slosh[-1] == pytest.approx(predicted, rel=0.01)
+    assert w_slosh[-1] == pytest.approx(predicted, rel=0.01)       # one-mode estimate: measured 1.9e-3, 5x
     assert w_slosh[-1] > 1.02 * wt
 
 
@@ -385,6 +396,9 @@ def test_elastic_block_matches_the_full_model(default_vehicle, default_params):
     # mode signs agree (same finite-element solver and normalisation rule); M is diagonal in both
     assert np.diag(M_f) == pytest.approx(np.diag(M), rel=1e-6)
     Ks = np.diag(p.generalized_mass * p.omega**2)
+    # measured 3.3e-4 (K) and 8.0e-4 (C) of the largest entry, here and in docs/flutter4.md; the C difference is
+    # the full model's gyroscopic bend_z-torsion terms from the reference pitch rate (+-50 N s), absent from the
+    # reduced model: 2e-3 is 6x and 2.5x. A strip load on the wrong mode (the packing bug) differs by O(1)
     assert np.abs((K_f - Ks) - (K - Ks)).max() < 2e-3 * np.abs(K - Ks).max()
     assert np.abs(C_f - C).max() < 2e-3 * np.abs(C).max()
 
