@@ -263,6 +263,7 @@ def test_rigid_aerodynamic_instability_root_closed_form(default_vehicle):
     relaxed to 5e-8 rad, so nothing couples the pitch plane to the axial and yaw motion): 1e-9.
     Nominal case (gravity, wind; alpha_ref = -4.7 deg): the (w, r, theta) cubic with the gravity term; the
     dropped couplings through alpha_ref and beta_ref are second order in the angles (alpha_ref^2 = 0.7 %): 1 %.
+    Measured 2.7e-11 (exact case: 1e-9 is 37x) and 2.0e-3 (nominal: 1e-2 is 5x, 1.5x over the alpha_ref^2 bound).
     """
     times = [0.0, T_MAXQ, 145.0]     # a modal/mass slice at the test time: no interpolation of the inertia
     for vehicle, gravity, rtol in ((no_wind_no_gravity(default_vehicle), False, 1e-9), (default_vehicle, True, 1e-2)):
@@ -425,6 +426,9 @@ def test_closed_loop_doublet_linear_matches_nonlinear(default_rigid, hold, t_fli
                      f"{err / np.max(np.abs(linear[k])):.2%} of the window's own peak")
     print(f"\nt = {t_flight:g} s, peak pitch-rate response {peak1:.3e} rad/s\n" + "\n".join(lines))
     k1 = T <= 1.0 + 1e-9
+    # measured 0.17 %, 0.32 %, 0.55 % at 20, 63.5, 100 s (0.2 .. 0.6 % on the reference machine): the frozen-time
+    # approximation, linear in the amplitude and independent of the integrator tolerance, and reproduced to 0.014 %
+    # by the time-varying linearisation (next test): 1 % is 1.8x at 100 s, on a deterministic quantity
     assert np.max(np.abs(response[k1] - linear[k1])) <= 0.01 * peak1
 
 
@@ -469,7 +473,7 @@ def test_doublet_frozen_time_error_is_explained_by_time_variation(default_rigid,
     ltv = np.array(ltv)
     err = np.max(np.abs(response - ltv)) / np.max(np.abs(ltv))
     print(f"\nt = {t_flight:g} s: LTV linearisation along the nonlinear run, error {err:.3%} of the peak")
-    assert err <= 1e-3
+    assert err <= 1e-3          # measured 1.4e-4 (RK4 on h = 0.01 s of the sampled A(t), B(t)): 7x
 
 
 # =============================================================== 4. stability boundaries
