@@ -164,6 +164,7 @@ def test_filters_and_blending():
     N = notch(f, depth=20.0, width=0.3)
     w0 = 2 * np.pi * f
     assert abs(N(1j * w0)) == pytest.approx(0.1, rel=1e-9)
+    # derived: |N(jw)| - 1 = 2 (zeta_z^2 - zeta_p^2) (w0/w)^2 = -2.81e-7 at w = 1e4 rad/s (measured -2.81e-7): 3.6x
     assert abs(N(0.0)) == pytest.approx(1.0) and abs(N(1j * 1e4)) == pytest.approx(1.0, rel=1e-6)
     LP = lowpass(f, 0.5)
     assert abs(LP(0.0)) == pytest.approx(1.0) and abs(LP(1j * w0)) == pytest.approx(1.0, rel=1e-9)  # 1/(2 zeta)

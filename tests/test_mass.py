@@ -16,6 +16,14 @@ Closed forms and their sources:
 
 Every reference value below is computed in this file from the vehicle data; nothing is taken from
 ``rocketflex.vehicle.mass.combine``.
+
+Tolerances: rel 1e-12 (and atol 1e-12 m, 1e-9 max|J|) compare two summations of the same 34 parts (default
+vehicle) in a different order: the rounding error of an n-term sum of one sign is at most (n - 1) u sum|x_i|
+(u = 1.1e-16; Higham, *Accuracy and Stability of Numerical Algorithms*, 2002, sec. 4.2), 3.7e-15 for n = 34, so
+1e-12 is 270x that bound (measured <= 8.5e-16); the inertia about the CG is a difference of origin moments 9x
+larger (Steiner: M s_cg^2 = 4.2e8 against max|J| = 4.7e7 kg m^2), bound 3.3e-14 of max|J| against atol 1e-9.
+rel 1e-9 .. 1e-10 on the drained mass compare with quadrature (epsabs 1e-6 kg on ~1e5 kg) and are 1e5x above
+their measured 1e-15.
 """
 
 from __future__ import annotations

@@ -4,6 +4,11 @@ References: [Allemang] R. J. Allemang, "The modal assurance criterion - twenty y
 Sound and Vibration 37(8), 2003 (MAC definition ``|a^T b|^2 / ((a^T a)(b^T b))``, optionally
 mass-weighted).  The Hermite interpolation and its sign convention are those of
 ``rocketflex.structure.modal`` (cubic Hermite polynomials, ``th_z = -du_y/ds``, ``th_y = du_z/ds``).
+
+Tolerances: atol 1e-14 / 1e-15 on the Hermite interpolation of O(1) nodal values (rigid rotations of 0.02 .. 0.03
+rad: values <= 0.1) bound the rounding of four shape-function products, <= 8 u |value| = 9e-17 (measured <= 1.4e-17);
+MAC thresholds (0.9 for the same mode, < 0.5 for a lost correspondence) are Allemang's consistency criterion, not
+tolerances (measured 0.955 .. 0.978 and 0.30).
 """
 
 from __future__ import annotations
