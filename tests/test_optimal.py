@@ -61,7 +61,9 @@ def test_bounds_hold_at_every_node_and_collocation_point(coupled):
     x = sol.point_states
     lim = np.radians(8.0)                                   # the actuator's angle limit (rigid-with-engine)
     rate = np.radians(50.0)
-    tol = 1e-7                                              # IPOPT's bound push is 1e-8 relative
+    # IPOPT may end outside a bound by its bound_relax_factor (1e-8 relative) plus constr_viol_tol (1e-8 on the
+    # scaled slosh constraint): <= 2e-8 relative, so 1e-7 is 5x that (measured: inside, 1.8e-6 below the bound)
+    tol = 1e-7
     assert np.max(np.abs(sol.command)) <= lim * (1 + tol)
     assert np.max(np.abs(x[:, names.index("delta.engine.pitch")])) <= lim * (1 + tol)
     assert np.max(np.abs(x[:, names.index("delta_dot.engine.pitch")])) <= rate * (1 + tol)
@@ -69,7 +71,7 @@ def test_bounds_hold_at_every_node_and_collocation_point(coupled):
     print(f"\npeak slosh {np.max(np.abs(slosh)) * 1000:.3f} mm (bound 2.5 mm)")
     assert np.max(np.abs(slosh)) <= 0.0025 * (1 + tol)
     assert sol.bound_violation <= tol
-    # the slosh bound is active: without it the optimum sloshes more
+    # the slosh bound is active: without it the optimum sloshes more (measured 1.8e-6 below the bound: 55x)
     assert np.max(np.abs(slosh)) > 0.0025 * (1 - 1e-4)
 
 
@@ -81,7 +83,8 @@ def test_replay_through_simulate_matches_the_optimiser(coupled):
     the least resolved dynamics are the actuator's (zeta wn h = 5.5) transients at each slope change of the
     piecewise-linear command and the bending mode (omega h = 1.2) (measured: 0.35 % of the gimbal-rate
     excursion, 0.2 % for the bending and slosh rates, below 0.1 % for the coordinates; at h = 0.19 s the bending
-    rate's error grows to 1.2 %).
+    rate's error grows to 1.2 %). Measured again on a second stack: 0.35 % (gimbal rate), 0.17 % / 0.18 %
+    (bending / slosh rates), 0.09 % (gimbal angle): 2.8x below the tolerances at worst.
     """
     model, sol = coupled
     rep = sol.replay(model)
@@ -146,6 +149,9 @@ def test_rigid_minimum_energy_matches_double_integrator_closed_form():
               f"interior command within {np.max(dev):.2%} of its peak")                 # lag's boundary layers
         if hz == 40.0:
             assert np.max(dev) < 0.03
+    # first order in the lag (deterministic to IPOPT's tol 1e-6): 2.85 % at 10 Hz predicts 0.71 % at 40 Hz
+    # (measured 0.80 %, the command's deviation 1.03 %); 1.2 % and 3 % are 1.5x and 2.9x the measured values, and
+    # the ratio 3.6 (asked > 2; 4 for an exactly linear dependence) is the trend itself
     assert 0 < errors[40.0] < 0.012
     assert errors[40.0] < errors[10.0] / 2          # first order in the lag: 4x faster actuator, ~3-4x closer
 

@@ -83,6 +83,8 @@ def test_samples_depend_only_on_seed_and_index():
     many = draw_samples(Dispersion(stiffness_scale=normal(1.0, 0.1), cg_shift_m=uniform(-0.2, 0.3)), 4000, 1)
     s = np.array([m["stiffness_scale"] for m in many])
     c = np.array([m["cg_shift_m"] for m in many])
+    # 4 standard errors of the mean (sigma/sqrt(n) = 1.6e-3) and 4.5 of the standard deviation (sigma/sqrt(2n) =
+    # 1.1e-3): a failure is a wrong distribution, not chance (measured 3.5e-4 and 1.7e-4, fixed seed)
     assert abs(s.mean() - 1.0) < 4 * 0.1 / np.sqrt(4000) and abs(s.std() - 0.1) < 0.005
     assert -0.2 <= c.min() and c.max() <= 0.3 and abs(c.mean() - 0.05) < 4 * 0.5 / np.sqrt(12 * 4000)
     assert all(m["aero_cn_scale"] == 1.0 for m in draw_samples(Dispersion.none(), 3, 0))
@@ -208,7 +210,10 @@ def test_aero_scale_equals_a_model_with_scaled_strips(vehicle):
     ref = linearize(mc, operating_point(mc, 5.0), outputs=("alpha", "beta", "att_err.", "omega_b."))
     assert np.max(np.abs(ref.op.u)) > 1e-6                   # the aero moment needs a trim: it is exercised
     nominal = dispersed_linear_model(setup, NOMINAL)[0]
-    assert np.max(np.abs(nominal.A - ref.A)) > 1e-6 * np.max(np.abs(ref.A))     # and the scale changes A
+    # and the scale changes A by far more than the comparison below tolerates (1e-9 max|A|): measured 1.14e-6
+    # max|A| (the aero terms are small beside the elastic omega^2), asked 100x the tolerance. (Was > 1e-6 max|A|,
+    # 1.14x from the measured value: a guard on the size of the aero terms rather than on discriminability.)
+    assert np.max(np.abs(nominal.A - ref.A)) > 100 * 1e-9 * np.max(np.abs(ref.A))
     np.testing.assert_allclose(lm.op.x, ref.op.x, rtol=1e-9, atol=1e-12)
     for got, want in ((lm.A, ref.A), (lm.B, ref.B), (lm.C, ref.C)):
         np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * np.max(np.abs(want)))

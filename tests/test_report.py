@@ -40,7 +40,7 @@ def test_report_sections_figures_and_numbers(report):
     numbers = json.loads((report / "report.json").read_text(), parse_constant=no_nan)["numbers"]
     assert numbers["vehicle"]["lift_off_mass_kg"] == pytest.approx(418_380, rel=1e-3)
     assert numbers["vehicle"]["time_of_max_q_s"] == pytest.approx(63.5, abs=0.5)
-    assert numbers["modes"]["lift-off"]["bend_y.1"] == pytest.approx(2.28, abs=0.01)
+    assert numbers["modes"]["lift-off"]["bend_y.1"] == pytest.approx(2.28, abs=0.01)     # 2 decimals: 2x rounding
     # the open-loop vehicle is statically unstable at max q: a real rigid pitch/yaw root in the right half plane
     unstable = numbers["eigenvalues"]["max q"]["unstable"]
     assert any(u["label"].startswith("rigid.") and u["eigenvalue_re"] > 0.1 and u["eigenvalue_im"] == 0

@@ -49,7 +49,8 @@ def _impulsive_series(h_over_r, terms=400_000):
 
 
 def test_bessel_roots_tabulated():
-    """Abramowitz & Stegun Table 9.5, zeros j'_{1,s} of J1'."""
+    """Abramowitz & Stegun Table 9.5, zeros j'_{1,s} of J1' (printed to 6 decimals: <= 5e-7, measured 3.7e-7;
+    atol 1e-6 is 2x the rounding). rtol 1e-13 against brentq (xtol 1e-15) on roots <= 125: 8e-16 relative."""
     np.testing.assert_allclose(bessel_roots(5), [1.841184, 5.331443, 8.536316, 11.706005, 14.863589],
                                atol=1e-6)
     roots = bessel_roots(3000)
@@ -84,7 +85,11 @@ def test_published_rounded_forms():
     """NASA SP-8009 (1968) / Dodge (2000) first-mode forms with rounded constants, d = 2R:
     m1/m = (d / 4.4 h) tanh(3.68 h/d) and omega1^2 = (3.68 a / d) tanh(3.68 h/d). At h/R = 2 they
     give m1/m = 0.2270 and omega1^2 R / a = 1.838; agreement to the rounding (1e-3) is expected.
-    Deep-tank limit: L1 -> R / 1.841 = 0.5431 R."""
+    Deep-tank limit: L1 -> R / 1.841 = 0.5431 R.
+
+    Derived tolerances: 0.2270 is printed to 4 decimals (abs 5e-5 is its rounding; measured 3.3e-5); 3.68 rounds
+    2 j'_11 = 3.68237, so omega1^2 is off by 6.4e-4 (measured 6.5e-4, rel 1e-3: 1.5x); 0.5431 to 4 decimals (abs 1e-4:
+    2x; measured 2.9e-5)."""
     R, a = 1.0, 9.80665
     d, h = 2 * R, 2 * R
     model = cylinder_slosh(R, h, 1000.0, a)
@@ -156,6 +161,7 @@ def test_shallow_limit_all_liquid_sloshes():
     deficit = 1 - model.slosh_masses.sum() / model.liquid_mass
     assert deficit == pytest.approx(14 * special.zeta(3) / np.pi**3 * 0.02 + 6e-4, abs=5e-4)
     thinner = cylinder_slosh(1.0, 0.005, 1000.0, 9.81, n_modes=200)
+    # the same two terms give 2.87e-3 here (measured 2.88e-3) against deficit/3 = 3.85e-3: the deficit falls with h/R
     assert 1 - thinner.slosh_masses.sum() / thinner.liquid_mass < deficit / 3
 
 
@@ -165,7 +171,8 @@ def test_exact_moment_identity(h_over_r):
     computed from the independent cosine/modified-Bessel expansion (see _impulsive_series):
     m0 = m_imp, m0 h0 = (m h0)_imp (translation moment about the bottom), I0 + m0 h0^2 = I_imp
     (pitch about the bottom). The modes beyond N are frozen at h_n; their share is
-    ~ (R/h)/(pi^3 N^2) = 1e-8 of m at N = 3000."""
+    ~ (R/h)/(pi^3 N^2) = 1e-8 of m at N = 3000 (3.6e-8 at h/R = 0.3: abs 1e-7 is 2.8x that derived bound; measured
+    <= 1.4e-8)."""
     model = cylinder_slosh(1.0, h_over_r, 1.0, 9.81, n_modes=3000)
     m = model.liquid_mass
     m_imp, moment_imp, inertia_imp = _impulsive_series(h_over_r)
