@@ -78,10 +78,17 @@ def test_gust_and_shear_are_c1():
     expr = w.casadi(z)
     f = ca.Function("f", [z], [expr, ca.jacobian(expr, z)])
     kinks = [5000.0, 5400.0, 10000.0, 10100.0, 10900.0, 11000.0, *ALT]
+    # A C1 profile changes by 2 delta |u'| in value and 2 delta |u''| in slope across a kink. With delta = 1e-7 the
+    # value change was 9.4e-10 (|u'| = 4.7e-3 1/s) against atol 1e-9: the step, not a jump, filled the tolerance.
+    # delta = 1e-9 (still 550 ulp of z at 11 km) bounds it by 2e-9 x 0.014 1/s (steepest: the shear) = 2.8e-11,
+    # 36x below atol 1e-9 (measured 9.4e-12), and the slope change by 2e-9 x 8.6e-4 1/(m s) (the gust's curvature)
+    # = 1.7e-12, 6000x below atol 1e-8 (measured 6.1e-13): what remains is a jump of the value or of the slope.
+    # rtol = 0: the default rtol 1e-7 would allow 4e-6 m/s on the 40 m/s components.
+    delta = 1e-9
     for zk in kinks:
-        left, right = f(zk - 1e-7), f(zk + 1e-7)
-        np.testing.assert_allclose(np.asarray(left[0]), np.asarray(right[0]), atol=1e-9)
-        np.testing.assert_allclose(np.asarray(left[1]), np.asarray(right[1]), atol=1e-8)
+        left, right = f(zk - delta), f(zk + delta)
+        np.testing.assert_allclose(np.asarray(left[0]), np.asarray(right[0]), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(np.asarray(left[1]), np.asarray(right[1]), rtol=0, atol=1e-8)
 
 
 def test_linear_shear_layer():
@@ -90,6 +97,8 @@ def test_linear_shear_layer():
     assert w.velocity(zs - 1.0)[1] == pytest.approx(5.0, abs=1e-12)
     assert w.velocity(zs)[1] == pytest.approx(5.0, abs=1e-12)
     assert w.velocity(zs + dz)[1] == pytest.approx(15.0, abs=1e-12)
+    # above the layer the ramp is Q(zeta) - Q(zeta - b) - ... = b (1 - b) from terms of size zeta^2/2: a rounding
+    # error ~ 4 u (zeta^2/2)/(b (1 - b)) dv = 6e-13 at zeta = 5 (measured 2.2e-13), derived bound 1.6x below abs 1e-12
     assert w.velocity(zs + 5 * dz)[1] == pytest.approx(15.0, abs=1e-12)
     assert w.velocity(zs + 0.5 * dz)[1] == pytest.approx(10.0, abs=1e-12)  # symmetric ramp
     # exactly linear in the middle of the layer (outside the 10 % corner blends)
