@@ -1,4 +1,10 @@
-"""Every study runs in quick mode, writes its PNGs and summary.json, and finds what its README says."""
+"""Every study runs in quick mode, writes its PNGs and summary.json, and finds what its README says.
+
+The numeric thresholds are physics bands on study results (flights at simulate's tolerances, linear models,
+root finders). Those within 10x of their measured values (docs/testing.md): the variants' alpha spread 0.95 %
+(< 3 %: 3.2x), reduced-vs-full frequencies 1.87 % (< 3 %: 1.6x; a model-form difference: flutter4 frees one
+tank's slosh, the full model all ten, so the sign is asserted too), their decay rates 1.8 % (rel 5 %: 2.8x).
+"""
 
 import json
 

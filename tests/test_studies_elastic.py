@@ -1,5 +1,10 @@
 """The aeroelasticity and coupling studies in quick mode (both flights shared through ``nominal_flight``'s memo),
-and the mode-shape plot they use."""
+and the mode-shape plot they use.
+
+Thresholds within 10x of their measured values (docs/testing.md): the slosh effect on the first bending
+coordinate 0.85 % (< 3 %: 3.5x), the elastic-to-aero ratios 3.7e-2 (< 0.1) and 0.30 (< 0.6), both 2x: physics
+bands on study results, not tolerances on a computed identity.
+"""
 
 import importlib.util
 import json

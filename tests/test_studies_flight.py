@@ -1,6 +1,13 @@
 """Studies rigid_vs_coupled and sloshing in quick mode: they run, write their PNGs and summary.json, and find what
 their READMEs say. Both use the memoised quick flights of :func:`rocketflex.studies.nominal_flight` (rigid and
-rigid-elastic-slosh), shared here through one module-scoped vehicle."""
+rigid-elastic-slosh), shared here through one module-scoped vehicle.
+
+Thresholds within 10x of their measured values (docs/testing.md): the spectral peak of a synthetic sinusoid
+5.0e-4 (rel 5e-3: 10x; the zero-padded Hann peak of a 6 s window); coupled vs rigid alpha 0.8 % and lateral
+force 1.4 % (3 % and 5 %: 3.7x, 3.6x); slosh y/z ratio vs the aero y/z ratio 4.1 % (rel 15 %: 3.6x); the slosh
+response frequency 0.20 % (core LOX, < 1 %: 5x) and 2.16 % (core fuel, < 3 %: 1.4x, explained: its linearised
+closed-loop mode is 2.4 % above the analog, the quick window resolves +-0.5 %).
+"""
 
 import importlib.util
 import json

@@ -108,6 +108,8 @@ def test_vertical_rise_then_kick_then_gravity_turn(vehicle, traj):
     dtheta = np.gradient(traj.pitch, t)
     relax = (traj.flight_path - traj.pitch) / RELAX_TIME
     inner = after & (t > tk + 1) & (t < t[-1] - 1)
+    # derived: np.gradient on the 0.5 s output grid is off by dt^2/6 |theta'''| <= 6.3e-5 rad/s (|theta'''| <= 1.5e-3;
+    # measured 6.1e-5): 2e-4 is 3.2x that bound, while the relaxation rate itself reaches 1e-2 rad/s
     np.testing.assert_allclose(dtheta[inner], relax[inner], rtol=0, atol=2e-4)
     assert np.all(np.diff(traj.flight_path[after]) > 0)
     alpha = np.degrees(traj.pitch - traj.flight_path)
