@@ -3,6 +3,11 @@
 The JSON layouts are contracts with scripts outside the test suite (``docs/cli.md``): the key sets are
 checked exactly, and the values are cross-checked against the library (``MassModel``, ``modes_at``,
 ``tank_states`` and ``nominal_trajectory``), so a command that prints well-formed but wrong numbers fails.
+
+Tolerances: rel 1e-12 compares a printed value with the library's: JSON floats round-trip exactly (``repr``), and
+the two sides run the same arithmetic (measured difference 0); the allowance covers a reordered sum of the 34
+mass parts or 10 tanks, <= 33 u = 3.7e-15 (Higham's bound), 270x. rel 1e-9 on derived quantities (omega^2 = a/L,
+analog mass balance, frequencies through modes_at) sits 1e6x above the measured <= 4e-16.
 """
 
 from __future__ import annotations

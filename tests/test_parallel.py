@@ -69,6 +69,7 @@ def serial_table(vehicle):
 
 
 def _same(a, b):
+    # the same arithmetic in another process: measured bit-identical (0); 1e-12 allows only round-off reordering
     assert list(a.columns) == list(b.columns)
     num = [c for c in a.columns if c != "error"]
     np.testing.assert_allclose(a[num].to_numpy(float), b[num].to_numpy(float), rtol=1e-12, atol=1e-12)

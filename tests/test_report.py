@@ -49,6 +49,7 @@ def test_report_sections_figures_and_numbers(report):
     assert set(rows) == {"rigid", "rigid-elastic", "rigid-slosh", "rigid-elastic-slosh"}
     # the flights were put into the shared cache: the study flights of the same vehicle data are the same objects
     _, res = nominal_flight(load_vehicle("default"), "rigid", True)
+    # the same cached flight object: measured identical (0); rel 1e-12 is a round-off allowance only
     assert res.summary()["max_abs_alpha_deg"] == pytest.approx(rows["rigid"]["max_alpha_deg"], rel=1e-12)
     assert json.loads((report / "report.json").read_text())["sections_not_computed"] == {}
     margins = numbers["margins"]
