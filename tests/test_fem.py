@@ -313,7 +313,7 @@ def test_degenerate_pairs_rotated_into_planes(method):
     assert len(ys) == len(zs) == 4
     for jy, jz in zip(ys, zs, strict=True):
         # the members of a pair are split only by the eigensolver's rounding, ~ u lambda_max/lambda_j (measured
-        # <= 8.7e-11 here; see docs/testing.md for the second stack): 1e-9 is 11x that
+        # <= 8.7e-11 here, 1.8e-14 with generic BLAS kernels; docs/testing.md): 1e-9 is 11x the worst
         assert abs(mb.modes[jy].omega / mb.modes[jz].omega - 1) < 1e-9
         assert jy < jz                                      # x-y member first within the pair
         assert mb.modes[jy].energy_shares["bend_y"] > 0.999
@@ -543,6 +543,10 @@ def test_booster_mechanism_detection(method):
     K, M, info = assemble(beam)
     X = full_vectors(mb)
     lam = mb.omegas**2
+    # relative eigen-residual, measured on two stacks: dense 2.3e-10 / 3.4e-10 (the backward-error level
+    # u (|K| + lam |M|) |x| / |K x| = 4.7e-12, times ~100), Lanczos 4.9e-7 / 1.5e-6 (its convergence test is on the
+    # preconditioned residual, tol 1e-8, and the elastic vectors are then made M-orthogonal to the Ritz mechanism
+    # vector): 1e-5 is 6.7x the worst; a wrong eigenpair has a residual of O(1)
     assert (np.linalg.norm(K @ X - (M @ X) * lam, axis=0) / np.linalg.norm(K @ X, axis=0)).max() < 1e-5
     b3 = dataclasses.replace(b, attachments=b.attachments + (AttachmentFE(5.0, (0.0, 0.0, 1e6), 0.8),))
     _, _, info3 = assemble(dataclasses.replace(beam, boosters=(b3,)))
