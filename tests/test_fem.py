@@ -13,6 +13,10 @@ Closed forms are cited in each test's docstring.  References:
   ``h^4`` for cubic Hermite beams (k=3, m=2), ``h^2`` for linear bars (k=1, m=1).
 * [Przemieniecki] J. S. Przemieniecki, *Theory of Matrix Structural Analysis*, McGraw-Hill 1968,
   Ch. 11: consistent mass and rotary-inertia matrices of the Hermite beam element.
+
+Tolerances: rtol 1e-12 on mass matrices, generalized masses and spring energies compares sums of <= 100 products
+(6-point Gauss is exact for the degree-6 integrands): <= 100 u = 1.1e-14 (measured <= 1.1e-15); the frequency
+tolerances are the elements' own discretisation errors, derived at the assertions (docs/testing.md).
 """
 
 from __future__ import annotations

@@ -19,6 +19,10 @@ u = V^2/mu. Flutter: the two real Lambda merge and turn complex, i.e. the discri
 quadratic in u, vanishes (smallest positive root); the flutter frequency is sqrt(-B/(2A)). Divergence:
 C = 0 (det K = 0), V_D = sqrt(r^2 mu / (1 + 2a)). These closed forms are computed below, independently of
 the solver: V_F = 1.842517, w_F/w_theta = 0.556787, V_D = 2 sqrt(2) = 2.828427.
+
+Tolerances: rel 1e-15 on V_D is one square root of an exactly representable quotient (<= 1 u; measured 0);
+rtol 1e-12 CasADi-vs-NumPy eigenvalues of 2 x 2 pencils; rel 1e-6 on the root finder is 1e6x its measured
+9e-13 (asserted separately to 1e-9: 1000x).
 """
 
 from concurrent.futures import ThreadPoolExecutor

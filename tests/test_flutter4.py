@@ -12,6 +12,10 @@ Independent references used here:
   3(3), 1965, 486-494; quoted from the follower-force literature, e.g. Park & Mote, J. Sound Vib. 98, 1985 -
   the value was not re-read in the original through the search tool);
 * the full coupled model of the repo (rocketflex.eom.model), linearised with CasADi AD at the same condition.
+
+Tolerances: rel 1e-12 compares closed forms of <= 10 operations, or roots of a pencil made diagonal or scaled to
+cond 1 (see ``frequencies``): <= 10 u (measured 4.3e-16, 1.3e-15 with generic BLAS kernels); the one-mode
+estimates and the full-model comparison are reasoned at their assertions (docs/testing.md).
 """
 
 from __future__ import annotations

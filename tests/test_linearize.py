@@ -9,6 +9,11 @@ the vehicle data (``MassModel``, ``aero_strips``, ``tank_states``, ``modes_at``)
 same manoeuvre, and dense parameter grids without root finding or mode tracking.
 
 Library bugs found while writing these tests were fixed; their tests now pass as regression tests.
+
+Tolerances: rel 1e-12 checks (closed-form bookkeeping, JSON values against their eigenvalues) are a handful of
+rounded operations, <= 10 u = 1.1e-15 (measured <= 1.7e-16); the Jacobian checks (1e-6 against central
+differences, measured <= 1.1e-8) and the closed forms (1e-9 .. 1e-6) are >= 30x above their measured values;
+the three within 10x are reasoned at their assertions and in docs/testing.md.
 """
 
 from __future__ import annotations

@@ -3,6 +3,10 @@
 Notation: R radius, h fill height, xi_n roots of J1', q_n = xi_n h / R, m liquid mass. The reference
 values below are recomputed here from the formulas (roots found by brentq on scipy's jvp, not by the
 module), so an error in the module's algebra or in its root finder makes these tests fail.
+
+Tolerances: rel 1e-12 .. 1e-15 on the closed forms are a few rounded operations per value (tanh, a quotient)
+with at most 10x cancellation (h - 2R/xi tanh(q/2) in a shallow tank): <= 50 u = 5.5e-15 (measured <= 4.4e-15);
+the published-form and series checks are reasoned at their assertions (docs/testing.md).
 """
 
 import numpy as np

@@ -16,6 +16,11 @@ Closed forms and their sources:
 
 Masses are recomputed here from the vehicle data (lift-off mass = sum of every item and initial load;
 engines drain ``mdot`` while ``ignition <= t < cutoff``), not taken from ``MassModel``.
+
+Tolerances: rel 1e-12 on mass, thrust and axial acceleration compare sums over <= 8 engines and tanks computed
+in another order: <= 7 u = 7.8e-16 plus a quotient (measured <= 8.1e-16); the rocket equation (rtol 1e-6) and
+the finite-difference rates (atol 2e-4, 2e-3) rest on the integrator's and the 0.5 s grid's errors (see the
+comments at the assertions and docs/testing.md).
 """
 
 from __future__ import annotations
