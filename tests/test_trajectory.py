@@ -16,6 +16,11 @@ Closed forms and their sources:
 
 Masses are recomputed here from the vehicle data (lift-off mass = sum of every item and initial load;
 engines drain ``mdot`` while ``ignition <= t < cutoff``), not taken from ``MassModel``.
+
+Tolerances: rel 1e-12 on mass, thrust and axial acceleration compare sums over <= 8 engines and tanks computed
+in another order: <= 7 u = 7.8e-16 plus a quotient (measured <= 8.1e-16); the rocket equation (rtol 1e-6) and
+the finite-difference rates (atol 2e-4, 2e-3) rest on the integrator's and the 0.5 s grid's errors (see the
+comments at the assertions and docs/testing.md).
 """
 
 from __future__ import annotations
@@ -108,6 +113,8 @@ def test_vertical_rise_then_kick_then_gravity_turn(vehicle, traj):
     dtheta = np.gradient(traj.pitch, t)
     relax = (traj.flight_path - traj.pitch) / RELAX_TIME
     inner = after & (t > tk + 1) & (t < t[-1] - 1)
+    # derived: np.gradient on the 0.5 s output grid is off by dt^2/6 |theta'''| <= 6.3e-5 rad/s (|theta'''| <= 1.5e-3;
+    # measured 6.1e-5): 2e-4 is 3.2x that bound, while the relaxation rate itself reaches 1e-2 rad/s
     np.testing.assert_allclose(dtheta[inner], relax[inner], rtol=0, atol=2e-4)
     assert np.all(np.diff(traj.flight_path[after]) > 0)
     alpha = np.degrees(traj.pitch - traj.flight_path)
