@@ -25,8 +25,8 @@ import numpy as np
 import scipy
 import scipy.linalg as sla
 
+from rocketflex.structure.assembly import assemble
 from rocketflex.structure.build import beam_model, modal_slices, modes_at
-from rocketflex.structure.fem import assemble
 from rocketflex.vehicle.io import load_vehicle
 from rocketflex.vehicle.mass import MassModel
 

@@ -552,7 +552,7 @@ def test_keep_computed_and_cover_frequency():
 
 
 def test_limit_blas_threads_restores_setting():
-    from rocketflex.structure.modal import _openblas_controls, limit_blas_threads
+    from rocketflex.structure.freefree import _openblas_controls, limit_blas_threads
 
     ctl = _openblas_controls()
     before = [get() for get, _ in ctl]

@@ -16,17 +16,11 @@ import scipy.optimize as so
 
 from rocketflex.cli import main
 from rocketflex.errors import AnalysisError, VehicleError
+from rocketflex.structure.assembly import assemble
 from rocketflex.structure.build import beam_model, core_nodes, merge_tolerance, modes_at, reference_station
-from rocketflex.structure.fem import (
-    MERGE_FRACTION,
-    AttachmentFE,
-    BeamFE,
-    PointMassFE,
-    RigidBodyFE,
-    assemble,
-    free_free_modes,
-    refine_nodes,
-)
+from rocketflex.structure.freefree import free_free_modes
+from rocketflex.structure.mesh import MERGE_FRACTION, refine_nodes
+from rocketflex.structure.model import AttachmentFE, BeamFE, PointMassFE, RigidBodyFE
 from rocketflex.vehicle.io import BUILTIN, load_vehicle, save_vehicle
 from rocketflex.vehicle.mass import MassModel
 from rocketflex.vehicle.schema import PointMass, Tank

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rocketflex.structure.modal import ModalBasis, Mode
+from rocketflex.structure.basis import ModalBasis, Mode
 from rocketflex.vehicle.io import load_vehicle
 
 REPO = Path(__file__).resolve().parent.parent

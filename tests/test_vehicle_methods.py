@@ -23,7 +23,7 @@ import pytest
 
 from rocketflex.casadi_tools import time_interpolant
 from rocketflex.interp import interp_rows
-from rocketflex.structure import fem
+from rocketflex.structure import freefree
 from rocketflex.structure.build import (
     beam_model,
     clear_modal_cache,
@@ -155,12 +155,12 @@ COUNTS = {"bend_y": 2, "bend_z": 1}
 def test_modes_at_solves_once_and_shares_a_read_only_basis():
     v = load_vehicle("beam-with-tank")
     clear_modal_cache()
-    n0 = fem.solve_count()
+    n0 = freefree.solve_count()
     a = modes_at(v, 4.0, COUNTS, slosh=False, axial_accel=3.0)
-    assert fem.solve_count() == n0 + 1
+    assert freefree.solve_count() == n0 + 1
     b = modes_at(load_vehicle("beam-with-tank"), 4.0, dict(COUNTS), slosh=False,
                  mass_model=MassModel(v), axial_accel=3.0)           # an equal vehicle and its own mass model
-    assert b is a and fem.solve_count() == n0 + 1
+    assert b is a and freefree.solve_count() == n0 + 1
     assert modal_cache_info()["modes_at"] == {"hits": 1, "misses": 1, "entries": 1}
     assert not a.shapes.flags.writeable and not a.nodes.flags.writeable
     # any other input is another basis: slosh flag, time, counts, acceleration, a changed vehicle
@@ -171,7 +171,7 @@ def test_modes_at_solves_once_and_shares_a_read_only_basis():
     heavier = dc.replace(v, tanks=(dc.replace(v.tanks[0], fill=0.9),))
     c = modes_at(heavier, 4.0, COUNTS, slosh=False, axial_accel=3.0)
     assert c.omegas[0] < a.omegas[0]
-    assert fem.solve_count() == n0 + 6
+    assert freefree.solve_count() == n0 + 6
     # a recomputation from scratch gives the identical numbers
     clear_modal_cache()
     fresh = modes_at(v, 4.0, COUNTS, slosh=False, axial_accel=3.0)
@@ -182,22 +182,22 @@ def test_tracked_slices_are_shared_for_the_same_acceleration_values():
     v = load_vehicle("beam-with-tank")
     clear_modal_cache()
     times = [0.0, 5.0, 10.0]
-    n0 = fem.solve_count()
+    n0 = freefree.solve_count()
     s1, b1, t1 = tracked_slices(v, times, COUNTS, True, None, lambda t: 2.0 + 0.1 * t)
-    solves = fem.solve_count() - n0
+    solves = freefree.solve_count() - n0
     assert solves >= len(times)
     s2, b2, t2 = tracked_slices(v, times, COUNTS, True, MassModel(v), lambda t: 2.0 + t / 10.0)
-    assert fem.solve_count() - n0 == solves                     # same values at every probed time: shared
+    assert freefree.solve_count() - n0 == solves                     # same values at every probed time: shared
     assert s2 is s1 and all(x is y for x, y in zip(b1 + t1, b2 + t2, strict=True)) and b2 is not b1
     # another acceleration history is another result (the slosh model follows it)
     s3, _, t3 = tracked_slices(v, times, COUNTS, True, None, lambda t: 4.0)
-    assert s3 is not s1 and fem.solve_count() - n0 == 2 * solves
+    assert s3 is not s1 and freefree.solve_count() - n0 == 2 * solves
     assert [tk[0].axial_accel for tk in t3] == [4.0] * len(s3.times)
     # a mass model of another kind is computed and not kept
     class Heavier(MassModel):
         pass
     tracked_slices(v, times, COUNTS, True, Heavier(v), lambda t: 2.0 + 0.1 * t)
-    assert fem.solve_count() - n0 == 3 * solves
+    assert freefree.solve_count() - n0 == 3 * solves
     assert modal_cache_info()["tracked_slices"]["entries"] == 2
     assert not s1.times.flags.writeable and not b1[0].nodes.flags.writeable
     assert not t1[0][0].model.frequencies.flags.writeable
@@ -207,11 +207,11 @@ def test_no_modes_requested_is_the_empty_basis_without_a_solve():
     v = load_vehicle()
     beam = beam_model(v, 30.0)
     zero = {k: 0 for k in ("bend_y", "bend_z", "torsion", "axial", "booster")}
-    solved = fem.free_free_modes(beam, zero, damping=v.damping.as_dict())
+    solved = freefree.free_free_modes(beam, zero, damping=v.damping.as_dict())
     clear_modal_cache()
-    n0 = fem.solve_count()
+    n0 = freefree.solve_count()
     empty = modes_at(v, 30.0, zero)
-    assert fem.solve_count() == n0
+    assert freefree.solve_count() == n0
     assert empty.n_modes == solved.n_modes == 0
     for name in ("nodes", "shapes", "booster_shapes", "booster_stations"):
         assert np.array_equal(getattr(empty, name), getattr(solved, name)), name
@@ -221,8 +221,8 @@ def test_no_modes_requested_is_the_empty_basis_without_a_solve():
 def test_a_shared_result_issues_its_warnings_again():
     v = dc.replace(load_vehicle("uniform-beam"), beam_elements=4)      # 4 elements: 4 axial modes at most
     clear_modal_cache()
-    n0 = fem.solve_count()
+    n0 = freefree.solve_count()
     for _ in range(2):
         with pytest.warns(RuntimeWarning, match="only 4 of 6 requested 'axial' modes"):
             basis = modes_at(v, 0.0, {"axial": 6})
-    assert fem.solve_count() == n0 + 1 and len(basis.family("axial")) == 4
+    assert freefree.solve_count() == n0 + 1 and len(basis.family("axial")) == 4

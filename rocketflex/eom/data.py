@@ -25,9 +25,9 @@ import numpy as np
 
 from rocketflex.aerodata import AeroStrips
 from rocketflex.propellant import TankState
+from rocketflex.structure.basis import ModalBasis
 from rocketflex.structure.build import point_mass_items
-from rocketflex.structure.fem import BeamFE
-from rocketflex.structure.modal import ModalBasis
+from rocketflex.structure.model import BeamFE
 from rocketflex.vehicle.mass import radial_position
 from rocketflex.vehicle.schema import Vehicle
 

@@ -20,11 +20,11 @@ family, the slosh flag and the apparent axial acceleration (the mass model is th
 results in a small per-process cache keyed on exactly these inputs (the vehicle is a frozen, hashable dataclass
 compared by value), and a report, a study or a command that asks for the same modes again gets the same objects
 without a new eigen solve. The results are shared, so they are read-only: the arrays of
-:class:`~rocketflex.structure.modal.ModalBasis`, :class:`~rocketflex.structure.modal.ModalSlices`,
-:class:`~rocketflex.structure.fem.BeamFE` and the slosh models are not writeable, and the few Python containers
+:class:`~rocketflex.structure.basis.ModalBasis`, :class:`~rocketflex.structure.tracking.ModalSlices`,
+:class:`~rocketflex.structure.model.BeamFE` and the slosh models are not writeable, and the few Python containers
 inside (a mode's ``energy_shares``) must not be changed either. A call with a mass model of another kind or
 vehicle is computed and not kept. :func:`clear_modal_cache` empties the cache, :func:`modal_cache_info` counts
-its hits, :func:`rocketflex.structure.fem.solve_count` the eigen solves. Warnings a computation issued are
+its hits, :func:`rocketflex.structure.freefree.solve_count` the eigen solves. Warnings a computation issued are
 issued again when its result is reused.
 """
 
@@ -38,18 +38,13 @@ import numpy as np
 
 from rocketflex.errors import VehicleError
 from rocketflex.propellant import TankState, tank_states
-from rocketflex.structure.fem import (
-    MERGE_FRACTION,
-    AttachmentFE,
-    BeamFE,
-    PointMassFE,
-    RigidBodyFE,
-    booster_mechanisms,
-    free_free_modes,
-    free_free_slices,
-    refine_nodes,
-)
-from rocketflex.structure.modal import ModalBasis, ModalSlices
+from rocketflex.structure.assembly import booster_mechanisms
+from rocketflex.structure.basis import ModalBasis
+from rocketflex.structure.freefree import free_free_modes
+from rocketflex.structure.mesh import MERGE_FRACTION, refine_nodes
+from rocketflex.structure.model import AttachmentFE, BeamFE, PointMassFE, RigidBodyFE
+from rocketflex.structure.slices import free_free_slices
+from rocketflex.structure.tracking import ModalSlices
 from rocketflex.vehicle.mass import MassModel, Part, combine, radial_position
 from rocketflex.vehicle.schema import Vehicle
 
@@ -238,7 +233,7 @@ def modal_slices(vehicle: Vehicle, times=None, n_per_family: dict[str, int] | No
 
     Intervals where a mode changes fast (veering, e.g. booster modes as the boosters empty) are bisected
     with extra slices until every mode's MAC with its predecessor is at least 0.9 (see
-    :func:`rocketflex.structure.fem.free_free_slices`); the result's ``times`` include those slices.
+    :func:`rocketflex.structure.slices.free_free_slices`); the result's ``times`` include those slices.
     Shared like :func:`tracked_slices`.
     """
     return tracked_slices(vehicle, times, n_per_family, slosh, mass_model)[0]
