@@ -1,4 +1,5 @@
-"""Tests of the core-beam finite elements, boosters and free-free modes (rocketflex.structure.fem).
+"""Tests of the core-beam finite elements, boosters and free-free modes (rocketflex.structure: model, mesh,
+elements, assembly, lanczos, freefree, families).
 
 Closed forms are cited in each test's docstring.  References:
 

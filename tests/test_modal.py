@@ -3,7 +3,7 @@
 References: [Allemang] R. J. Allemang, "The modal assurance criterion - twenty years of use and abuse",
 Sound and Vibration 37(8), 2003 (MAC definition ``|a^T b|^2 / ((a^T a)(b^T b))``, optionally
 mass-weighted).  The Hermite interpolation and its sign convention are those of
-``rocketflex.structure.modal`` (cubic Hermite polynomials, ``th_z = -du_y/ds``, ``th_y = du_z/ds``).
+``rocketflex.structure.elements.shape_functions`` (cubic Hermite polynomials, ``th_z = -du_y/ds``, ``th_y = du_z/ds``).
 """
 
 from __future__ import annotations

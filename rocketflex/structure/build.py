@@ -1,6 +1,6 @@
 """From a Vehicle at a time of flight to its finite-element beam model and modal time slices.
 
-Mass bookkeeping (DESIGN 3.1):
+Mass bookkeeping (docs/structure.md, section 2, "The vehicle's beam model"):
 
 * beam segments: distributed mass, rotary and polar inertia per length;
 * point masses on the axis, with their inertias;
