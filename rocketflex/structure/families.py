@@ -9,7 +9,8 @@ Degenerate groups (docs/structure.md, section 7): consecutive modes closer in fr
 tolerance form a group; with ``A_g = sym(Q_g^T (M Q)_g)``, ``C = A_y - A_z = U W U^T`` is diagonalised and
 the group replaced by ``Q U`` (most x-y-like first), ``lambda'_i = sum_k U_ki^2 lambda_k``.
 
-Normalisation (docs/structure.md, section 8): :func:`normalisation_factor`.
+Normalisation (docs/structure.md, section 8): :func:`normalisation_factor`, and the unit of the generalized
+mass it implies, :func:`generalized_mass_unit`.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from collections.abc import Mapping
 import numpy as np
 
 __all__ = ["FAMILIES", "family_counts", "energy_shares", "groups_by_frequency", "rotate_degenerate",
-           "normalisation_factor"]
+           "normalisation_factor", "generalized_mass_unit"]
 
 
 #: Mode families, in the order used for energy shares.
@@ -147,3 +148,9 @@ def normalisation_factor(core: np.ndarray, boosters: np.ndarray, family: str) ->
             raise ValueError("cannot normalise an identically zero mode")
         sign = math.copysign(1.0, flat[int(np.argmax(np.abs(flat) >= 1e-2 * scale))])
     return sign / scale
+
+
+def generalized_mass_unit(family: str) -> str:
+    """Unit of a mode's generalized mass under :func:`normalisation_factor`: ``"kg m^2"`` for ``torsion`` (shapes
+    scaled to a peak twist of 1 rad), ``"kg"`` for the other families (a peak translation of 1 m)."""
+    return "kg m^2" if family == "torsion" else "kg"
