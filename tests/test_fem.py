@@ -1,4 +1,5 @@
-"""Tests of the core-beam finite elements, boosters and free-free modes (rocketflex.structure.fem).
+"""Tests of the core-beam finite elements, boosters and free-free modes (rocketflex.structure: model, mesh,
+elements, assembly, lanczos, freefree, families).
 
 Closed forms are cited in each test's docstring.  References:
 
@@ -586,7 +587,7 @@ def test_keep_computed_and_cover_frequency():
 
 
 def test_limit_blas_threads_restores_setting():
-    from rocketflex.structure.modal import _openblas_controls, limit_blas_threads
+    from rocketflex.structure.freefree import _openblas_controls, limit_blas_threads
 
     ctl = _openblas_controls()
     before = [get() for get, _ in ctl]
