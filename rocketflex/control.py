@@ -24,9 +24,10 @@ import numpy as np
 from rocketflex.aerodata import aero_strips
 from rocketflex.atmosphere import us76
 from rocketflex.casadi_tools import function
+from rocketflex.eom import layout as lay
 from rocketflex.vehicle.mass import MassModel
 
-CHANNELS = ("pitch", "yaw", "roll")
+CHANNELS = lay.CHANNELS
 
 
 @dataclass
@@ -39,6 +40,11 @@ class AttitudeHold:
     kp: np.ndarray      # (n_t, 3) pitch, yaw, roll
     kd: np.ndarray
     tau: float
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        """One roll-off state per channel: ``controller.pitch.0``, ``controller.yaw.0``, ``controller.roll.0``."""
+        return tuple(lay.controller_state_name(c, 0) for c in CHANNELS)
 
 
 def attitude_hold(model, omega_c: float = 1.5, zeta: float = 0.7, omega_roll: float = 2.0, tau: float = 0.1,
@@ -76,8 +82,9 @@ def attitude_hold(model, omega_c: float = 1.5, zeta: float = 0.7, omega_roll: fl
         kd.append([kd_p, kd_p, 2 * zeta * omega_roll / mu_r])
     kp, kd = np.array(kp), np.array(kd)
     names = model.output_names
-    idx_e = [names.index(f"att_err.{a}") for a in "zyx"]
-    idx_w = [names.index(f"omega_b.{a}") for a in "zyx"]
+    meas = [lay.measurements(c) for c in CHANNELS]
+    idx_e = [names.index(next(iter(m["attitude"]))) for m in meas]
+    idx_w = [names.index(next(iter(m["rate"]))) for m in meas]
     t = ca.SX.sym("t")
     xc = ca.SX.sym("xc", 3)
     y = ca.SX.sym("y", len(names))

@@ -52,12 +52,21 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rocketflex.eom import layout as lay
 from rocketflex.errors import AnalysisError, VehicleError
 
 #: knob order of the draws (do not reorder: it fixes which random numbers each knob gets)
 KNOBS = ("stiffness_scale", "slosh_damping_scale", "slosh_frequency_scale", "cg_shift_m", "aero_cn_scale",
          "thrust_misalignment_pitch_deg", "thrust_misalignment_yaw_deg")
-ELASTIC = ("bend_", "torsion", "axial", "booster")
+#: root selections of the damping metrics: a label kind, or an elastic family (rocketflex.eom.layout.label_record)
+ELASTIC = (lay.ELASTIC,)
+BENDING = ("bend_y", "bend_z")
+SLOSH = (lay.SLOSH,)
+#: the Dispersion field each knob draws from (both misalignment knobs share one spread)
+KNOB_SPREAD = {"stiffness_scale": "stiffness_scale", "slosh_damping_scale": "slosh_damping_scale",
+               "slosh_frequency_scale": "slosh_frequency_scale", "cg_shift_m": "cg_shift_m",
+               "aero_cn_scale": "aero_cn_scale", "thrust_misalignment_pitch_deg": "thrust_misalignment_deg",
+               "thrust_misalignment_yaw_deg": "thrust_misalignment_deg"}
 
 
 @dataclass(frozen=True)
@@ -116,7 +125,7 @@ class Dispersion:
     thrust_misalignment_deg: Spread = field(default_factory=lambda: normal(0.0, 0.25))
 
     def spread_of(self, knob: str) -> Spread:
-        return self.thrust_misalignment_deg if knob.startswith("thrust_misalignment") else getattr(self, knob)
+        return getattr(self, KNOB_SPREAD.get(knob, knob))
 
     @classmethod
     def none(cls) -> Dispersion:
@@ -168,7 +177,7 @@ def dispersed_parameters(model, p: np.ndarray, sample: dict[str, float]) -> np.n
         if zs != 1.0:
             _set(pk, p, key + ".zeta", _get(pk, p, key + ".zeta") * zs)
         if fs != 1.0:
-            if model.options["slosh_kinds"][name.rsplit(".", 1)[0]] == "spring-mass":
+            if model.options["slosh_kinds"][lay.slosh_tank(name)] == "spring-mass":
                 _set(pk, p, key + ".k_per_a", _get(pk, p, key + ".k_per_a") * fs**2)
             else:
                 length = _get(pk, p, key + ".L")
@@ -221,7 +230,7 @@ class _Prepared:
     """The models, gains, linearisation Functions and nominal time of a :class:`Setup`, built once per process."""
 
     def __init__(self, setup: Setup):
-        from rocketflex.analysis.linearize import _select, linear_function
+        from rocketflex.analysis.linearize import linear_function, select_outputs
         from rocketflex.control import attitude_hold
         from rocketflex.eom.model import build_model
 
@@ -233,7 +242,7 @@ class _Prepared:
         if not 0.0 <= self.time <= t_end:
             raise VehicleError("time", self.time, f"a time of flight in [0, {t_end:g}] s")
         self.gains = attitude_hold(m)
-        self.out_idx = _select(m, LIN_OUTPUTS)
+        self.out_idx = select_outputs(m, LIN_OUTPUTS)
         self.lin = linear_function(m, self.out_idx)
         self.p_nominal = m.parameters_at(self.time)
         self.trim = None
@@ -281,6 +290,7 @@ def dispersed_linear_model(setup: Setup, sample: dict[str, float], *, trim: bool
 
     Returns ``(linear_model, dispersed)``; ``dispersed`` evaluates accelerations and Jacobian blocks at the
     sample's data."""
+    from rocketflex.analysis.labels import mode_labels_at
     from rocketflex.analysis.linearize import LinearModel, OperatingPoint, assemble, reference_state, state_labels
 
     pr = prepared(setup)
@@ -301,12 +311,14 @@ def dispersed_linear_model(setup: Setup, sample: dict[str, float], *, trim: bool
     op = OperatingPoint(t, x, a, u, p, cond, trim)
     A, B, C, D = assemble(dispersed.blocks(t, x, a, u))
     lm = LinearModel(A, B, C, D, state_labels(m), m.layout.inputs.names,
-                     tuple(names[i] for i in pr.out_idx), t, op)
+                     tuple(names[i] for i in pr.out_idx), t, op, mode_labels=mode_labels_at(m, t))
     return lm, dispersed
 
 
-def _least_damping(modes, prefixes) -> float:
-    z = [e.damping_ratio for e in modes if e.label.startswith(prefixes) and e.eigenvalue.imag >= 0]
+def _least_damping(modes, kinds) -> float:
+    """Least damping ratio of the roots (Im >= 0) whose label kind or elastic family is in ``kinds``."""
+    recs = [(e, lay.label_record(e.label)) for e in modes]
+    z = [e.damping_ratio for e, r in recs if (r.kind in kinds or r.family in kinds) and e.eigenvalue.imag >= 0]
     return float(min(z)) if z else float("nan")
 
 
@@ -365,10 +377,11 @@ def evaluate_sample(job: tuple[Setup, int, dict[str, float]]) -> dict[str, float
     def num(v):
         return float("nan") if v is None else float(v)
 
-    plane = "bend_y" if setup.channel == "pitch" else "bend_z"
-    bend = [md for md in mg.modes if md["label"].startswith(plane)]
-    bend1 = min(bend, key=lambda md: int(md["label"].rsplit(".", 1)[1])) if bend else None
-    slosh = [md["gain_margin_db"] for md in mg.modes if md["label"].startswith("slosh.")]
+    family = "bend_y" if lay.CHANNEL_PLANE[setup.channel] == "y" else "bend_z"
+    recs = [(md, lay.label_record(md["label"])) for md in mg.modes]
+    bend = [(r.index, md) for md, r in recs if r.family == family and r.ordinal == 1]
+    bend1 = min(bend, key=lambda x: x[0])[1] if bend else None
+    slosh = [md["gain_margin_db"] for md, r in recs if r.kind == lay.SLOSH]
     cl = eigenmodes(closed_loop(lm, pr.model, pr.gains))
     mis = (np.radians(sample["thrust_misalignment_pitch_deg"]), np.radians(sample["thrust_misalignment_yaw_deg"]))
     row.update({
@@ -377,8 +390,8 @@ def evaluate_sample(job: tuple[Setup, int, dict[str, float]]) -> dict[str, float
         "bend1_gm_db": num(bend1["gain_margin_db"]) if bend1 else float("nan"),
         "min_slosh_gm_db": float(min(slosh)) if slosh else float("nan"),
         "cl_elastic_zeta_min": _least_damping(cl, ELASTIC),
-        "cl_bending_zeta_min": _least_damping(cl, ("bend_",)),
-        "cl_slosh_zeta_min": _least_damping(cl, ("slosh.",)),
+        "cl_bending_zeta_min": _least_damping(cl, BENDING),
+        "cl_slosh_zeta_min": _least_damping(cl, SLOSH),
         "cl_max_real": float(max(e.eigenvalue.real for e in cl)),
         "trim_gimbal_pitch_deg": float(np.degrees(lm.op.u[0] - mis[0])),
         "trim_gimbal_yaw_deg": float(np.degrees(lm.op.u[1] - mis[1])),

@@ -258,28 +258,30 @@ def _flight_section(r: _Report, vehicle, quick: bool, workers: int) -> None:
             r.figure(png, f"{name}: {png.stem.replace('_', ' ')}")
 
 
+#: label kinds whose repeated roots are one row: identical hardware (rocketflex.eom.layout.label_record)
+MERGED_KINDS = ("actuator", "controller")
+
+
 def _grouped(modes, rtol: float = 1e-5):
-    """Merge runs of (numerically) repeated roots into one row: ``(label, first mode)``, the label the common
-    dotted prefix of the members' labels with ``.* (×n)`` (e.g. the eight identical actuator roots)."""
+    """Rows ``(label, first mode)``: a run of (numerically) repeated roots of identical hardware (the eight
+    actuators) becomes one row labelled with their common pattern and count (``actuator.* (×8)``); every other
+    root keeps its own row and its own (unique) label, so the two planes of a bending pair or two slosh tanks
+    stay apart."""
+    from rocketflex.eom.layout import label_kind, label_pattern
+
     out, k = [], 0
     while k < len(modes):
         j = k + 1
         lam = modes[k].eigenvalue
-        while j < len(modes) and abs(modes[j].eigenvalue - lam) <= rtol * max(abs(lam), 1e-9):
+        kind = label_kind(modes[k].label)
+        while (kind in MERGED_KINDS and j < len(modes) and label_kind(modes[j].label) == kind
+               and abs(modes[j].eigenvalue - lam) <= rtol * max(abs(lam), 1e-9)):
             j += 1
         group = modes[k:j]
         if len(group) == 1:
             out.append((group[0].label, group[0]))
         else:
-            parts = [m.label.split(".") for m in group]
-            common = []
-            for col in zip(*parts, strict=False):
-                if len(set(col)) > 1:
-                    break
-                common.append(col[0])
-            same = len(common) == min(len(p) for p in parts)
-            label = ".".join(common) if same else ".".join(common) + ".*"
-            out.append((f"{label or '*'} (×{len(group)})", group[0]))
+            out.append((f"{label_pattern(m.label for m in group)} (×{len(group)})", group[0]))
         k = j
     return out
 

@@ -14,9 +14,12 @@ Modal properties of a root ``lambda = s + i w``::
     zeta = -s / |lambda|        (complex root)
     zeta = -sign(s), f = 0      (real root, exactly: the project's JSON contract)
 
-Correlation of two eigenvectors (the complex modal assurance criterion, MAC)::
+Correlation of two eigenvectors: the square root of the modal assurance criterion, the one MAC of rocketflex
+(:func:`rocketflex.structure.modal.mac`, docs/theory-linear.md section 8)::
 
-    c(a, b) = |a^H b| / (|a| |b|)       in [0, 1], invariant to the complex scaling of a and b
+    MAC(a, b) = |a^H b|^2 / ((a^H a)(b^H b)),    c(a, b) = sqrt(MAC(a, b)) = |a^H b| / (|a| |b|)   in [0, 1]
+
+invariant to the complex scaling of a and b; tracking thresholds (``ambiguity``) are differences of c.
 
 Tracking (:func:`track`) orders the roots of every sweep point so that each column follows one mode:
 assignment by maximum correlation with the previous point (``scipy.optimize.linear_sum_assignment``);
@@ -34,7 +37,9 @@ from collections.abc import Callable, Mapping, Sequence
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from rocketflex.eom.layout import matches, prefix
 from rocketflex.errors import AnalysisError
+from rocketflex.structure.modal import mac
 
 __all__ = [
     "modal_properties", "first_order", "eig_first_order", "normalize_eigenvectors", "correlation_matrix",
@@ -163,7 +168,8 @@ def eig_first_order(M, C, K, n_q: int | None = None) -> tuple[np.ndarray, np.nda
 
 
 def correlation_matrix(A, B) -> np.ndarray:
-    """Correlation ``|a^H b| / (|a| |b|)`` of every column of ``A`` with every column of ``B``.
+    """Correlation ``|a^H b| / (|a| |b|)``, the square root of the MAC (:func:`rocketflex.structure.modal.mac`),
+    of every column of ``A`` with every column of ``B``.
 
     Parameters
     ----------
@@ -176,10 +182,7 @@ def correlation_matrix(A, B) -> np.ndarray:
     """
     A = np.array(A, dtype=complex, ndmin=2)
     B = np.array(B, dtype=complex, ndmin=2)
-    na, nb = np.linalg.norm(A, axis=0), np.linalg.norm(B, axis=0)
-    G = np.abs(A.conj().T @ B)
-    den = np.outer(na, nb)
-    return np.clip(np.divide(G, den, out=np.zeros_like(G), where=den > 0), 0.0, 1.0)
+    return np.sqrt(mac(A.T, B.T))
 
 
 def prefix_groups(depth: int = 1, sep: str = ".") -> Callable[[str], str]:
@@ -189,7 +192,7 @@ def prefix_groups(depth: int = 1, sep: str = ".") -> Callable[[str], str]:
     """
     if depth < 1:
         raise ValueError(f"depth = {depth}: expected >= 1")
-    return lambda name: sep.join(name.split(sep)[:depth])
+    return lambda name: prefix(name, depth, sep)
 
 
 def _group_of(names: Sequence[str], groups) -> list[str]:
@@ -201,7 +204,7 @@ def _group_of(names: Sequence[str], groups) -> list[str]:
         out = []
         for n in names:
             hit = next((g for g, members in groups.items()
-                        if any(n == m or n.startswith(m + ".") for m in
+                        if any(matches(n, m) for m in
                                ([members] if isinstance(members, str) else members))), None)
             out.append(n if hit is None else str(hit))
         return out

@@ -27,7 +27,9 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from rocketflex.analysis.labels import mode_labels_at
 from rocketflex.casadi_tools import quat_multiply
+from rocketflex.eom import layout as lay
 from rocketflex.eom.model import CoupledModel, _mixing
 from rocketflex.errors import AnalysisError, VehicleError
 
@@ -167,7 +169,7 @@ def _trim(model: CoupledModel, time: float, x0: np.ndarray, u0: np.ndarray, p: n
 
 def control_name(name: str) -> str:
     """The python-control signal name of a rocketflex signal ('.' is reserved there)."""
-    return name.replace(".", "_")
+    return lay.python_control_name(name)
 
 
 @dataclass
@@ -184,6 +186,9 @@ class LinearModel:
     time: float
     op: OperatingPoint | None = None
     second_order: dict | None = None
+    #: labels of the modal coordinates at this time where the mode they stand for has changed family or rank
+    #: (:func:`rocketflex.analysis.labels.mode_labels_at`); None or {}: the coordinates' own names
+    mode_labels: dict | None = None
 
     def to_statespace(self):
         """python-control ``StateSpace`` with the signal names.
@@ -234,9 +239,8 @@ class LinearModel:
 
 
 def state_labels(model: CoupledModel) -> tuple[str, ...]:
-    L = model.layout
-    coords = ("phi.x", "phi.y", "phi.z") + L.coords.names[7:]
-    return coords + L.speeds.names
+    """State names of the linear models (attitude error phi, the other coordinates, the speeds)."""
+    return model.layout.linear_states.names
 
 
 def linearize(model: CoupledModel, op: OperatingPoint | float | None = None, *, outputs=DEFAULT_OUTPUTS,
@@ -244,15 +248,16 @@ def linearize(model: CoupledModel, op: OperatingPoint | float | None = None, *, 
     """Exact linear model at an operating point (or a time of flight, trimmed)."""
     if not isinstance(op, OperatingPoint):
         op = operating_point(model, op)
-    f = linear_function(model, _select(model, outputs))
+    f = linear_function(model, select_outputs(model, outputs))
     blocks = [np.array(b) for b in f(op.time, op.x, op.a, op.u, op.p)]
     A, B, C, D = assemble(blocks)
     so = None
     if second_order:
         so = {"M": blocks[0], "C": blocks[9], "K": blocks[10], "coordinates": state_labels(model)[:blocks[10].shape[1]],
               "speeds": model.layout.speeds.names}
-    names = tuple(model.output_names[i] for i in _select(model, outputs))
-    return LinearModel(A, B, C, D, state_labels(model), model.layout.inputs.names, names, op.time, op, so)
+    names = tuple(model.output_names[i] for i in select_outputs(model, outputs))
+    return LinearModel(A, B, C, D, state_labels(model), model.layout.inputs.names, names, op.time, op, so,
+                       mode_labels_at(model, op.time))
 
 
 def assemble(blocks):
@@ -265,15 +270,19 @@ def assemble(blocks):
     return A, B, Yz + Ya @ dadz, Yu + Ya @ dadu
 
 
-def _select(model: CoupledModel, outputs) -> list[int]:
-    """Output indices of names and prefixes (``"sensor."``); prefixes of the default list may match nothing."""
+def select_outputs(model: CoupledModel, outputs) -> list[int]:
+    """Output indices of names and prefixes (``"sensor."``, :func:`rocketflex.eom.layout.matches`); prefixes of
+    the default list may match nothing."""
     idx = []
     for pat in outputs:
-        hits = [i for i, n in enumerate(model.output_names) if n == pat or (pat.endswith(".") and n.startswith(pat))]
-        if not hits and (outputs is not DEFAULT_OUTPUTS or not pat.endswith(".")):
+        hits = lay.select(model.output_names, [pat])
+        if not hits and (outputs is not DEFAULT_OUTPUTS or not lay.is_prefix_pattern(pat)):
             raise VehicleError("outputs", pat, "an output name or prefix of the model")
         idx += [i for i in hits if i not in idx]
     return idx
+
+
+_select = select_outputs          # the former private name (rocketflex.analysis.stability still imports it)
 
 
 def linear_function(model: CoupledModel, out_idx: list[int]) -> ca.Function:

@@ -294,7 +294,7 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
         status = outcome or "ok"
     bar.close()
     return SimulationResult(np.array(times), np.array(rows_x), np.array(rows_a), np.array(rows_u), np.array(rows_y),
-                            model.layout.states.names + tuple(f"controller.{i}" for i in range(nc)),
+                            model.layout.states.names + _law_states(feedback, nc),
                             model.layout.accelerations.names, model.layout.inputs.names, model.output_names,
                             model.output_units, status, model.variant)
 
@@ -303,3 +303,11 @@ def _reason(err: Exception) -> str:
     text = str(err).strip().splitlines()
     msg = next((ln for ln in reversed(text) if "IDA" in ln or "flag" in ln.lower()), text[-1] if text else "")
     return msg.strip()[:200]
+
+
+def _law_states(feedback, n: int) -> tuple[str, ...]:
+    """Names of the feedback law's states: its own (``state_names``) or ``controller.<i>``."""
+    from rocketflex.eom.layout import law_state_names
+
+    names = tuple(getattr(feedback, "state_names", None) or ())
+    return names if len(names) == n else law_state_names(n)

@@ -1,11 +1,8 @@
 """Eigenvalue stability of the linearised vehicle: labelled modes, parameter sweeps, boundaries.
 
-Labels. Each eigenvalue is labelled by the group of generalized coordinates carrying the largest share of
-its eigenvector (coordinate and rate together): ``rigid.pitch`` (phi.z, omega_b.z), ``rigid.yaw``,
-``rigid.roll``, ``rigid.axial``/``rigid.plunge_y``/``rigid.plunge_z`` (body velocity), ``bend_y.1``,
-``slosh.core_lox.1.y``, ``actuator.core_1.pitch``, ``control.*``. Degenerate pairs (equal eigenvalues of an
-axisymmetric vehicle, arbitrary mixtures of the two planes) are first rotated so that one member lies in
-the pitch plane (x-y) and the other in the yaw plane (x-z).
+Labels. Each eigenvalue is labelled by :mod:`rocketflex.analysis.labels` (participation factors, repeated
+roots re-based, unique assignment; docs/theory-linear.md section 8): ``rigid.pitch``, ``bend_y.1``,
+``slosh.core_lox.1.y``, ``actuator.core_1.pitch``, ``control.pitch``; the functions are re-exported here.
 
 Sweeps. ``speed`` and ``dynamic_pressure`` sweeps hold the frozen condition of a time of flight fixed:
 altitude (density, speed of sound), mass properties, modes, slosh parameters, thrust, the trim of the
@@ -29,8 +26,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rocketflex.analysis.eigen import modal_properties, normalize_eigenvectors
+from rocketflex.analysis.eigen import modal_properties
 from rocketflex.analysis.flutter import FirstOrderModel, FlutterSweep, flutter_sweep
+from rocketflex.analysis.labels import (  # noqa: F401  (the labels, re-exported for this module's callers)
+    RIGID,
+    Eigenmode,
+    eigenmodes,
+    group_of,
+    label_modes,
+    mode_labels_at,
+    plane_of,
+    state_scales,
+)
 from rocketflex.analysis.linearize import (
     LinearModel,
     assemble,
@@ -39,89 +46,11 @@ from rocketflex.analysis.linearize import (
     reference_state,
     state_labels,
 )
+from rocketflex.eom import layout as lay
 from rocketflex.eom.model import CoupledModel
 from rocketflex.errors import VehicleError
 
 SWEEP_PARAMETERS = ("speed", "dynamic_pressure", "time", "fill", "stiffness_scale", "slosh_damping_scale")
-RIGID = {"phi.x": "rigid.roll", "phi.y": "rigid.yaw", "phi.z": "rigid.pitch", "omega_b.x": "rigid.roll",
-         "omega_b.y": "rigid.yaw", "omega_b.z": "rigid.pitch", "v_b.x": "rigid.axial", "v_b.y": "rigid.pitch",
-         "v_b.z": "rigid.yaw"}
-
-
-def group_of(name: str) -> str:
-    """Label group of a state name (coordinate and its rate share a group)."""
-    if name in RIGID:
-        return RIGID[name]
-    head, _, rest = name.partition(".")
-    if head in ("eta", "eta_dot"):
-        return rest
-    if head in ("slosh", "slosh_dot"):
-        return "slosh." + rest
-    if head in ("delta", "delta_dot"):
-        return "actuator." + rest
-    return "control." + rest if head == "controller" else name
-
-
-def plane_of(name: str) -> str | None:
-    g = group_of(name)
-    if g == "rigid.pitch" or g.startswith("bend_y") or g.endswith(".y") or g.endswith(".pitch"):
-        return "y"
-    if g == "rigid.yaw" or g.startswith("bend_z") or g.endswith(".z") or g.endswith(".yaw"):
-        return "z"
-    return None
-
-
-@dataclass(frozen=True)
-class Eigenmode:
-    label: str
-    eigenvalue: complex
-    frequency_hz: float
-    damping_ratio: float
-
-
-def _rotate_degenerate(lam: np.ndarray, vec: np.ndarray, names, rtol: float = 1e-5) -> np.ndarray:
-    wy = np.array([1.0 if plane_of(n) == "y" else 0.0 for n in names])
-    vec = vec.copy()
-    done = set()
-    for i in range(len(lam)):
-        if i in done:
-            continue
-        for j in range(i + 1, len(lam)):
-            if j not in done and abs(lam[i] - lam[j]) <= rtol * max(abs(lam[i]), 1e-12):
-                V = vec[:, [i, j]]
-                H = V.conj().T @ (wy[:, None] * V)
-                _, U = np.linalg.eigh(H)
-                vec[:, [i, j]] = V @ U[:, ::-1]           # first: largest pitch-plane share
-                done |= {i, j}
-                break
-    return normalize_eigenvectors(vec)
-
-
-def state_scales(names, speed: float) -> np.ndarray:
-    """Weights that make the eigenvector entries comparable: body velocities per unit airspeed (angles)."""
-    return np.array([1.0 / max(speed, 1.0) if n.startswith("v_b.") else 1.0 for n in names])
-
-
-def label_modes(lam: np.ndarray, vec: np.ndarray, names, speed: float = 1.0) -> list[str]:
-    # for labelling, pairs within 1 % are rotated into the planes (a nearly symmetric vehicle, e.g. with a
-    # cross wind, has nearly degenerate pitch/yaw pairs whose eigenvectors mix the planes)
-    vec = _rotate_degenerate(lam, state_scales(names, speed)[:, None] * vec, names, rtol=1e-2)
-    groups = [group_of(n) for n in names]
-    uniq = sorted(set(groups))
-    idx = {g: k for k, g in enumerate(uniq)}
-    share = np.zeros((len(uniq), vec.shape[1]))
-    np.add.at(share, [idx[g] for g in groups], np.abs(vec) ** 2)
-    return [uniq[k] for k in np.argmax(share, axis=0)]
-
-
-def eigenmodes(lm: LinearModel) -> list[Eigenmode]:
-    """Labelled eigenvalues of a linear model, sorted by frequency then real part."""
-    lam, vec = np.linalg.eig(lm.A)
-    speed = lm.op.conditions.get("airspeed", 1.0) if lm.op is not None else 1.0
-    labels = label_modes(lam, vec, lm.states, speed)
-    f, z = modal_properties(lam)
-    order = np.lexsort((lam.real, f))
-    return [Eigenmode(labels[i], complex(lam[i]), float(f[i]), float(z[i])) for i in order]
 
 
 def closed_loop(lm: LinearModel, model: CoupledModel, gains) -> LinearModel:
@@ -132,18 +61,24 @@ def closed_loop(lm: LinearModel, model: CoupledModel, gains) -> LinearModel:
     tau = gains.tau
     # channels (pitch, yaw, roll) feed back (att_err.z, att_err.y, att_err.x) and (omega z, y, x)
     sel = {name: i for i, name in enumerate(lm.outputs)}
-    needed = [f"att_err.{a}" for a in "zyx"] + [f"omega_b.{a}" for a in "zyx"]
+    axes = [lay.CHANNEL_AXIS[c] for c in lay.CHANNELS]
+    needed = [lay.att_err_name(a) for a in axes] + [lay.rate_name(a) for a in axes]
     if any(k not in sel for k in needed):
         raise VehicleError("outputs", lm.outputs, "att_err.* and omega_b.* among the linear model outputs")
-    Ce = lm.C[[sel[f"att_err.{a}"] for a in "zyx"]]
-    Cw = lm.C[[sel[f"omega_b.{a}"] for a in "zyx"]]
+    Ce = lm.C[[sel[k] for k in needed[:3]]]
+    Cw = lm.C[[sel[k] for k in needed[3:]]]
     K = -(kp[:, None] * Ce + kd[:, None] * Cw)           # raw command = K z (D is zero for these outputs)
     A = np.block([[lm.A, lm.B[:, :3]], [K / tau, -np.eye(3) / tau]])
     B = np.vstack([lm.B[:, 3:], np.zeros((3, lm.B.shape[1] - 3))])
     C = np.hstack([lm.C, lm.D[:, :3]])
     D = lm.D[:, 3:]
-    return LinearModel(A, B, C, D, lm.states + tuple(f"controller.{c}" for c in ("pitch", "yaw", "roll")),
-                       lm.inputs[3:], lm.outputs, lm.time, lm.op)
+    return LinearModel(A, B, C, D, lm.states + _hold_states(), lm.inputs[3:], lm.outputs, lm.time, lm.op,
+                       mode_labels=lm.mode_labels)
+
+
+def _hold_states() -> tuple[str, ...]:
+    """State names of the closed attitude hold: one roll-off state per channel."""
+    return tuple(lay.controller_state_name(c, 0) for c in lay.CHANNELS)
 
 
 @dataclass
@@ -250,7 +185,7 @@ def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = N
         pt = point(float(value))
         return to_A(pt[0], [np.array(b) for b in fn(*pt)])
 
-    state_names = names + (tuple(f"controller.{c}" for c in ("pitch", "yaw", "roll")) if closed_loop_gains else ())
+    state_names = names + (_hold_states() if closed_loop_gains else ())
     fo = FirstOrderModel(A_of, state_names)
     fs = flutter_sweep(fo, values, coordinate_names=state_names, groups=group_of, executor=executor,
                        progress=progress, speed_label=_label(parameter))
@@ -260,7 +195,7 @@ def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = N
                "time": time, "fill": fill_at(model, time)}.get(parameter, 1.0)
     k_ref = int(np.argmin(np.abs(values - nominal)))
     labels = label_modes(fs.eigenvalues[k_ref], fs.eigenvectors[k_ref], state_names,
-                         values[k_ref] if parameter == "speed" else op.conditions["airspeed"])
+                         mode_labels=mode_labels_at(model, time))
     fs = dataclasses.replace(fs, labels=tuple(labels))
     return StabilitySweep(parameter, values, time, holds, fs, closed_loop_gains is not None)
 

@@ -44,9 +44,10 @@ import numpy as np
 
 from rocketflex.analysis.linearize import LinearModel
 from rocketflex.casadi_tools import function
+from rocketflex.eom import layout as lay
 from rocketflex.errors import VehicleError
 
-CHANNEL_AXES = {"pitch": "z", "yaw": "y", "roll": "x"}
+CHANNEL_AXES = dict(lay.CHANNEL_AXIS)
 FILTER_KINDS = ("lowpass", "notch", "lead")
 
 
@@ -138,6 +139,7 @@ class ClassicalDesign:
     pade_order: int = 2
     program_rate: tuple = ((0.0, 1.0), (0.0, 0.0))        # (times, nominal pitch rate [rad/s])
     _law: ca.Function | None = field(default=None, repr=False)
+    _law_states: tuple = field(default=(), repr=False)
 
     # ------------------------------------------------------------------------------------------ schedule
     def gains(self, t: float, channel: str) -> tuple[float, float]:
@@ -159,10 +161,7 @@ class ClassicalDesign:
 
     def sensors(self, channel: str) -> dict:
         """The rate blend of one channel as ``{output name: weight}`` (``loop_margins``' ``sensors``)."""
-        a = CHANNEL_AXES[channel]
-        if not self.rate_sensors:
-            return {f"omega_b.{a}": 1.0}
-        return {f"sensor.{g}.{a}": float(w) for g, w in self.rate_sensors.items()}
+        return lay.gyro_blend(channel, self.rate_sensors)
 
     # ------------------------------------------------------------------------------------------ linear form
     def controller(self, t: float, channel: str = "pitch", *, delay: bool = False) -> control.StateSpace:
@@ -183,9 +182,11 @@ class ClassicalDesign:
         if P is not None:
             K = control.series(K, P)
         a = CHANNEL_AXES[channel]
-        return control.ss(K.A, K.B, K.C, K.D, inputs=[f"att_err_{a}", f"rate_{a}"], outputs=[f"delta_cmd_{channel}"],
-                          states=[f"controller_{channel}_{i}" for i in range(K.nstates)],
-                          name=f"classical_{channel}_t{t:g}".replace(".", "_"))
+        pc = lay.python_control_name
+        return control.ss(K.A, K.B, K.C, K.D, inputs=[pc(lay.att_err_name(a)), f"rate_{a}"],
+                          outputs=[pc(lay.command_name(channel))],
+                          states=[pc(n) for n in lay.controller_state_names(channel, K.nstates)],
+                          name=pc(f"classical_{channel}_t{t:g}"))
 
     def margins(self, lm: LinearModel, channel: str = "pitch", **kw):
         """:func:`loop_margins` of the channel at ``lm.time`` with this design's sensors, delay and ZOH."""
@@ -204,8 +205,8 @@ class ClassicalDesign:
         for ch in channels:
             if ch not in CHANNEL_AXES:
                 raise VehicleError("channel", ch, "pitch, yaw or roll")
-            a = CHANNEL_AXES[ch]
-            for s in ({f"att_err.{a}": 1.0}, self.sensors(ch)):
+            meas = lay.measurements(ch, {"rate": self.sensors(ch)})
+            for s in (meas["attitude"], meas["rate"]):
                 c, d = np.zeros(lm.C.shape[1]), np.zeros(lm.D.shape[1])
                 for name, w in s.items():
                     if name not in sel:
@@ -215,8 +216,8 @@ class ClassicalDesign:
                 rows_d.append(d)
             K = self.controller(lm.time, ch, delay=True)
             blocks.append(K)
-            names += [f"controller.{ch}.{i}" for i in range(K.nstates)]
-        iu = [lm.inputs.index(f"delta_cmd.{ch}") for ch in channels]
+            names += lay.controller_state_names(ch, K.nstates)
+        iu = [lm.inputs.index(lay.command_name(ch)) for ch in channels]
         iw = [i for i in range(len(lm.inputs)) if i not in iu]
         Cm, Dm = np.array(rows_c), np.array(rows_d)
         Ak, Bk, Ck, Dk = (_blkdiag([getattr(K, m) for K in blocks]) for m in "ABCD")
@@ -232,7 +233,7 @@ class ClassicalDesign:
         C = np.hstack([lm.C + lm.D[:, iu] @ Uz, lm.D[:, iu] @ Ux])
         D = lm.D[:, iw] + lm.D[:, iu] @ Uw
         return LinearModel(A, B, C, D, tuple(lm.states) + tuple(names), tuple(lm.inputs[i] for i in iw),
-                           tuple(lm.outputs), lm.time, lm.op)
+                           tuple(lm.outputs), lm.time, lm.op, mode_labels=lm.mode_labels)
 
     def steady_state(self, t: float, command) -> np.ndarray:
         """Controller states of the nonlinear law (its ordering) with the command ``command`` (delta_cmd pitch,
@@ -260,6 +261,13 @@ class ClassicalDesign:
     @property
     def n_states(self) -> int:
         return self.law.size1_in(1)
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        """Names of the law's states, channel by channel: ``controller.<channel>.<i>``."""
+        if self._law is None:
+            self._law = self._build_law()
+        return self._law_states
 
     @property
     def law(self) -> ca.Function:
@@ -297,7 +305,7 @@ class ClassicalDesign:
         xdot, cmd, i0 = [], [], 0
         for ch, kp, kd, secs, _n_ch in sections_all:
             a = CHANNEL_AXES[ch]
-            e = out(f"att_err.{a}")
+            e = out(lay.att_err_name(a))
             r = sum(w * out(name) for name, w in self.sensors(ch).items())
             if ch == "pitch":
                 r = r - theta_dot
@@ -315,6 +323,7 @@ class ClassicalDesign:
                 u = sum(C[0][j] * x[j] for j in range(m)) + D[0][0] * u
                 i0 += m
             cmd.append(u)
+        self._law_states = sum((lay.controller_state_names(ch, n_ch) for ch, _, _, _, n_ch in sections_all), ())
         return function("classical_attitude", {"t": t, "xc": xc, "y": y},
                         {"xc_dot": ca.vertcat(*xdot), "u": ca.vertcat(*cmd)})
 

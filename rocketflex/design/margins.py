@@ -37,12 +37,15 @@ import numpy as np
 import scipy.linalg
 from scipy.optimize import brentq
 
+from rocketflex.analysis.labels import eigenmodes
 from rocketflex.analysis.linearize import LinearModel
-from rocketflex.analysis.stability import eigenmodes, plane_of
+from rocketflex.eom import layout as lay
 from rocketflex.errors import AnalysisError, VehicleError
 
-CHANNELS = {"pitch": (0, "z"), "yaw": (1, "y")}
-FLEX_SLOSH = ("bend_", "torsion", "axial", "booster", "slosh.")
+#: loop channels: (command input index, body axis of the rotation)
+CHANNELS = {c: (lay.CHANNELS.index(c), lay.CHANNEL_AXIS[c]) for c in ("pitch", "yaw")}
+#: label kinds of the roots examined one by one (labels: rocketflex.eom.layout.label_record)
+FLEX_SLOSH = (lay.ELASTIC, lay.SLOSH)
 LIGHT_DAMPING = 0.05
 
 
@@ -153,19 +156,9 @@ class _Frd:
 
 
 def _measurements(lm: LinearModel, channel: str, sensors):
-    """Rows (2, n) of C, D for (attitude, rate) from the sensor choice."""
-    _, axis = CHANNELS[channel]
+    """Rows (2, n) of C, D for (attitude, rate) from the sensor choice (:func:`rocketflex.eom.layout.measurements`)."""
     sel = {n: i for i, n in enumerate(lm.outputs)}
-    spec = {"attitude": {f"att_err.{axis}": 1.0}, "rate": {f"omega_b.{axis}": 1.0}}
-    if sensors is not None:
-        if isinstance(sensors, str):
-            sensors = {"rate": {sensors: 1.0}}
-        elif not ({"attitude", "rate"} & set(sensors)):
-            sensors = {"rate": dict(sensors)}
-        for key in ("attitude", "rate"):
-            if key in sensors:
-                v = sensors[key]
-                spec[key] = {v: 1.0} if isinstance(v, str) else dict(v)
+    spec = lay.measurements(channel, sensors)
     rows_c, rows_d = [], []
     for key in ("attitude", "rate"):
         c = np.zeros(lm.C.shape[1])
@@ -223,10 +216,6 @@ def _grid(poles, w_min, w_max, n=1500):
             w.append(wi + s * np.concatenate([-np.logspace(-2, 2.5, 80)[::-1], [0.0], np.logspace(-2, 2.5, 80)]))
     w = np.unique(np.concatenate(w))
     return w[(w >= w_min) & (w <= w_max)]
-
-
-def _plane(label: str):
-    return plane_of(label if label.startswith("slosh.") else "eta." + label)
 
 
 def _wrap(deg):
@@ -331,8 +320,8 @@ def loop_margins(lm: LinearModel, controller, *, channel: str = "pitch", sensors
         raise AnalysisError(f"margins: delta_cmd.{channel} does not act on the model at t = {lm.time:g} s (no "
                             "gimballed engine burning): there is no attitude loop to break")
     modes = eigenmodes(lm) if modes is None else modes
-    flex = [m for m in modes if m.label.startswith(FLEX_SLOSH)]
-    plane = "y" if channel == "pitch" else "z"
+    flex = [m for m in modes if lay.label_kind(m.label) in FLEX_SLOSH]
+    plane = lay.CHANNEL_PLANE[channel]
     Pfull = _Frd(lm.A, B, Cm, Dm)
     Kfrd = _Frd(K.A, K.B, K.C, K.D)
     A1, B1, C1, D1 = _split(lm.A, B, Cm, Dm, [m.eigenvalue for m in flex])
@@ -348,7 +337,7 @@ def loop_margins(lm: LinearModel, controller, *, channel: str = "pitch", sensors
     out_modes, freqs = [], []
     for m in flex:
         lam = m.eigenvalue
-        if lam.imag <= 0 or _plane(m.label) not in (plane, None):
+        if lam.imag <= 0 or lay.label_plane(m.label) not in (plane, None):
             continue
         wi = abs(lam.imag)
         h = max(3 * abs(lam.real), 1e-3 * abs(lam))

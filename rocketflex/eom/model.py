@@ -31,7 +31,7 @@ from rocketflex.aerodata import AeroStrips, aero_strips
 from rocketflex.atmosphere import us76_casadi
 from rocketflex.casadi_tools import function, quat_rate, quat_to_dcm, smooth_norm, time_interpolant
 from rocketflex.eom.data import Particles, SliceData, slice_arrays
-from rocketflex.eom.layout import Layout
+from rocketflex.eom.layout import Layout, current_mode_labels
 from rocketflex.eom.pack import Packer
 from rocketflex.errors import VehicleError
 from rocketflex.structure.build import mode_counts, slice_times, tracked_slices
@@ -197,7 +197,8 @@ def build_model(vehicle: Vehicle, variant: str = "rigid-elastic-slosh", *, n_mod
     table = np.array([packer.pack(s.arrays) for s in slices])
     model = CoupledModel(vehicle, variant, layout, times, slices, packer, strips, traj, beams[0].s_ref, out_st,
                          {"slosh_axial_accel": slosh_axial_accel, "reference": reference,
-                          "slice_index": slice_index, "slosh_kinds": {ts.name: ts.model.kind for ts in tanks_t[0]}})
+                          "slice_index": slice_index, "slosh_kinds": {ts.name: ts.model.kind for ts in tanks_t[0]},
+                          "mode_labels": tuple(current_mode_labels(b.modes) for b in bases)})
     params = time_interpolant("params", times, table)
     model.functions["params"] = params
     _build_functions(model, params, slices[slice_index].particles if reference else None)

@@ -518,16 +518,19 @@ class ModalBasis:
 def _as_vectors(phi) -> np.ndarray:
     if isinstance(phi, ModalBasis):
         return phi.dof_vectors()
-    a = np.asarray(phi, dtype=float)
+    a = np.asarray(phi)
+    a = a.astype(complex if np.iscomplexobj(a) else float)
     if a.ndim == 1:
         a = a[None, :]
     return a.reshape(a.shape[0], -1)
 
 
 def mac(phi_a, phi_b, mass=None) -> np.ndarray:
-    r"""Modal assurance criterion matrix.
+    r"""Modal assurance criterion matrix: the one MAC of rocketflex (docs/theory-linear.md, section 8).
 
-    ``MAC_ij = (a_i^T W b_j)^2 / ((a_i^T W a_i)(b_j^T W b_j))`` with ``W = M`` if given, else ``I``.
+    ``MAC_ij = |a_i^H W b_j|^2 / ((a_i^H W a_i)(b_j^H W b_j))`` with ``W = M`` if given, else ``I``; for real
+    modes ``a^H = a^T``. Complex vectors (eigenvectors of a first-order system) are compared by it too
+    (:func:`rocketflex.analysis.eigen.correlation_matrix` is its square root).
 
     Parameters
     ----------
@@ -550,13 +553,13 @@ def mac(phi_a, phi_b, mass=None) -> np.ndarray:
     else:
         wb = np.asarray((mass @ b.T).T)
         wa = np.asarray((mass @ a.T).T)
-    cross = a @ wb.T
-    na = np.einsum("ij,ij->i", a, wa)
-    nb = np.einsum("ij,ij->i", b, wb)
+    cross = np.abs(a.conj() @ wb.T) ** 2
+    na = np.einsum("ij,ij->i", a.conj(), wa).real
+    nb = np.einsum("ij,ij->i", b.conj(), wb).real
     den = np.outer(na, nb)
-    out = np.zeros_like(cross)
-    np.divide(cross**2, den, out=out, where=den > 0)
-    return out
+    out = np.zeros(cross.shape)
+    np.divide(cross, den, out=out, where=den > 0)
+    return np.clip(out, 0.0, 1.0)
 
 
 def track_modes(
