@@ -73,7 +73,10 @@ def attitude_hold_controller(gains, time: float, channel: str = "pitch", filters
     kp = float(np.interp(time, gains.times, gains.kp[:, k]))
     kd = float(np.interp(time, gains.times, gains.kd[:, k]))
     tau = gains.tau
-    K = control.ss([[-1.0 / tau]], [[-kp / tau, -kd / tau]], [[1.0]], [[0.0, 0.0]])
+    axis, pc = lay.CHANNEL_AXIS[channel], lay.python_control_name
+    K = control.ss([[-1.0 / tau]], [[-kp / tau, -kd / tau]], [[1.0]], [[0.0, 0.0]],
+                   states=[pc(lay.controller_state_name(channel, 0))],
+                   inputs=[pc(lay.att_err_name(axis)), f"rate_{axis}"], outputs=[pc(lay.command_name(channel))])
     for f in filters:
         K = control.series(K, f)
     return K
