@@ -24,6 +24,10 @@ coordinate and its rate share one) whose states take part in it most (docs/theor
    by ``OVERFLOW_PENALTY``. Complex conjugates carry the label of their upper member; the roots of one label
    are numbered by decreasing real part, the first bare (``rigid.pitch``), the others ``rigid.pitch.2``, ...
    (:func:`rocketflex.eom.layout.root_label`), so no two roots with Im >= 0 share a label.
+4. **Modal coordinates** keep the name of the mode they were at the first slice (MAC tracking); their roots are
+   labelled by the mode they stand for at the analysed time (``LinearModel.mode_labels``, from
+   :func:`mode_labels_at`: the family with most of its kinetic energy at the nearest slice and its rank there),
+   the label ``modes_at`` gives that mode.
 """
 
 from __future__ import annotations
@@ -139,9 +143,9 @@ def participation(lam, vec, names, mode_labels=None) -> tuple[list[str], np.ndar
         _rebase(V, U, cols, weights)
     # nearly degenerate roots that mix the planes (each plane above MIXED of the participation): re-based
     # together into the planes
-    A = np.abs(V * U.T)
-    A /= A.sum(axis=0)
-    mixed = np.minimum(A[plane > 0].sum(axis=0), A[plane < 0].sum(axis=0)) > MIXED
+    size = np.abs(V * U.T)
+    size /= size.sum(axis=0)
+    mixed = np.minimum(size[plane > 0].sum(axis=0), size[plane < 0].sum(axis=0)) > MIXED
     for cols in _clusters(lam, PLANE_RTOL):
         cols = [k for k in cols if mixed[k]]
         if len(cols) > 1:
@@ -195,14 +199,6 @@ def mode_labels_at(model, time: float) -> dict[str, str]:
         return {}
     k = int(np.argmin(np.abs(np.asarray(model.times, dtype=float) - float(time))))
     return {m: x for m, x in zip(model.layout.modes, per_slice[k], strict=True) if m != x}
-
-
-def shares_of(lam, vec, names, label_list, mode_labels=None) -> np.ndarray:
-    """Share of each root (columns) carried by the states of the base of each given root label."""
-    labels, _, S = participation(lam, vec, names, mode_labels)
-    idx = {g: i for i, g in enumerate(labels)}
-    return np.array([S[idx[lay.label_record(x).base], k] if lay.label_record(x).base in idx else 0.0
-                     for k, x in enumerate(label_list)])
 
 
 # ------------------------------------------------------------------------------------------------ eigenmodes
