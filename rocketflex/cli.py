@@ -1,27 +1,58 @@
 """The ``rocketflex`` command. Every command works on the built-in default vehicle when no file is given.
 
-User mistakes (a bad vehicle file, a bad option value) print one line and exit with status 2.
+User mistakes (a bad vehicle file, a bad option value) print one line and exit with status 2. Option values are
+checked before any work (:func:`validate`: choices, numbers, output paths), and the values that depend on the
+vehicle (a time of flight, a fill fraction) right after the vehicle is loaded, before any model is built.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from rocketflex.errors import RocketflexError, VehicleError
+from rocketflex.errors import ArgumentError, RocketflexError, VehicleError
 
 VEHICLE_HELP = "vehicle TOML file or built-in name (default: the built-in default vehicle)"
 
+#: the flag that feeds each library argument, for errors raised in the library's terms (``ArgumentError``): the
+#: one-line message names what the user typed (``sweep``'s ``parameter`` and ``values`` come from ``--param`` and
+#: ``--range``, ``LinearModel.save``'s ``path`` from ``linearize --out``, ``operating_point``'s ``time`` from
+#: ``--time``)
+OPTION_OF = {"parameter": "--param", "values": "--range", "path": "--out", "out": "--out", "time": "--time"}
+
 
 def _vehicle(args):
+    """The vehicle of the command, with the option values that depend on it checked (before any model is built)."""
     from rocketflex.vehicle.io import load_vehicle
 
-    return load_vehicle(args.vehicle)
+    vehicle = load_vehicle(args.vehicle)
+    if args.command in ("linearize", "sweep", "flutter", "margins"):
+        _check_flight_time(vehicle, args.time)
+    if getattr(args, "param", None) is not None:
+        _check_sweep_range(vehicle, args.param, args.range)
+    if args.command == "simulate" and args.t_final is not None and not 0 < args.t_final <= _flight_end(vehicle):
+        raise VehicleError("--t-final", args.t_final, f"a time in (0, {_flight_end(vehicle):g}] s")
+    return vehicle
+
+
+def _flight_end(vehicle) -> float:
+    """End of the nominal ascent: ``flight.t_final``, else the last engine cutoff (``nominal_trajectory``)."""
+    return float(vehicle.t_final)
+
+
+def _check_flight_time(vehicle, t: float | None) -> float | None:
+    """``--time`` of the model commands, against the nominal ascent of the vehicle (None: max q, later)."""
+    t_end = _flight_end(vehicle)
+    if t is not None and not 0.0 <= t <= t_end:
+        raise VehicleError("--time", t, f"a time of flight in [0, {t_end:g}] s")
+    return t
 
 
 def _dump(obj) -> None:
@@ -29,7 +60,7 @@ def _dump(obj) -> None:
 
 
 def _check_time(vehicle, t: float) -> float:
-    t_end = vehicle.flight.t_final or max((e.cutoff_time for e in vehicle.engines), default=0.0)
+    t_end = vehicle.t_final
     if not 0.0 <= t <= max(t_end, 0.0):
         raise VehicleError("--time", t, f"a time of flight in [0, {t_end:g}] s")
     return t
@@ -43,25 +74,16 @@ def cmd_check(args) -> int:
     mp = MassModel(v).at(0.0)
     print(f"ok: {args.vehicle}: '{v.name}', {len(v.segments)} segments, {len(v.tanks)} tanks, "
           f"{len(v.engines)} engines, {len(v.boosters)} boosters, lift-off mass {mp.mass:.1f} kg")
+    if getattr(args, "export", None):
+        print(f"wrote {_export_vehicle(args.vehicle, args.export)}")
     return 0
 
 
-def mass_table(vehicle, step: float = 5.0) -> dict:
-    from rocketflex.vehicle.mass import MassModel
-
-    mm = MassModel(vehicle)
-    t_end = vehicle.flight.t_final or max((e.cutoff_time for e in vehicle.engines), default=0.0)
-    times = np.unique(np.concatenate([np.arange(0.0, t_end, step), [t_end],
-                                      [e.cutoff_time for e in vehicle.engines if e.cutoff_time <= t_end]]))
-    props = [mm.at(float(t)) for t in times]
-    return {"times": [float(t) for t in times], "mass_kg": [p.mass for p in props],
-            "cg_station_m": [p.cg_station for p in props],
-            "inertia_kgm2": [[float(v) for v in np.diag(p.inertia)] for p in props]}
-
-
 def cmd_mass(args) -> int:
+    from rocketflex.vehicle.mass import mass_table
+
     v = _vehicle(args)
-    table = mass_table(v)
+    table = mass_table(v).to_dict()
     if args.json:
         _dump(table)
         return 0
@@ -73,54 +95,29 @@ def cmd_mass(args) -> int:
     return 0
 
 
-def modes_summary(vehicle, t: float) -> dict:
-    from rocketflex.structure.build import modes_at
-
-    basis = modes_at(vehicle, t)
-    families: dict[str, list] = {f: [] for f in ("bend_y", "bend_z", "torsion", "axial")}
-    for m in basis.modes:
-        families.setdefault(m.family, []).append(
-            {"index": m.index, "frequency_hz": m.omega / (2 * np.pi), "damping_ratio": m.damping_ratio,
-             "generalized_mass": m.generalized_mass})
-    return {"time": t, "families": families}
-
-
 def cmd_modes(args) -> int:
+    from rocketflex.structure.build import modes_summary
+
     v = _vehicle(args)
-    out = modes_summary(v, _check_time(v, args.time))
+    summary = modes_summary(v, _check_time(v, args.time))
+    out = summary.to_dict()
     if args.json:
         _dump(out)
         return 0
-    print(f"{v.name}: free-free modes at t = {args.time:g} s (generalized mass for unit peak translation)")
+    print(f"{v.name}: free-free modes at t = {args.time:g} s, {summary.description}; generalized mass "
+          "for a unit peak translation (torsion: unit peak twist)")
     for fam, modes in out["families"].items():
         for m in modes:
             print(f"  {fam + '.' + str(m['index']):<12} {m['frequency_hz']:9.4f} Hz   zeta {m['damping_ratio']:.4f}"
-                  f"   m_gen {m['generalized_mass']:.4g} kg")
+                  f"   m_gen {m['generalized_mass']:.4g} {m['generalized_mass_unit']}")
     return 0
 
 
-def slosh_summary(vehicle, t: float) -> dict:
-    from rocketflex.propellant import tank_states
-    from rocketflex.trajectory import nominal_trajectory
-
-    traj = nominal_trajectory(vehicle)
-    a_x = float(np.interp(t, traj.times, traj.axial_accel))
-    tanks = []
-    for ts in tank_states(vehicle, t, a_x):
-        m = ts.model
-        modes = [{"frequency_hz": float(m.frequencies_hz[k]), "slosh_mass_kg": float(m.slosh_masses[k]),
-                  "station_m": float(ts.slosh_stations[k]), "pendulum_length_m": float(m.pendulum_lengths[k]),
-                  "hinge_station_m": float(ts.hinge_stations[k]), "damping_ratio": float(m.damping_ratios[k])}
-                 for k in range(len(m.slosh_masses))]
-        tanks.append({"name": ts.name, "radius_m": ts.tank.radius, "fill_height_m": ts.fill_height,
-                      "liquid_mass_kg": ts.liquid_mass, "axial_accel_mps2": a_x, "modes": modes,
-                      "fixed_mass_kg": float(m.fixed_mass), "fixed_mass_station_m": ts.fixed_station})
-    return {"time": t, "tanks": tanks}
-
-
 def cmd_slosh(args) -> int:
+    from rocketflex.propellant import slosh_summary
+
     v = _vehicle(args)
-    out = slosh_summary(v, _check_time(v, args.time))
+    out = slosh_summary(v, _check_time(v, args.time)).to_dict()
     if args.json:
         _dump(out)
         return 0
@@ -143,17 +140,12 @@ def cmd_summary(args) -> int:
 
 
 def cmd_simulate(args) -> int:
+    v = _vehicle(args)
     from rocketflex.analysis.simulate import simulate
     from rocketflex.control import attitude_hold
-    from rocketflex.eom.model import VARIANTS, build_model
+    from rocketflex.eom.model import build_model
 
-    v = _vehicle(args)
-    if args.variant not in VARIANTS:
-        raise VehicleError("--variant", args.variant, "one of " + ", ".join(VARIANTS))
-    t_end = v.flight.t_final or max((e.cutoff_time for e in v.engines), default=10.0)
-    t_final = t_end if args.t_final is None else args.t_final
-    if not 0 < t_final <= t_end:
-        raise VehicleError("--t-final", t_final, f"a time in (0, {t_end:g}] s")
+    t_final = _flight_end(v) if args.t_final is None else args.t_final
     model = build_model(v, args.variant)
     feedback = None if args.open_loop else attitude_hold(model)
     result = simulate(model, t_final, dt=args.dt, feedback=feedback, rtol=args.rtol, atol=args.atol,
@@ -172,11 +164,33 @@ def cmd_simulate(args) -> int:
 
 
 def _model(args, vehicle):
-    from rocketflex.eom.model import VARIANTS, build_model
+    from rocketflex.eom.model import build_model
 
-    if args.variant not in VARIANTS:
-        raise VehicleError("--variant", args.variant, "one of " + ", ".join(VARIANTS))
     return build_model(vehicle, args.variant)
+
+
+def _check_sweep_range(vehicle, param: str, values) -> None:
+    """``--range`` of a time or fill sweep, against the vehicle's flight (without building its model)."""
+    lo, hi = values
+    if param == "time":
+        t_end = _flight_end(vehicle)
+        if not 0.0 <= lo < hi <= t_end:
+            raise VehicleError("--range", (lo, hi), f"times of flight in [0, {t_end:g}] s")
+    elif param == "fill":
+        from rocketflex.vehicle.mass import PropellantTimeline
+
+        # the fill of the largest core tank (rocketflex.analysis.stability.time_of_fill), over the ascent
+        tanks = vehicle.tanks
+        core = [i for i, t in enumerate(tanks) if t.body == "core"] or list(range(len(tanks)))
+        if not core:
+            raise VehicleError("--param", "fill", "a vehicle with tanks")
+        i = max(core, key=lambda k: tanks[k].capacity)
+        fills = PropellantTimeline(vehicle).tank_masses(np.linspace(0.0, _flight_end(vehicle), 2001))[:, i]
+        fills = fills / tanks[i].capacity
+        f_lo, f_hi = float(fills.min()), float(fills.max())
+        if not f_lo - 1e-12 <= lo < hi <= f_hi + 1e-12:
+            raise VehicleError("--range", (lo, hi), f"fill fractions reached in flight, within [{f_lo:.4g}, "
+                               f"{f_hi:.4g}] (largest core tank '{tanks[i].name}')")
 
 
 def _time_or_max_q(model, t):
@@ -189,13 +203,14 @@ def _time_or_max_q(model, t):
 
 
 def cmd_linearize(args) -> int:
+    v = _vehicle(args)                   # first: its checks come before the heavy imports
     from rocketflex.analysis.linearize import linearize
     from rocketflex.analysis.stability import eigenmodes
 
-    v = _vehicle(args)
     model = _model(args, v)
     lm = linearize(model, _time_or_max_q(model, args.time))
     if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         lm.save(args.out)
     modes = eigenmodes(lm)
     out = {"time": lm.time, "states": list(lm.states), "inputs": list(lm.inputs), "outputs": list(lm.outputs),
@@ -205,9 +220,12 @@ def cmd_linearize(args) -> int:
         _dump(out)
         return 0
     c = lm.op.conditions
-    print(f"{v.name} ({args.variant}) linearised at t = {lm.time:.2f} s: altitude {c['altitude']:.0f} m, "
-          f"Mach {c['mach']:.2f}, q {c['dynamic_pressure']:.0f} Pa; {len(lm.states)} states, {len(lm.inputs)} "
-          f"inputs, {len(lm.outputs)} outputs")
+    mq = model.trajectory.max_q
+    print(f"{v.name} ({args.variant}) linearised at t = {lm.time:.2f} s (trimmed operating point, air-relative "
+          f"with the vehicle's wind profile): altitude {c['altitude']:.0f} m, Mach {c['mach']:.2f}, q "
+          f"{c['dynamic_pressure']:.0f} Pa; {len(lm.states)} states, {len(lm.inputs)} inputs, {len(lm.outputs)} "
+          f"outputs. Nominal ascent (no wind): max q {mq.dynamic_pressure:.0f} Pa at t = {mq.time:.2f} s, Mach "
+          f"{mq.mach:.2f}")
     for e in modes:
         if e.eigenvalue.imag >= 0:
             print(f"  {e.label:<26} {e.eigenvalue.real:11.4f} {e.eigenvalue.imag:+11.4f}j   {e.frequency_hz:8.4f} Hz"
@@ -226,16 +244,14 @@ def _gains(args, model):
 
 
 def cmd_sweep(args) -> int:
+    v = _vehicle(args)
     from rocketflex.analysis.stability import sweep
 
-    v = _vehicle(args)
     model = _model(args, v)
     t = _time_or_max_q(model, args.time)
     lo, hi = args.range
-    if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo) or args.points < 2:
-        raise VehicleError("--range/--points", (lo, hi, args.points), "A < B and at least 2 points")
     sw = sweep(model, args.param, np.linspace(lo, hi, args.points), time=t, closed_loop_gains=_gains(args, model),
-               progress=not args.json)
+               progress=not args.json)               # an ArgumentError names its flag in main() (OPTION_OF)
     bounds = sw.boundaries()
     fs = sw.flutter
     out = {"time": t, "parameter": args.param, "holds": sw.holds, "closed_loop": bool(args.closed_loop),
@@ -253,8 +269,10 @@ def cmd_sweep(args) -> int:
     print(f"{v.name}: sweep of {args.param} from {lo:g} to {hi:g} ({args.points} points) at t = {t:.2f} s; "
           f"holds fixed: {sw.holds}")
     for b in bounds:
-        print(f"  {b['kind']:<18} {b['label']:<24} {args.param} = {b[args.param]:.6g}   {b['frequency_hz']:.4f} Hz")
-    if not bounds:
+        where = (("unstable throughout the range" if b["unstable_throughout"] else f"unstable from {args.param} = "
+                  f"{b[args.param]:.6g}") if b["unstable_from_start"] else f"{args.param} = {b[args.param]:.6g}")
+        print(f"  {b['kind']:<18} {b['label']:<24} {where}   {b['frequency_hz']:.4f} Hz")
+    if not any(not b["unstable_from_start"] for b in bounds):
         print("  no stability boundary in the range")
     return 0
 
@@ -275,46 +293,47 @@ def _write_sweep(folder, sw, bounds) -> None:
 
 
 def cmd_flutter(args) -> int:
+    v = _vehicle(args)
     from rocketflex.analysis.stability import sweep
 
-    v = _vehicle(args)
     model = _model(args, v)
     t = _time_or_max_q(model, args.time)
     nominal = float(np.interp(t, model.trajectory.times, model.trajectory.speed))
     vmax = args.max_speed if args.max_speed is not None else 3 * max(nominal, 50.0)
-    if not vmax > 1.0:
-        raise VehicleError("--max-speed", vmax, "a speed above 1 m/s")
     sw = sweep(model, "speed", np.linspace(1.0, vmax, args.points), time=t, closed_loop_gains=_gains(args, model),
                progress=not args.json)
     rho = _density(model, t)
+    # a mode unstable from 1 m/s is listed at 1 m/s and flagged (unstable_from_start / unstable_throughout)
+    found = [b for b in sw.boundaries() if b.get("unstable_side", "above") == "above"]
     bounds = [{"label": b["label"], "kind": b["kind"], "speed_mps": b["speed"],
-               "dynamic_pressure_pa": 0.5 * rho * b["speed"] ** 2, "frequency_hz": b["frequency_hz"]}
-              for b in sw.boundaries() if b.get("unstable_side", "above") == "above"]
+               "dynamic_pressure_pa": 0.5 * rho * b["speed"] ** 2, "frequency_hz": b["frequency_hz"],
+               "unstable_from_start": bool(b["unstable_from_start"]),
+               "unstable_throughout": bool(b.get("unstable_throughout", False))} for b in found]
     if args.json:
         _dump({"time": t, "boundaries": bounds})
         return 0
     print(f"{v.name}: flutter/divergence search at the frozen condition of t = {t:.2f} s, speed 1 to {vmax:.0f} m/s "
           f"({'closed loop' if args.closed_loop else 'open loop'})")
-    for b in bounds:
-        print(f"  {b['kind']:<18} {b['label']:<24} V = {b['speed_mps']:9.2f} m/s  "
-              f"q = {b['dynamic_pressure_pa']:10.1f} Pa  {b['frequency_hz']:.4f} Hz")
-    if not bounds:
+    for b, full in zip(bounds, found, strict=True):
+        if full["unstable_from_start"]:
+            span = "throughout the range" if full["unstable_throughout"] else "from 1 m/s (recovers above)"
+            print(f"  {b['kind']:<18} {b['label']:<24} unstable {span}  {b['frequency_hz']:.4f} Hz")
+        else:
+            print(f"  {b['kind']:<18} {b['label']:<24} V = {b['speed_mps']:9.2f} m/s  "
+                  f"q = {b['dynamic_pressure_pa']:10.1f} Pa  {b['frequency_hz']:.4f} Hz")
+    if not any(not b["unstable_from_start"] for b in found):
         print("  no flutter or divergence boundary up to the maximum speed")
     return 0
 
 
 def cmd_margins(args) -> int:
+    v = _vehicle(args)
     from rocketflex.analysis.linearize import linearize
     from rocketflex.control import attitude_hold
     from rocketflex.design.margins import loop_margins
 
-    v = _vehicle(args)
     model = _model(args, v)
     t = _time_or_max_q(model, args.time)
-    if args.channel not in ("pitch", "yaw"):
-        raise VehicleError("--channel", args.channel, "pitch or yaw")
-    if args.design not in ("hold", "classical"):
-        raise VehicleError("--design", args.design, "hold or classical")
     lm = linearize(model, t)
     if args.design == "classical":
         from rocketflex.design.classical import reference_design
@@ -338,8 +357,6 @@ def cmd_report(args) -> int:
     from rocketflex.report import build_report
 
     v = _vehicle(args)
-    if args.workers < 1:
-        raise VehicleError("--workers", args.workers, "a positive number of processes")
     out = Path(args.out)
     log = None if args.json else (lambda line: print(line, flush=True))
     summary = build_report(v, out, source=args.vehicle, quick=args.quick, workers=args.workers, log=log)
@@ -358,6 +375,117 @@ def _density(model, t: float) -> float:
     return float(us76(float(np.interp(t, model.trajectory.times, model.trajectory.altitude))).density)
 
 
+def _export_vehicle(source: str, file: str) -> Path:
+    """Write the TOML text of ``source`` (a built-in vehicle: its packaged, commented file) to ``file``."""
+    from importlib import resources
+
+    from rocketflex.vehicle.io import BUILTIN
+
+    if source in BUILTIN:
+        text = resources.files("rocketflex.data").joinpath(BUILTIN[source]).read_text()
+    else:
+        text = Path(source).read_text(encoding="utf-8")
+    path = Path(file)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("x", encoding="utf-8") as f:        # "x": never overwrite (validate checked it does not exist)
+        f.write(text)
+    return path
+
+
+# ------------------------------------------------------------------------------------------------ validation
+#: output options: command -> (kind, suffixes); kind "folder" (created with its parents) or "file"
+OUTPUTS = {"simulate": ("folder", ()), "sweep": ("folder", ()), "report": ("folder", ()), "study": ("folder", ()),
+           "linearize": ("file", (".mat", ".npz"))}
+#: the names of rocketflex.eom.model.VARIANTS and rocketflex.analysis.stability.SWEEP_PARAMETERS, here so that a
+#: wrong value is found without importing CasADi (tests/test_cli_validation.py checks that they agree)
+VARIANT_NAMES = ("rigid", "rigid-elastic", "rigid-slosh", "rigid-elastic-slosh")
+SWEEP_PARAMETER_NAMES = ("speed", "dynamic_pressure", "time", "fill", "stiffness_scale", "slosh_damping_scale")
+CHANNELS = ("pitch", "yaw")
+DESIGNS = ("hold", "classical")
+#: sweep parameters whose values cannot be negative (a speed, a pressure, a scale factor)
+NON_NEGATIVE_PARAMS = ("speed", "dynamic_pressure", "stiffness_scale", "slosh_damping_scale")
+
+
+def validate(args) -> None:
+    """Check every option value that needs no vehicle and no computation; raise VehicleError naming the flag.
+
+    Runs before the vehicle is loaded. The values that depend on the vehicle (``--time``, ``--t-final``, the
+    ``--range`` of a time or fill sweep) are checked as soon as it is loaded (:func:`_vehicle`), before any model is
+    built.
+    """
+    def choice(flag: str, value, allowed) -> None:
+        if value not in allowed:
+            raise VehicleError(flag, value, "one of " + ", ".join(allowed))
+
+    def positive(flag: str, value, expected: str = "a positive finite number") -> None:
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise VehicleError(flag, value, expected)
+
+    if getattr(args, "variant", None) is not None:
+        choice("--variant", args.variant, VARIANT_NAMES)
+    if getattr(args, "param", None) is not None:
+        choice("--param", args.param, SWEEP_PARAMETER_NAMES)
+    if getattr(args, "channel", None) is not None:
+        choice("--channel", args.channel, CHANNELS)
+    if getattr(args, "design", None) is not None:
+        choice("--design", args.design, DESIGNS)
+    if getattr(args, "range", None) is not None:
+        lo, hi = args.range
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise VehicleError("--range", (lo, hi), "two finite numbers A < B")
+        if args.param in NON_NEGATIVE_PARAMS and lo < 0:
+            raise VehicleError("--range", (lo, hi), f"values >= 0 for {args.param}")
+        if args.param == "fill" and not 0.0 <= lo < hi <= 1.0:
+            raise VehicleError("--range", (lo, hi), "fill fractions in [0, 1]")
+    if getattr(args, "points", None) is not None and args.points < 2:
+        raise VehicleError("--points", args.points, "a whole number of sweep points >= 2")
+    if getattr(args, "workers", None) is not None and args.workers < 1:
+        raise VehicleError("--workers", args.workers, "a positive number of processes")
+    for flag in ("t_final", "dt", "rtol", "atol"):
+        positive("--" + flag.replace("_", "-"), getattr(args, flag, None))
+    max_speed = getattr(args, "max_speed", None)
+    if max_speed is not None and not (math.isfinite(max_speed) and max_speed > 1.0):
+        raise VehicleError("--max-speed", max_speed, "a finite speed above 1 m/s")
+    if getattr(args, "export", None):
+        _check_output("--export", args.export, "file", (".toml",), new=True)
+    out = getattr(args, "out", None)
+    if args.command == "study" and out is None and args.name and not args.list:
+        out = str(Path("out") / args.name)                    # the study's default folder (rocketflex.studies)
+    if out is not None and args.command in OUTPUTS:
+        _check_output("--out", out, *OUTPUTS[args.command])
+
+
+def _check_output(flag: str, value: str, kind: str, suffixes: tuple = (), new: bool = False) -> None:
+    """An output path can be written: a file name with one of ``suffixes`` (``new``: that does not exist yet) or a
+    folder, whose missing parents can be created (the nearest existing one is a writable folder)."""
+    path = Path(value)
+    if kind == "file":
+        if suffixes and path.suffix.lower() not in suffixes:
+            raise VehicleError(flag, path, "a file name ending in " + " or ".join(suffixes))
+        if path.is_dir():
+            raise VehicleError(flag, path, "a file name (this is an existing folder)")
+        if path.exists() and new:
+            raise VehicleError(flag, path, "a file that does not exist yet (an existing file is not overwritten)")
+        if path.exists() and not os.access(path, os.W_OK):
+            raise VehicleError(flag, path, "a file you can write (this one is read-only)")
+        folder = path.parent
+    else:
+        if path.exists() and not path.is_dir():
+            raise VehicleError(flag, path, "a folder (this is an existing file)")
+        folder = path
+    existing = folder
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise VehicleError(flag, path, f"a path that can be created ({existing} is a file, not a folder)")
+    try:        # a real probe (os.access says yes to root on a read-only or virtual file system)
+        with tempfile.TemporaryFile(dir=existing):
+            pass
+    except OSError as err:
+        raise VehicleError(flag, path, f"a path you can write to (cannot create a file in {existing}: "
+                           f"{err.strerror or err})") from None
+
+
 # ------------------------------------------------------------------------------------------------ parser
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line usage errors (plain argparse prints the usage block too); exit status 2."""
@@ -369,73 +497,89 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="rocketflex", description="Coupled rigid-elastic-slosh dynamics of liquid "
                 "rockets: vehicle data, modes, slosh, simulation, linearisation, stability, control margins, "
-                "studies and a report of the whole chain.")
-    sub = p.add_subparsers(dest="command", required=True)
+                "studies and a report of the whole chain. Every command takes an optional VEHICLE (a TOML file or "
+                "a built-in name; default: the built-in vehicle).",
+                epilog="Start with 'rocketflex summary' (a second) or 'rocketflex report' (the whole chain: about 3 "
+                "minutes, a minute with --quick). 'rocketflex COMMAND --help' lists a command's options "
+                "(docs/cli.md).")
+    from rocketflex import __version__
 
-    def add(name, fn, help_, vehicle_required=False, json_=True, time_default=None):
+    p.add_argument("--version", action="version", version=f"rocketflex {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    from rocketflex.vehicle.io import BUILTIN
+
+    vehicle_help = f"{VEHICLE_HELP}; built-in names: {', '.join(BUILTIN)}"
+
+    def add(name, fn, help_, json_=True, time_default=None):
         sp = sub.add_parser(name, help=help_, description=help_)
-        if vehicle_required:
-            sp.add_argument("vehicle", help="vehicle TOML file or built-in name")
-        else:
-            sp.add_argument("vehicle", nargs="?", default="default", help=VEHICLE_HELP)
+        sp.add_argument("vehicle", nargs="?", default="default", metavar="VEHICLE", help=vehicle_help)
         if json_:
             sp.add_argument("--json", action="store_true", help="print machine-readable JSON")
         if time_default is not None:
-            sp.add_argument("--time", type=float, default=time_default, help="time of flight [s] (default 0)")
+            sp.add_argument("--time", type=float, default=time_default, metavar="T",
+                            help="time of flight [s] in [0, end of the burn] (default 0)")
         sp.set_defaults(func=fn)
         return sp
 
-    add("check", cmd_check, "validate a vehicle file", vehicle_required=True, json_=False)
+    ck = add("check", cmd_check, "validate a vehicle file (or a built-in vehicle)", json_=False)
+    ck.add_argument("--export", metavar="FILE.toml", default=None,
+                    help="also write the vehicle's TOML to FILE.toml, a new file (a built-in vehicle: its commented "
+                    "data file), to start your own vehicle from")
     add("mass", cmd_mass, "mass, CG and inertia against time of flight")
     add("modes", cmd_modes, "free-free elastic modes per family at a time of flight", time_default=0.0)
     add("slosh", cmd_slosh, "slosh analog of every tank at a time of flight", time_default=0.0)
     s = add("summary", cmd_summary, "mass, modes and slosh of a vehicle in one listing", json_=False)
     s.set_defaults(time=0.0, json=False)
+    variant_help = "rigid, rigid-elastic, rigid-slosh or rigid-elastic-slosh (default)"
+    time_help = "time of flight [s] within the burn (default: time of maximum dynamic pressure)"
     sim = add("simulate", cmd_simulate, "nonlinear flight simulation (IDAS) of a model variant")
-    sim.add_argument("--variant", default="rigid-elastic-slosh",
-                     help="rigid, rigid-elastic, rigid-slosh or rigid-elastic-slosh (default)")
-    sim.add_argument("--t-final", type=float, default=None, help="end time [s] (default: end of the burn)")
+    sim.add_argument("--variant", default="rigid-elastic-slosh", metavar="V", help=variant_help)
+    sim.add_argument("--t-final", type=float, default=None, metavar="T",
+                     help="end time [s], in (0, end of the burn] (default: end of the burn)")
     sim.add_argument("--open-loop", action="store_true", help="gimbals held at zero (no attitude hold)")
-    sim.add_argument("--out", default=None, help="folder for history.csv, history.npz and summary.json")
+    sim.add_argument("--out", default=None, metavar="DIR",
+                     help="folder for history.csv, history.npz and summary.json (created if missing)")
     sim.add_argument("--dt", type=float, default=0.1, help="output time step [s] (default 0.1)")
     sim.add_argument("--rtol", type=float, default=1e-6, help="IDAS relative tolerance (default 1e-6)")
     sim.add_argument("--atol", type=float, default=1e-6, help="IDAS absolute tolerance (default 1e-6)")
-    variant_help = "rigid, rigid-elastic, rigid-slosh or rigid-elastic-slosh (default)"
-    time_help = "time of flight [s] (default: time of maximum dynamic pressure)"
     lin = add("linearize", cmd_linearize, "exact linear model and labelled eigenvalues at a frozen flight time")
-    lin.add_argument("--time", type=float, default=None, help=time_help)
-    lin.add_argument("--out", default=None, help="export file, FILE.mat (MATLAB) or FILE.npz")
-    lin.add_argument("--variant", default="rigid-elastic-slosh", help=variant_help)
+    lin.add_argument("--time", type=float, default=None, metavar="T", help=time_help)
+    lin.add_argument("--out", default=None, metavar="FILE",
+                     help="export file, FILE.mat (MATLAB) or FILE.npz (its folder is created if missing)")
+    lin.add_argument("--variant", default="rigid-elastic-slosh", metavar="V", help=variant_help)
     sw = add("sweep", cmd_sweep, "eigenvalue sweep of a parameter at a frozen flight time, with boundaries")
-    sw.add_argument("--time", type=float, default=None, help=time_help)
-    sw.add_argument("--param", required=True, help="speed, dynamic_pressure, time, fill, stiffness_scale or "
-                    "slosh_damping_scale")
-    sw.add_argument("--range", type=float, nargs=2, required=True, metavar=("A", "B"), help="parameter range")
-    sw.add_argument("--points", type=int, default=40, help="number of sweep points (default 40)")
+    sw.add_argument("--time", type=float, default=None, metavar="T", help=time_help)
+    sw.add_argument("--param", required=True, metavar="P", help="speed, dynamic_pressure, time, fill, "
+                    "stiffness_scale or slosh_damping_scale")
+    sw.add_argument("--range", type=float, nargs=2, required=True, metavar=("A", "B"),
+                    help="parameter range, A < B (fill: fractions the flight reaches; time: within the burn)")
+    sw.add_argument("--points", type=int, default=40, metavar="N", help="number of sweep points, >= 2 (default 40)")
     sw.add_argument("--closed-loop", action="store_true", help="rigid-body DOFs under the attitude hold")
-    sw.add_argument("--out", default=None, help="folder for sweep.csv, vg_vf.png and boundaries.json")
-    sw.add_argument("--variant", default="rigid-elastic-slosh", help=variant_help)
+    sw.add_argument("--out", default=None, metavar="DIR",
+                    help="folder for sweep.csv, vg_vf.png and boundaries.json (created if missing)")
+    sw.add_argument("--variant", default="rigid-elastic-slosh", metavar="V", help=variant_help)
     fl = add("flutter", cmd_flutter, "flutter and divergence boundaries against flight speed at a frozen time")
-    fl.add_argument("--time", type=float, default=None, help=time_help)
-    fl.add_argument("--max-speed", type=float, default=None,
-                    help="top of the speed sweep [m/s] (default: three times the nominal speed at --time)")
-    fl.add_argument("--points", type=int, default=40, help="number of sweep points (default 40)")
+    fl.add_argument("--time", type=float, default=None, metavar="T", help=time_help)
+    fl.add_argument("--max-speed", type=float, default=None, metavar="V",
+                    help="top of the speed sweep [m/s], above 1 (default: three times the nominal speed at --time)")
+    fl.add_argument("--points", type=int, default=40, metavar="N", help="number of sweep points, >= 2 (default 40)")
     fl.add_argument("--closed-loop", action="store_true", help="rigid-body DOFs under the attitude hold")
-    fl.add_argument("--variant", default="rigid-elastic-slosh", help=variant_help)
-    from rocketflex.studies import add_study_command
-
-    add_study_command(sub)
+    fl.add_argument("--variant", default="rigid-elastic-slosh", metavar="V", help=variant_help)
     mg = add("margins", cmd_margins, "gain and phase margins of the attitude loop with flex and slosh modes")
-    mg.add_argument("--time", type=float, default=None, help=time_help)
+    mg.add_argument("--time", type=float, default=None, metavar="T", help=time_help)
     mg.add_argument("--channel", default="pitch", help="pitch (default) or yaw")
-    mg.add_argument("--variant", default="rigid-elastic-slosh", help=variant_help)
+    mg.add_argument("--variant", default="rigid-elastic-slosh", metavar="V", help=variant_help)
     mg.add_argument("--design", default="hold",
                     help="hold (the shipped rigid attitude hold, default) or classical (the reference design with "
                     "gyro blend, lead, notch, low-pass, delay and sampling)")
+    from rocketflex.studies import add_study_command
+
+    add_study_command(sub)
     rp = add("report", cmd_report, "the whole chain on one vehicle: a Markdown and HTML report with figures")
-    rp.add_argument("--out", default="report", help="output folder (default ./report)")
+    rp.add_argument("--out", default="report", metavar="DIR", help="output folder (default ./report)")
     rp.add_argument("--quick", action="store_true", help="the studies' quick modes (max q +- 3 s flights)")
-    rp.add_argument("--workers", type=int, default=2, help="processes for the four flights (default 2)")
+    rp.add_argument("--workers", type=int, default=2, metavar="N",
+                    help="processes for the four flights, >= 1 (default 2)")
     return p
 
 
@@ -443,7 +587,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        validate(args)
         return args.func(args)
+    except ArgumentError as err:          # said in the library's terms: name the flag instead
+        flag = OPTION_OF.get(err.argument)
+        print(f"rocketflex {args.command}: error: {err.named(flag) if flag else err}", file=sys.stderr)
+        return 2
     except RocketflexError as err:
         print(f"rocketflex {args.command}: error: {err}", file=sys.stderr)
         return 2
@@ -451,6 +600,9 @@ def main(argv: list[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 1
+    except OSError as err:             # writing an output failed after all (disk full, a folder removed meanwhile)
+        print(f"rocketflex {args.command}: error: {err}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -14,6 +14,14 @@ d theta/dt = (gamma - theta)/tau with tau = 3 s, i.e. a zero-angle-of-attack gra
 in attitude. ``table``: theta(t) interpolated from the vehicle's table. The nominal trajectory ignores
 wind (the 6-DOF simulation flies through it). The result tabulates altitude, speed, Mach, dynamic pressure,
 axial acceleration (specific force along the body axis, (T - D_A)/m) and attitude against time.
+
+Max q is defined once, here: :attr:`NominalTrajectory.max_q`, the sample of this no-wind ascent's table with the
+largest dynamic pressure (``time_of_max_q`` is its time). Everything "at max q" (the default ``--time`` of
+``linearize``, ``sweep``, ``flutter``, ``margins``; the report; the studies) is at that time. A model evaluated
+there with the vehicle's wind profile (a trimmed operating point, a simulated flight) flies at a different
+airspeed and so a different dynamic pressure: on the default vehicle 44.9 kPa at Mach 1.69 against the nominal
+41.9 kPa at Mach 1.63: near 11 km the wind (33 m/s) blows mostly against the flight direction
+(docs/conventions.md, "Max q").
 """
 
 from __future__ import annotations
@@ -53,8 +61,20 @@ def environment(vehicle: Vehicle, altitude: float) -> Environment:
 
 def thrust_total(vehicle: Vehicle, t: float, pressure: float) -> float:
     """Sum of burning engines' thrust along their axes [N] at ambient pressure ``pressure`` [Pa]."""
-    return sum(e.thrust_vac - pressure * e.exit_area for e in vehicle.engines
-               if e.ignition_time <= t < e.cutoff_time)
+    return sum(e.thrust(pressure) for e in vehicle.burning_engines(t))
+
+
+@dataclass(frozen=True)
+class MaxQ:
+    """Maximum dynamic pressure of the nominal ascent (no wind): the table sample with the largest q."""
+
+    time: float                   # s
+    dynamic_pressure: float       # Pa
+    mach: float
+    altitude: float               # m
+    speed: float                  # m/s, air-relative without wind (= inertial)
+
+    source = "nominal ascent, no wind"
 
 
 @dataclass(frozen=True)
@@ -76,8 +96,16 @@ class NominalTrajectory:
     extras: dict = field(default_factory=dict)
 
     @cached_property
+    def max_q(self) -> MaxQ:
+        """Max q of this no-wind ascent (the module docstring says why a windy flight differs)."""
+        i = int(np.argmax(self.dynamic_pressure))
+        return MaxQ(float(self.times[i]), float(self.dynamic_pressure[i]), float(self.mach[i]),
+                    float(self.altitude[i]), float(self.speed[i]))
+
+    @property
     def time_of_max_q(self) -> float:
-        return float(self.times[int(np.argmax(self.dynamic_pressure))])
+        """Time of :attr:`max_q` [s]."""
+        return self.max_q.time
 
     def at(self, t: float) -> dict[str, float]:
         """Every tabulated quantity interpolated at time t."""
@@ -101,7 +129,7 @@ def nominal_trajectory(vehicle: Vehicle, t_final: float | None = None, dt: float
                        mass_model: MassModel | None = None) -> NominalTrajectory:
     """Integrate the point-mass ascent and tabulate it every ``dt`` seconds."""
     mm = mass_model or MassModel(vehicle)
-    t_final = t_final or vehicle.flight.t_final or max((e.cutoff_time for e in vehicle.engines), default=10.0)
+    t_final = t_final or vehicle.t_final
     prog = vehicle.flight.pitch_program
     ca = AxialForceTable(np.array(vehicle.aero.axial_mach), np.array(vehicle.aero.axial_ca))
     s_ref = reference_area(vehicle)

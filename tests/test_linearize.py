@@ -9,6 +9,11 @@ the vehicle data (``MassModel``, ``aero_strips``, ``tank_states``, ``modes_at``)
 same manoeuvre, and dense parameter grids without root finding or mode tracking.
 
 Library bugs found while writing these tests were fixed; their tests now pass as regression tests.
+
+Tolerances: rel 1e-12 checks (closed-form bookkeeping, JSON values against their eigenvalues) are a handful of
+rounded operations, <= 10 u = 1.1e-15 (measured <= 1.7e-16); the Jacobian checks (1e-6 against central
+differences, measured <= 1.1e-8) and the closed forms (1e-9 .. 1e-6) are >= 30x above their measured values;
+the three within 10x are reasoned at their assertions and in docs/testing.md.
 """
 
 from __future__ import annotations
@@ -37,7 +42,7 @@ from rocketflex.analysis.stability import closed_loop, eigenmodes, sweep
 from rocketflex.cli import main
 from rocketflex.control import attitude_hold
 from rocketflex.eom.model import build_model
-from rocketflex.errors import VehicleError
+from rocketflex.errors import ArgumentError, VehicleError
 from rocketflex.propellant import tank_states
 from rocketflex.structure.build import modes_at
 from rocketflex.vehicle.io import load_vehicle
@@ -263,6 +268,7 @@ def test_rigid_aerodynamic_instability_root_closed_form(default_vehicle):
     relaxed to 5e-8 rad, so nothing couples the pitch plane to the axial and yaw motion): 1e-9.
     Nominal case (gravity, wind; alpha_ref = -4.7 deg): the (w, r, theta) cubic with the gravity term; the
     dropped couplings through alpha_ref and beta_ref are second order in the angles (alpha_ref^2 = 0.7 %): 1 %.
+    Measured 2.7e-11 (exact case: 1e-9 is 37x) and 2.0e-3 (nominal: 1e-2 is 5x, 1.5x over the alpha_ref^2 bound).
     """
     times = [0.0, T_MAXQ, 145.0]     # a modal/mass slice at the test time: no interpolation of the inertia
     for vehicle, gravity, rtol in ((no_wind_no_gravity(default_vehicle), False, 1e-9), (default_vehicle, True, 1e-2)):
@@ -425,6 +431,9 @@ def test_closed_loop_doublet_linear_matches_nonlinear(default_rigid, hold, t_fli
                      f"{err / np.max(np.abs(linear[k])):.2%} of the window's own peak")
     print(f"\nt = {t_flight:g} s, peak pitch-rate response {peak1:.3e} rad/s\n" + "\n".join(lines))
     k1 = T <= 1.0 + 1e-9
+    # measured 0.17 %, 0.32 %, 0.55 % at 20, 63.5, 100 s (0.2 .. 0.6 % on the reference machine): the frozen-time
+    # approximation, linear in the amplitude and independent of the integrator tolerance, and reproduced to 0.014 %
+    # by the time-varying linearisation (next test): 1 % is 1.8x at 100 s, on a deterministic quantity
     assert np.max(np.abs(response[k1] - linear[k1])) <= 0.01 * peak1
 
 
@@ -469,7 +478,7 @@ def test_doublet_frozen_time_error_is_explained_by_time_variation(default_rigid,
     ltv = np.array(ltv)
     err = np.max(np.abs(response - ltv)) / np.max(np.abs(ltv))
     print(f"\nt = {t_flight:g} s: LTV linearisation along the nonlinear run, error {err:.3%} of the peak")
-    assert err <= 1e-3
+    assert err <= 1e-3          # measured 1.4e-4 (RK4 on h = 0.01 s of the sampled A(t), B(t)): 7x
 
 
 # =============================================================== 4. stability boundaries
@@ -584,7 +593,7 @@ def test_export_mat_and_npz_round_trip(default_rigid_lm, tmp_path):
         assert (back.states, back.inputs, back.outputs) == (lm.states, lm.inputs, lm.outputs), suffix
         assert all(isinstance(n, str) for n in back.states + back.inputs + back.outputs)
         assert back.time == lm.time
-    with pytest.raises(VehicleError, match="mat or .npz"):
+    with pytest.raises(ArgumentError, match="argument .path. = .*mat or .npz"):
         lm.save(tmp_path / "lm.txt")
 
 
@@ -620,7 +629,8 @@ def test_linearize_default_outputs_without_sensors():
 LINEARIZE_KEYS = {"time", "states", "inputs", "outputs", "eigenvalues"}
 EIGEN_KEYS = {"label", "real", "imag", "frequency_hz", "damping_ratio"}
 FLUTTER_KEYS = {"time", "boundaries"}
-BOUNDARY_KEYS = {"label", "kind", "speed_mps", "dynamic_pressure_pa", "frequency_hz"}
+BOUNDARY_KEYS = {"label", "kind", "speed_mps", "dynamic_pressure_pa", "frequency_hz", "unstable_from_start",
+                 "unstable_throughout"}
 KINDS = ("flutter", "divergence", "rigid-instability")
 
 
@@ -677,6 +687,9 @@ def test_cli_flutter_json(capsys, default_vehicle):
             assert b["kind"] == "rigid-instability", b
     pitch = [b for b in out["boundaries"] if b["label"] == "rigid.pitch"]
     assert pitch and all(b["kind"] == "rigid-instability" for b in pitch)
+    for b in out["boundaries"]:             # an entry at the first point is flagged, not a boundary there
+        assert b["unstable_from_start"] == (b["speed_mps"] == 1.0) or not b["unstable_from_start"], b
+        assert b["unstable_from_start"] or not b["unstable_throughout"], b
     print("\nflutter boundaries:", *out["boundaries"], sep="\n  ")
 
 

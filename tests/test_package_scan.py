@@ -4,9 +4,10 @@
 Name parsing is any of
 
 * ``.split(".")``, ``.rsplit(".")``, ``.partition(".")``, ``.rpartition(".")``;
-* ``.startswith(p)`` / ``.endswith(p)`` with a prefix ``p`` that is a dotted string (``"slosh."``, ``".y"``;
-  file extensions such as ``".mat"`` excepted), a bare name head (``"slosh"``, ``"bend_"``,
-  ``"thrust_misalignment"``), or not a string literal at all (a prefix variable or constant: ``FLEX_SLOSH``).
+* ``.startswith(p)`` / ``.endswith(p)`` with a prefix ``p`` that is a dotted string (``"slosh."``, ``".y"``), a
+  bare name head (``"slosh"``, ``"bend_"``, ``"thrust_misalignment"``), or not a string literal at all (a prefix
+  variable or constant: ``FLEX_SLOSH``); file extensions (``".mat"``) and module paths
+  (``"rocketflex.study_modules"``) are not signal names.
 
 Files that other work still has to convert are listed in ``PARSING_OFFENDERS`` and ``PRIVATE_IMPORT_OFFENDERS``:
 the main tests skip them, and a strict xfail test per list fails as soon as one of them is clean (then remove
@@ -26,6 +27,7 @@ LAYOUT = "eom/layout.py"
 SPLITTERS = {"split", "rsplit", "partition", "rpartition"}
 MATCHERS = {"startswith", "endswith"}
 FILE_EXTENSIONS = {".mat", ".npz", ".csv", ".json", ".toml", ".png", ".md", ".html", ".txt", ".svg", ".pdf"}
+MODULE_PATH = "rocketflex."          # a Python module path (studies.py: the study packages), not a signal name
 HEAD = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 #: files (relative to rocketflex/) that still parse signal names, and where
@@ -33,9 +35,9 @@ PARSING_OFFENDERS = {
     "analysis/simulate.py": "SimulationResult.signals/summary: prefix matching of output names",
     "analysis/stability.py": "sweep/boundaries: label.startswith('rigid.'), packer names endswith('.zeta')",
     "design/optimal.py": "slosh/load output selection and state scaling by name prefix",
-    "eom/model.py": "slosh tank of a slosh mode by rsplit('.')",
     "flutter4.py": "families of coordinate names by split('.')",
-    "report.py": "modes figure (family of 'bend_y.1' by split) and margins table (startswith('slosh'))",
+    "plots.py": "modes figure: family of 'bend_y.1' by split('.') (moved there from report.py)",
+    "report.py": "margins table: label.startswith('slosh')",
 }
 #: files that still import private names of other modules, and which
 PRIVATE_IMPORT_OFFENDERS = {
@@ -61,7 +63,7 @@ def _literal_strings(node):
 
 
 def _is_name_prefix(text: str) -> bool:
-    if text in FILE_EXTENSIONS:
+    if text in FILE_EXTENSIONS or text.startswith(MODULE_PATH):
         return False
     return "." in text or bool(HEAD.match(text))
 
@@ -103,10 +105,11 @@ def _offenders(check, listed):
 
 
 def test_scan_finds_parsing_and_private_imports():
-    """The scan itself: it flags each form of name parsing and a private import, and not file suffixes."""
+    """The scan itself: it flags each form of name parsing and a private import, not file suffixes or module paths."""
     src = ("a = n.split('.')\nb = n.rsplit('.', 1)\nc = n.partition('.')\nd = n.startswith('slosh.')\n"
            "e = n.endswith('.y')\nf = n.startswith('bend_')\ng = n.startswith(PREFIXES)\n"
-           "h = p.endswith('.mat')\ni = s.split()\nj = s.startswith('[')\nfrom x.y import _z\n")
+           "h = p.endswith('.mat')\ni = s.split()\nj = s.startswith('[')\nfrom x.y import _z\n"
+           "k = m.startswith('rocketflex.study_modules')\n")
     tree = ast.parse(src)
     assert [int(v.split(":")[1].split()[0]) for v in parsing_violations("t.py", tree)] == [1, 2, 3, 4, 5, 6, 7]
     assert private_imports("t.py", tree) == ["t.py:11 from x.y import _z"]

@@ -194,7 +194,7 @@ def mode_labels_at(model, time: float) -> dict[str, str]:
     """``{coordinate label: label at time}`` of the modal coordinates of ``model`` whose mode at the time slice
     nearest ``time`` is of another family or rank than its tracked name says
     (:func:`rocketflex.eom.layout.current_mode_labels`); empty when the model does not record them."""
-    per_slice = model.options.get("mode_labels")
+    per_slice = model.options.mode_labels
     if not per_slice:
         return {}
     k = int(np.argmin(np.abs(np.asarray(model.times, dtype=float) - float(time))))

@@ -46,6 +46,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from rocketflex.casadi_tools import time_interpolant
 from rocketflex.eom.model import CoupledModel, _mixing
 from rocketflex.errors import RocketflexError, VehicleError
 
@@ -111,9 +112,8 @@ class ManoeuvreSolution:
         """The optimal inputs as a CasADi Function u(t) (the pitch command linear between the nodes, the other
         inputs held): pass it as ``inputs=`` to :func:`~rocketflex.analysis.simulate.simulate`."""
         t = ca.MX.sym("t")
-        cmd = ca.interpolant("delta_cmd_pitch", "linear", [self.times], self.command)
-        tc = ca.fmin(ca.fmax(t, float(self.times[0])), float(self.times[-1]))
-        u = ca.vertcat(cmd(tc), ca.DM(self.inputs0[1:]))
+        cmd = time_interpolant("delta_cmd_pitch", self.times, self.command)
+        u = ca.vertcat(cmd(t), ca.DM(self.inputs0[1:]))
         return ca.Function("optimal_inputs", [t], [u], ["t"], ["u"])
 
     def replay(self, model: CoupledModel, *, rtol: float = 1e-9, atol: float = 1e-10):
@@ -223,7 +223,7 @@ def pitch_manoeuvre(model: CoupledModel, delta_theta: float, duration: float, *,
     mm = model.mass_matrix(t0, x0, u0, P[:, 0])
     M0 = np.array(mm[0])
     a0 = np.linalg.solve(M0, np.array(mm[1]).ravel())
-    xd0 = np.array(model.functions["xdot_p"](t0, x0, a0, u0, P[:, 0])).ravel()
+    xd0 = np.array(model.xdot_p(t0, x0, a0, u0, P[:, 0])).ravel()
     b_est = _pitch_authority(model, t0, x0, u0, P[:, 0])
     x_ref = x0[:, None] + xd0[:, None] * (t_pts - t0)[None, :]
     a_ref = np.tile(a0[:, None], (1, n_pts))
@@ -246,10 +246,10 @@ def pitch_manoeuvre(model: CoupledModel, delta_theta: float, duration: float, *,
     cmd_pts = ca.mtimes(cmd_nodes, ca.DM(W))
     U = ca.vertcat(cmd_pts, ca.repmat(ca.DM(u0[1:]), 1, n_pts))
     Tm = ca.DM(t_pts).T
-    res = model.functions["residual_p"].map(n_pts)(Tm, X, A, U, ca.DM(P))
+    res = model.residual_p.map(n_pts)(Tm, X, A, U, ca.DM(P))
     opti.subject_to(ca.vec(res / ca.DM(row_r)) == 0)
     cols = slice(1, n_pts)
-    xdot = model.functions["xdot_p"].map(n_pts - 1)(Tm[:, cols], X[:, cols], A[:, cols], U[:, cols], ca.DM(P[:, 1:]))
+    xdot = model.xdot_p.map(n_pts - 1)(Tm[:, cols], X[:, cols], A[:, cols], U[:, cols], ca.DM(P[:, 1:]))
     dz = ca.mtimes(Z_full := ca.horzcat(ca.DM.zeros(nx, 1), Z), ca.DM(D))      # d(deviation)/dt, scaled
     coll = dz - (xdot - ca.DM(xd0)) / ca.DM(sx)
     opti.subject_to(ca.vec(coll * T) == 0)
@@ -515,7 +515,7 @@ def _scales(model, T, delta_theta, lim, rate_lim, slosh_scale, a0):
 
 def _moment_scale(model, t) -> float:
     """Moment of the lateral thrust component at 1 deg of gimbal over a quarter of the vehicle's length [N m]."""
-    thrust = sum(e.thrust_vac for e in model.vehicle.engines if e.ignition_time <= t <= e.cutoff_time)
+    thrust = sum(e.thrust_vac for e in model.vehicle.burning_engines(t))
     return max(thrust, 1.0) * np.sin(np.radians(1.0)) * model.vehicle.length / 4
 
 

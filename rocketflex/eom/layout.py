@@ -597,39 +597,34 @@ class Layout:
         s = 7 + self.n_modes + self.n_slosh
         return slice(s, s + self.n_gimbal)
 
-    # slices into the speed (and acceleration) vector
-    @property
-    def sl_v(self) -> slice:
-        return slice(0, 3)
+    def sl(self, group: str) -> slice:
+        """Slice of a group of signals in its own vector, also when the group is empty.
 
-    @property
-    def sl_omega(self) -> slice:
-        return slice(3, 6)
-
-    @property
-    def sl_eta_dot(self) -> slice:
-        return slice(6, 6 + self.n_modes)
-
-    @property
-    def sl_slosh_dot(self) -> slice:
-        return slice(6 + self.n_modes, 6 + self.n_modes + self.n_slosh)
-
-    @property
-    def sl_delta_dot(self) -> slice:
-        s = 6 + self.n_modes + self.n_slosh
-        return slice(s, s + self.n_gimbal)
+        Coordinates ``r_L``, ``q``, ``eta``, ``slosh``, ``delta``; speeds (and the rows of the residual and of the
+        generalized forces) ``v_b``, ``omega_b``, ``eta_dot``, ``slosh_dot``, ``delta_dot``; inputs ``delta_cmd``,
+        ``wind_gust``.
+        """
+        n, ns, ng = self.n_modes, self.n_slosh, self.n_gimbal
+        vectors = ((("r_L", 3), ("q", 4), ("eta", n), ("slosh", ns), ("delta", ng)),
+                   (("v_b", 3), ("omega_b", 3), ("eta_dot", n), ("slosh_dot", ns), ("delta_dot", ng)),
+                   (("delta_cmd", 3), ("wind_gust", 3)))
+        for groups in vectors:
+            start = 0
+            for name, size in groups:
+                if name == group:
+                    return slice(start, start + size)
+                start += size
+        raise KeyError(f"no signal group {group!r} in the layout")
 
     def block(self, name: str, within: str = "states") -> slice:
-        """Slice of a block (``r_L``, ``q``, ``eta``, ``slosh``, ``delta``, ``v_b``, ``omega_b``, ``eta_dot``,
-        ``slosh_dot``, ``delta_dot``) in the ``states`` (x), ``coords`` or ``speeds`` vector."""
-        coord = {"r_L": self.sl_position, "q": self.sl_quaternion, "eta": self.sl_eta, "slosh": self.sl_slosh,
-                 "delta": self.sl_delta}
-        speed = {"v_b": self.sl_v, "omega_b": self.sl_omega, "eta_dot": self.sl_eta_dot,
-                 "slosh_dot": self.sl_slosh_dot, "delta_dot": self.sl_delta_dot}
+        """Slice of a coordinate or speed group (see :meth:`sl`) in the ``states`` (x), ``coords`` or ``speeds``
+        vector."""
+        coord = ("r_L", "q", "eta", "slosh", "delta")
+        speed = ("v_b", "omega_b", "eta_dot", "slosh_dot", "delta_dot")
         if name in coord and within in ("states", "coords"):
-            return coord[name]
+            return self.sl(name)
         if name in speed and within in ("states", "speeds"):
-            sl = speed[name]
+            sl = self.sl(name)
             off = len(self.coords) if within == "states" else 0
             return slice(sl.start + off, sl.stop + off)
         raise KeyError(f"no block {name!r} in the {within} vector")
