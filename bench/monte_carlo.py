@@ -76,7 +76,7 @@ def main() -> None:
     parts = {"trim + linearisation": [], "loop margins": [], "closed-loop eigenvalues": [], "flutter search": []}
     for s in samples:
         t0 = time.perf_counter()
-        lm, dispersed = dispersed_linear_model(setup, s)
+        lm, _ = dispersed_linear_model(setup, s)
         t1 = time.perf_counter()
         modes = eigenmodes(lm)
         loop_margins(lm, pr.gains, modes=modes)
@@ -84,7 +84,7 @@ def main() -> None:
         eigenmodes(closed_loop(lm, pr.model, pr.gains))
         t3 = time.perf_counter()
         if args.flutter_speeds > 1:
-            _flutter_speed(setup, pr, lm, dispersed)
+            _flutter_speed(setup, pr, lm)
         t4 = time.perf_counter()
         for key, dt in zip(parts, (t1 - t0, t2 - t1, t3 - t2, t4 - t3), strict=True):
             parts[key].append(dt)

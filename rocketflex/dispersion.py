@@ -32,21 +32,24 @@ invariants of the nominal vehicle, then changed), so the model is built and diff
   fixed (booster) engines, which would add a disturbance moment, is not modelled.
 
 Per-sample evaluation (:func:`evaluate_sample`): trim at the analysed time (default max q) with the dispersed
-data, exact linearisation, the pitch-loop margins of the shipped attitude hold
-(:func:`rocketflex.design.margins.loop_margins`: rigid GM, PM, aero GM, the first pitch-plane bending mode's
-attenuation), and, on the closed loop, the least damping ratio of the elastic and of the slosh modes and the
-largest real part of all roots. The flutter metric is the closed-loop least elastic damping ratio: on the
+data and exact linearisation there (:func:`rocketflex.analysis.linearize.operating_point` and
+:func:`~rocketflex.analysis.linearize.linearize` with the data vector ``p``), the pitch-loop margins of the
+shipped attitude hold (:func:`rocketflex.design.margins.loop_margins`: rigid GM, PM, aero GM, the first pitch-plane
+bending mode's attenuation), and, on the closed loop, the least damping ratio of the elastic and of the slosh
+modes and the largest real part of all roots. The flutter metric is the closed-loop least elastic damping ratio: on the
 default vehicle no elastic flutter exists up to three times the flight speed (``studies/flutter_boundary``), so
 a flutter speed would be "none" for every sample, whereas the damping ratio is cheap (one eigen-decomposition)
 and says how far the elastic modes are from flutter. A flutter speed is computed when asked for
-(``flutter_speeds`` > 0): closed-loop roots on a grid of air speeds from the nominal to ``flutter_max_factor``
-times it, at the sample's frozen condition (as the ``speed`` sweep), the first speed where the least elastic
-damping ratio changes sign, interpolated linearly between grid points, NaN when there is none on the grid.
+(``flutter_speeds`` > 1): the closed-loop ``speed`` sweep (:func:`rocketflex.analysis.stability.sweep`) of the
+sample's frozen condition on ``flutter_speeds`` air speeds from the nominal to ``flutter_max_factor`` times it,
+and the lowest onset of an elastic flutter or divergence boundary among its
+:meth:`~rocketflex.analysis.stability.StabilitySweep.boundaries` (located by the root finder between the grid
+points, as ``rocketflex flutter`` and the ``flutter_boundary`` study locate theirs; an elastic mode already
+unstable at the nominal speed is no onset), NaN when there is none.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -218,10 +221,10 @@ LIN_OUTPUTS = ("alpha", "beta", "att_err.", "omega_b.")
 
 
 class _Prepared:
-    """The models, gains, linearisation Functions and nominal time of a :class:`Setup`, built once per process."""
+    """The model, gains and analysed time of a :class:`Setup`, built once per process (the trim solver and the
+    linearisation Functions are the model's own caches in :mod:`rocketflex.analysis.linearize`)."""
 
     def __init__(self, setup: Setup):
-        from rocketflex.analysis.linearize import _select, linear_function
         from rocketflex.control import attitude_hold
         from rocketflex.eom.model import build_model
 
@@ -233,10 +236,7 @@ class _Prepared:
         if not 0.0 <= self.time <= t_end:
             raise VehicleError("time", self.time, f"a time of flight in [0, {t_end:g}] s")
         self.gains = attitude_hold(m)
-        self.out_idx = _select(m, LIN_OUTPUTS)
-        self.lin = linear_function(m, self.out_idx)
         self.p_nominal = m.parameters_at(self.time)
-        self.trim = None
 
 
 def prepared(setup: Setup) -> _Prepared:
@@ -250,59 +250,18 @@ def prepared(setup: Setup) -> _Prepared:
     return hit
 
 
-class _Dispersed:
-    """The model at the dispersed data p: accelerations and exact Jacobian blocks."""
-
-    def __init__(self, pr: _Prepared, p: np.ndarray):
-        self._pr, self._p = pr, p
-
-    def accelerations(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Solve M a = f exactly."""
-        M, f = (np.array(v) for v in self._pr.model.mass_matrix(t, x, u, self._p))
-        return np.linalg.solve(M, f.ravel())
-
-    def blocks(self, t: float, x: np.ndarray, a: np.ndarray, u: np.ndarray) -> list[np.ndarray]:
-        """The exact Jacobian blocks of :func:`rocketflex.analysis.linearize.linear_function` at p."""
-        return [np.array(b) for b in self._pr.lin(t, x, a, u, self._p)]
-
-
-def _trim_solver(pr: _Prepared):
-    """:class:`rocketflex.analysis.linearize.TrimSolver` (the trim of ``operating_point``) from the nominal reference
-    state at the setup's time, with the data p as a parameter, built once per process (``operating_point`` builds
-    its symbolic system at every call, as long as the rest of a sample's evaluation)."""
-    from rocketflex.analysis.linearize import TrimSolver, reference_state
-
-    m, t = pr.model, pr.time
-    return TrimSolver(m, t, reference_state(m, t), np.zeros(m.n_u), pr.p_nominal, what="the dispersed vehicle")
-
-
 def dispersed_linear_model(setup: Setup, sample: dict[str, float], *, trim: bool = True):
-    """Trimmed operating point and exact linear model (outputs alpha, beta, att_err.*, omega_b.*) of one sample.
+    """Trimmed operating point and exact linear model (outputs alpha, beta, att_err.*, omega_b.*) of one sample:
+    :func:`rocketflex.analysis.linearize.operating_point` and :func:`~rocketflex.analysis.linearize.linearize` at
+    the sample's data vector.
 
-    Returns ``(linear_model, dispersed)``; ``dispersed`` evaluates accelerations and Jacobian blocks at the
-    sample's data."""
-    from rocketflex.analysis.linearize import LinearModel, OperatingPoint, assemble, reference_state, state_labels
+    Returns ``(linear_model, p)``, ``p`` the sample's data vector (:func:`dispersed_parameters`)."""
+    from rocketflex.analysis.linearize import linearize, operating_point
 
     pr = prepared(setup)
-    m, t = pr.model, pr.time
-    p = dispersed_parameters(m, pr.p_nominal, sample)
-    dispersed = _Dispersed(pr, p)
-    if trim:
-        if pr.trim is None:
-            pr.trim = _trim_solver(pr)
-        x, u = pr.trim(p, accel_guess=dispersed.accelerations(t, pr.trim.x0, pr.trim.u0))
-    else:
-        x, u = reference_state(m, t), np.zeros(m.n_u)
-    a = dispersed.accelerations(t, x, u)
-    y = np.array(m.outputs_p(t, x, a, u, p)).ravel()
-    names = m.output_names
-    cond = {k: float(y[names.index(k)]) for k in ("altitude", "airspeed", "mach", "dynamic_pressure", "alpha",
-                                                   "beta", "mass", "cg_station")}
-    op = OperatingPoint(t, x, a, u, p, cond, trim)
-    A, B, C, D = assemble(dispersed.blocks(t, x, a, u))
-    lm = LinearModel(A, B, C, D, state_labels(m), m.layout.inputs.names,
-                     tuple(names[i] for i in pr.out_idx), t, op)
-    return lm, dispersed
+    p = dispersed_parameters(pr.model, pr.p_nominal, sample)
+    op = operating_point(pr.model, pr.time, trim=trim, p=p)
+    return linearize(pr.model, op, outputs=LIN_OUTPUTS), p
 
 
 def _least_damping(modes, prefixes) -> float:
@@ -310,32 +269,21 @@ def _least_damping(modes, prefixes) -> float:
     return float(min(z)) if z else float("nan")
 
 
-def _flutter_speed(setup: Setup, pr: _Prepared, lm, dispersed) -> float:
-    """First air speed (nominal to flutter_max_factor x nominal) where the least closed-loop elastic damping
-    ratio changes sign, at the sample's frozen condition; NaN if none on the grid."""
-    from rocketflex.analysis.linearize import LinearModel, assemble, reference_state
-    from rocketflex.analysis.stability import closed_loop, eigenmodes
+def _flutter_speed(setup: Setup, pr: _Prepared, lm) -> float:
+    """The lowest elastic flutter or divergence onset on the closed-loop ``speed`` sweep of the sample's trimmed
+    operating point (:func:`rocketflex.analysis.stability.sweep`, ``flutter_speeds`` points from the nominal air
+    speed to ``flutter_max_factor`` times it; the boundaries of :meth:`~rocketflex.analysis.stability.StabilitySweep.
+    boundaries`, located by its root finder, as ``rocketflex flutter`` does); NaN if none."""
+    from rocketflex.analysis.stability import sweep
 
-    m, t, op = pr.model, pr.time, lm.op
-    v_nom = op.conditions["airspeed"]
-    nc = len(m.layout.coords)
-    wind = op.x[nc:nc + 3] - reference_state(m, t, v_nom)[nc:nc + 3]
-    v_air = op.x[nc:nc + 3] - wind
+    v_nom = lm.op.conditions["airspeed"]
+    if not setup.flutter_max_factor * v_nom > v_nom:          # no speed range (at rest, or a factor <= 1)
+        return float("nan")
     speeds = np.linspace(v_nom, setup.flutter_max_factor * v_nom, setup.flutter_speeds)
-    zmin = []
-    for v in speeds:
-        x = op.x.copy()
-        x[nc:nc + 3] = wind + v * v_air / np.linalg.norm(v_air)
-        a = dispersed.accelerations(t, x, op.u)
-        A, B, C, D = assemble(dispersed.blocks(t, x, a, op.u))
-        lv = LinearModel(A, B, C, D, lm.states, lm.inputs, lm.outputs, t, dataclasses.replace(
-            op, x=x, a=a, conditions={**op.conditions, "airspeed": float(v)}))
-        zmin.append(_least_damping(eigenmodes(closed_loop(lv, m, pr.gains)), ELASTIC))
-    zmin = np.array(zmin)
-    for k in range(1, len(speeds)):
-        if zmin[k - 1] > 0 >= zmin[k]:
-            return float(speeds[k - 1] + (speeds[k] - speeds[k - 1]) * zmin[k - 1] / (zmin[k - 1] - zmin[k]))
-    return float("nan")
+    sw = sweep(pr.model, "speed", speeds, closed_loop_gains=pr.gains, op=lm.op)
+    onsets = [b["speed"] for b in sw.boundaries(labels=ELASTIC)
+              if not b["unstable_from_start"] and b["unstable_side"] == "above"]
+    return float(min(onsets, default=float("nan")))
 
 
 def evaluate_sample(job: tuple[Setup, int, dict[str, float]]) -> dict[str, float]:
@@ -355,7 +303,7 @@ def evaluate_sample(job: tuple[Setup, int, dict[str, float]]) -> dict[str, float
     pr = prepared(setup)
     row: dict[str, float] = {"sample": int(index), "time_s": pr.time, **{k: float(sample[k]) for k in KNOBS}}
     try:
-        lm, dispersed = dispersed_linear_model(setup, sample)
+        lm, _ = dispersed_linear_model(setup, sample)
     except AnalysisError as err:          # e.g. trim beyond the gimbal limit: recorded, not fatal to the run
         row["error"] = str(err)
         return row
@@ -383,7 +331,7 @@ def evaluate_sample(job: tuple[Setup, int, dict[str, float]]) -> dict[str, float
         "trim_gimbal_pitch_deg": float(np.degrees(lm.op.u[0] - mis[0])),
         "trim_gimbal_yaw_deg": float(np.degrees(lm.op.u[1] - mis[1])),
         "cg_station_m": lm.op.conditions["cg_station"],
-        "flutter_speed_mps": _flutter_speed(setup, pr, lm, dispersed) if setup.flutter_speeds > 1 else float("nan"),
+        "flutter_speed_mps": _flutter_speed(setup, pr, lm) if setup.flutter_speeds > 1 else float("nan"),
     })
     return row
 

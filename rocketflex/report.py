@@ -418,8 +418,9 @@ def _flutter_section(r: _Report, vehicle, quick: bool) -> None:
     if quick:
         n = [len(s[k][x]) for k, x in (("speed_sweep", "speed_mps"), ("time_sweep", "time_s"),
                                        ("fill_sweep", "fill"))]
-        text += (f"*Quick mode*: coarse sweeps ({n[0]} speeds, {n[1]} times, {n[2]} fills), so a boundary is located "
-                 "only to the sweep's spacing. ")
+        text += (f"*Quick mode*: coarse sweeps ({n[0]} speeds, {n[1]} times, {n[2]} fills), so a mode that becomes "
+                 "unstable and recovers between two grid points can be missed (a bracketed boundary is located by the "
+                 "root finder, as in the full report). ")
     text += (f"Elastic flutter speed: {flutter:.0f} m/s ({flutter / s['nominal_speed_mps']:.2f} × nominal)."
              if flutter else "No elastic flutter or divergence boundary in the speed range swept (up to 3 × the "
              "nominal speed); the damping trends are in the V-g diagram.")

@@ -355,8 +355,8 @@ class FlutterSweep:
             out.append(Crossing(j, k, a, b, onset, kind, float(est)))
         return sorted(out, key=lambda c: (c.estimate, c.mode_index))
 
-    def boundaries(self, target_damping: float = 0.0, *, tol: float | None = None,
-                   rtol: float = 1e-12) -> list[Boundary]:
+    def boundaries(self, target_damping: float = 0.0, *, tol: float | None = None, rtol: float = 1e-12,
+                   select: Callable[[Crossing], bool] | None = None) -> list[Boundary]:
         """Stability boundaries located by a bracketing root finder between the grid points.
 
         Parameters
@@ -368,6 +368,9 @@ class FlutterSweep:
             :attr:`tol`); it keeps round-off on undamped roots (``|Re lambda| ~ 1e-16``) from counting.
         rtol : float, optional
             Relative tolerance of the boundary speed (``brentq`` ``xtol = rtol max(|a|, |b|)``).
+        select : callable, optional
+            ``select(crossing) -> bool``: the crossings (:meth:`crossings`) to locate; the others are neither
+            located nor returned (default: all).
 
         Returns
         -------
@@ -380,7 +383,7 @@ class FlutterSweep:
         unstable = np.sum(self.unstable(target_damping, tol), axis=1)
         out: list[Boundary] = []
         for c in self.crossings(target_damping, tol):
-            if unstable[c.index] == unstable[c.index + 1]:
+            if unstable[c.index] == unstable[c.index + 1] or (select is not None and not select(c)):
                 continue
             b = self._locate(c, target_damping, tol, rtol)
             # the conjugate partner of a complex crossing root crosses at the same speed: one boundary (the

@@ -61,24 +61,37 @@ def reference_state(model: CoupledModel, time: float, speed: float | None = None
 
 
 def operating_point(model: CoupledModel, time: float | None = None, *, speed: float | None = None,
-                    trim: bool = True, x: np.ndarray | None = None, tol: float = 1e-10) -> OperatingPoint:
-    """Operating point at ``time`` (default: time of maximum dynamic pressure), trimmed by default."""
+                    trim: bool = True, x: np.ndarray | None = None, tol: float = 1e-10,
+                    p: np.ndarray | None = None) -> OperatingPoint:
+    """Operating point at ``time`` (default: time of maximum dynamic pressure), trimmed by default.
+
+    ``p``: the vehicle data vector to use instead of the nominal ``model.parameters_at(time)`` (e.g. a dispersed
+    one, :mod:`rocketflex.dispersion`); the trim, accelerations and conditions are those at ``p``."""
     time = model.trajectory.time_of_max_q if time is None else float(time)
     t_end = float(model.trajectory.times[-1])
     if not 0.0 <= time <= t_end:
         raise VehicleError("time", time, f"a time of flight in [0, {t_end:g}] s")
     x = reference_state(model, time, speed) if x is None else np.asarray(x, dtype=float).copy()
     u = np.zeros(model.n_u)
-    p = model.parameters_at(time)
+    p = model.parameters_at(time) if p is None else np.array(p, dtype=float).ravel()
+    if p.size != model.packer.size:
+        raise VehicleError("p", f"{p.size} values", f"a data vector of the model's {model.packer.size}")
     if trim:
         x, a, u = _trim(model, time, x, u, p, tol)
     else:
-        a = model.accelerations(time, x, u)
+        a = accelerations(model, time, x, u, p)
     y = np.array(model.outputs_p(time, x, a, u, p)).ravel()
     names = model.output_names
     cond = {k: float(y[names.index(k)]) for k in ("altitude", "airspeed", "mach", "dynamic_pressure",
-                                                   "axial_accel", "alpha", "beta", "mass")}
+                                                   "axial_accel", "alpha", "beta", "mass", "cg_station")}
     return OperatingPoint(time, x, a, u, p, cond, trim)
+
+
+def accelerations(model: CoupledModel, time: float, x: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """The accelerations at the data ``p``: M(x) a = f(x, u, t) solved numerically (``model.accelerations`` at the
+    nominal data)."""
+    M, f = model.mass_matrix(time, x, u, p)
+    return np.linalg.solve(np.array(M), np.array(f).ravel())
 
 
 class TrimSolver:
@@ -161,9 +174,30 @@ class TrimSolver:
         return xs, us
 
 
+#: trim solvers of each model by (time, start state, start inputs, tolerance), a few (they live as long as the model)
+_TRIM_CACHE: weakref.WeakKeyDictionary[CoupledModel, dict] = weakref.WeakKeyDictionary()
+TRIM_CACHE_SIZE = 4
+
+
+def trim_solver(model: CoupledModel, time: float, x0: np.ndarray, u0: np.ndarray, tol: float = 1e-10) -> TrimSolver:
+    """The :class:`TrimSolver` of ``operating_point`` from ``(x0, u0)`` at ``time``, its tolerance scaled by the
+    nominal data at ``time``; built once per model and key (building it costs as much as many solves, so the data
+    vectors of a Monte Carlo share one), the most recently used few kept."""
+    key = (float(time), np.asarray(x0, dtype=float).tobytes(), np.asarray(u0, dtype=float).tobytes(), float(tol))
+    cache = _TRIM_CACHE.setdefault(model, {})
+    solver = cache.pop(key, None)
+    if solver is None:
+        solver = TrimSolver(model, time, np.array(x0, dtype=float), np.array(u0, dtype=float),
+                            model.parameters_at(time), tol=tol)
+    cache[key] = solver                       # most recently used last
+    while len(cache) > TRIM_CACHE_SIZE:
+        cache.pop(next(iter(cache)))
+    return solver
+
+
 def _trim(model: CoupledModel, time: float, x0: np.ndarray, u0: np.ndarray, p: np.ndarray, tol: float):
-    xs, us = TrimSolver(model, time, x0, u0, p, tol=tol)(p, accel_guess=model.accelerations(time, x0, u0))
-    return xs, model.accelerations(time, xs, us), us
+    xs, us = trim_solver(model, time, x0, u0, tol)(p, accel_guess=accelerations(model, time, x0, u0, p))
+    return xs, accelerations(model, time, xs, us, p), us
 
 
 def control_name(name: str) -> str:
@@ -241,10 +275,13 @@ def state_labels(model: CoupledModel) -> tuple[str, ...]:
 
 
 def linearize(model: CoupledModel, op: OperatingPoint | float | None = None, *, outputs=DEFAULT_OUTPUTS,
-              second_order: bool = False) -> LinearModel:
-    """Exact linear model at an operating point (or a time of flight, trimmed)."""
+              second_order: bool = False, p: np.ndarray | None = None) -> LinearModel:
+    """Exact linear model at an operating point (or a time of flight, trimmed, at the data ``p`` if given: see
+    :func:`operating_point`; an operating point carries its own data)."""
     if not isinstance(op, OperatingPoint):
-        op = operating_point(model, op)
+        op = operating_point(model, op, p=p)
+    elif p is not None:
+        raise VehicleError("p", "a data vector", "none with an operating point (it carries its own, op.p)")
     f = linear_function(model, _select(model, outputs))
     blocks = [np.array(b) for b in f(op.time, op.x, op.a, op.u, op.p)]
     A, B, C, D = assemble(blocks)

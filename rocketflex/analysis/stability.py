@@ -49,6 +49,8 @@ from rocketflex.analysis.eigen import modal_properties, normalize_eigenvectors
 from rocketflex.analysis.flutter import FirstOrderModel, FlutterSweep, _is_real, flutter_sweep
 from rocketflex.analysis.linearize import (
     LinearModel,
+    OperatingPoint,
+    accelerations,
     assemble,
     linear_function,
     operating_point,
@@ -183,8 +185,11 @@ class StabilitySweep:
         """Labels of the tracked roots ``roots`` (eigenvectors ``vectors``) at the parameter value ``value``."""
         return list(self.flutter.labels) if self.labeller is None else self.labeller(value, roots, vectors)
 
-    def boundaries(self, target_damping: float = 0.0) -> list[dict]:
+    def boundaries(self, target_damping: float = 0.0, *, labels: tuple[str, ...] | None = None) -> list[dict]:
         """Stability boundaries and the modes unstable from the first point.
+
+        ``labels``: label prefixes (e.g. ``("bend_",)``) of the modes to report; the crossings of the other modes
+        are not located at all (the root finder's cost is per crossing). Default: every mode.
 
         A boundary is labelled by the eigenvector of its mode at the grid point on the stable side of its bracket
         (module docstring); ``kind`` is ``flutter`` (complex root) or ``divergence`` (real root), or
@@ -196,8 +201,21 @@ class StabilitySweep:
         fs = self.flutter
         unstable = fs.unstable(target_damping)
         out = []
+        at: dict[int, list[str]] = {}
+
+        def labels_of(k: int) -> list[str]:              # the labels of all tracked roots at grid point k
+            if k not in at:
+                at[k] = self.labels_at(float(fs.speeds[k]), fs.eigenvalues[k], fs.eigenvectors[k])
+            return at[k]
+
+        def wanted(label: str) -> bool:
+            return labels is None or label.startswith(tuple(labels))
+
+        def stable_side(c) -> int:                     # the grid point on the stable side of a crossing's bracket
+            return c.index + (0 if c.onset else 1)
+
         lam0 = fs.eigenvalues[0]
-        labels0 = self.labels_at(float(self.values[0]), lam0, fs.eigenvectors[0])
+        labels0 = labels_of(0)
         scale = max(float(np.max(np.abs(lam0), initial=0.0)), np.finfo(float).tiny)
         upper: list[int] = []                              # listed complex roots whose partner is not yet seen
         for j in sorted(np.flatnonzero(unstable[0]), key=lambda j: lam0[j].imag < 0):
@@ -208,12 +226,15 @@ class StabilitySweep:
                     continue
             elif lam0[j].imag > 0:
                 upper.append(int(j))
+            if not wanted(labels0[j]):
+                continue
             out.append({"label": labels0[j], "kind": _kind(labels0[j], lam0[j], lam0), self.parameter:
                         float(self.values[0]), "frequency_hz": float(abs(lam0[j].imag) / (2 * np.pi)),
                         "unstable_from_start": True, "unstable_throughout": bool(unstable[:, j].all())})
-        for b in fs.boundaries(target_damping):
+        select = None if labels is None else (lambda c: wanted(labels_of(stable_side(c))[c.mode_index]))
+        for b in fs.boundaries(target_damping, select=select):
             k = int(np.searchsorted(fs.speeds, b.bracket[0])) + (0 if b.onset else 1)      # stable side
-            label = self.labels_at(float(fs.speeds[k]), fs.eigenvalues[k], fs.eigenvectors[k])[b.mode_index]
+            label = labels_of(k)[b.mode_index]
             kind = "rigid-instability" if label.startswith("rigid.") else b.kind
             out.append({"label": label, "kind": kind, self.parameter: float(b.speed),
                         "frequency_hz": float(b.frequency_hz), "unstable_from_start": False,
@@ -228,13 +249,25 @@ def _kind(label: str, lam: complex, roots: np.ndarray) -> str:
 
 
 def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = None, closed_loop_gains=None,
-          executor: Executor | None = None, progress: bool = False) -> StabilitySweep:
-    """Sweep ``parameter`` (one of ``SWEEP_PARAMETERS``) at the frozen condition of ``time``."""
+          executor: Executor | None = None, progress: bool = False, op: OperatingPoint | None = None
+          ) -> StabilitySweep:
+    """Sweep ``parameter`` (one of ``SWEEP_PARAMETERS``) at the frozen condition of ``time``.
+
+    ``op``: the frozen condition itself (default: the trimmed ``operating_point(model, time)``), e.g. one at
+    dispersed vehicle data (:mod:`rocketflex.dispersion`); every point is linearised at its data ``op.p``. Only
+    for the parameters that hold the condition (not ``time`` and ``fill``, which re-trim at the nominal data)."""
     if parameter not in SWEEP_PARAMETERS:
         raise VehicleError("parameter", parameter, "one of " + ", ".join(SWEEP_PARAMETERS))
     values = np.asarray(values, dtype=float)
-    time = model.trajectory.time_of_max_q if time is None else float(time)
-    op = operating_point(model, time)
+    if op is None:
+        time = model.trajectory.time_of_max_q if time is None else float(time)
+        op = operating_point(model, time)
+    elif parameter in ("time", "fill"):
+        raise VehicleError("op", f"an operating point with parameter {parameter!r}",
+                           "a sweep that holds the condition (speed, dynamic_pressure, stiffness_scale, "
+                           "slosh_damping_scale)")
+    else:
+        time = op.time
     outputs = ("alpha", "beta", "att_err.", "omega_b.")
     fn = linear_function(model, _indices(model, outputs))
     names = state_labels(model)
@@ -258,6 +291,7 @@ def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = N
     def point(value: float):
         """(t, x, a, u, p) of the linearisation point of one parameter value."""
         t, x, u, p = time, op.x, op.u, op.p.copy()
+        p_acc = op.p                                  # the data of the accelerations: the held condition's
         airspeed[value] = float(op.conditions["airspeed"])
         if parameter in ("speed", "dynamic_pressure"):
             speed = value if parameter == "speed" else np.sqrt(2 * max(value, 0.0) / rho)
@@ -270,13 +304,14 @@ def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = N
         elif parameter in ("time", "fill"):
             o = operating_point(model, value if parameter == "time" else time_of_fill(model, value))
             t, x, u, p = o.time, o.x, o.u, o.p
+            p_acc = p
             airspeed[value] = float(o.conditions["airspeed"])
         elif parameter == "stiffness_scale":
             p[K_index] *= value
         else:
             for sl in zeta_idx:
                 p[sl] *= value
-        return t, x, model.accelerations(t, x, u), u, p
+        return t, x, accelerations(model, t, x, u, p_acc), u, p
 
     def to_A(t: float, blocks) -> np.ndarray:
         A, B, C, D = assemble(blocks)

@@ -18,9 +18,11 @@ from rocketflex.analysis.stability import fill_at, sweep
 from rocketflex.eom.model import build_model
 from rocketflex.errors import AnalysisError
 from rocketflex.plots import vg_vf
+from rocketflex.structure.build import DEFAULT_MODES
 
 VARIANT = "rigid-elastic"
 NOT_ELASTIC = ("rigid", "actuator", "control")
+ELASTIC = tuple(f"{family}." for family in DEFAULT_MODES)      # mode labels: family.index
 
 
 def _elastic_columns(fs) -> list[int]:
@@ -37,22 +39,15 @@ def _least_damped(sw, prefix: tuple[str, ...] | None = None) -> tuple[np.ndarray
     return z[np.arange(len(k)), k], [fs.labels[cols[i]] for i in k]
 
 
-def _grid_crossings(sw) -> list[dict]:
-    """Elastic modes whose damping ratio changes sign between grid points, the crossing interpolated linearly
-    on the grid (the bracketing root finder of ``boundaries()`` also refines the many rigid-root crossings of
-    the open-loop vehicle, which costs tens of seconds per sweep)."""
-    fs = sw.flutter
-    x = np.asarray(sw.values, dtype=float)
-    out = []
-    for j in _elastic_columns(fs):
-        z, f = fs.damping_ratios[:, j], fs.frequencies_hz[:, j]
-        for i in np.nonzero(np.sign(z[:-1]) != np.sign(z[1:]))[0]:
-            w = z[i] / (z[i] - z[i + 1])
-            kind = "flutter" if min(f[i], f[i + 1]) > 0 else "divergence"
-            out.append({"label": fs.labels[j], "kind": kind, "value": float(x[i] + w * (x[i + 1] - x[i])),
-                        "frequency_hz": float(f[i] + w * (f[i + 1] - f[i])),
-                        "unstable_side": "above" if z[i + 1] < 0 else "below"})
-    return sorted(out, key=lambda b: b["value"])
+def _elastic_boundaries(sw) -> list[dict]:
+    """The stability boundaries of the elastic modes: :meth:`~rocketflex.analysis.stability.StabilitySweep.boundaries`
+    (its root finder, as ``rocketflex flutter`` and ``rocketflex sweep``), only the crossings of the modal families
+    located (the open loop's many rigid-root crossings would cost tens of seconds per sweep); a mode unstable from
+    the first point is no boundary."""
+    key = sw.parameter
+    return [{"label": b["label"], "kind": b["kind"], "value": float(b[key]), "frequency_hz": float(b["frequency_hz"]),
+             "unstable_side": b["unstable_side"]}
+            for b in sw.boundaries(labels=ELASTIC) if not b["unstable_from_start"]]
 
 
 def _boundary_record(sw, key: str) -> dict:
@@ -62,7 +57,7 @@ def _boundary_record(sw, key: str) -> dict:
     i, ib = int(np.argmin(zmin)), int(np.argmin(zb))
     rigid = sorted({fs.labels[j] for j in fs.distinct_modes if fs.labels[j].startswith("rigid.")
                     and np.min(fs.damping_ratios[:, j]) < 0})
-    return {key: [float(x) for x in sw.values], "elastic_boundaries": _grid_crossings(sw),
+    return {key: [float(x) for x in sw.values], "elastic_boundaries": _elastic_boundaries(sw),
             "unstable_rigid_modes": rigid,
             "min_elastic_damping": [float(x) for x in zmin], "least_damped_mode": who,
             "min_bending_damping": [float(x) for x in zb], "least_damped_bending_mode": whob,
