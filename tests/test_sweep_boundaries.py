@@ -116,7 +116,8 @@ def test_cli_sweeps_and_flutter_without_tanks(capsys):
     code, _, err = cli(capsys, ["sweep", "uniform-beam", "--param", "fill", "--range", "0.5", "1"])
     assert code == 2 and "--param = 'fill': expected a vehicle with tanks" in err and "Traceback" not in err
     code, _, err = cli(capsys, ["sweep", "rigid-with-tank", "--param", "fill", "--range", "0.1", "0.7"])
-    assert code == 2 and err.count("\n") == 1 and "--range = 0.1: expected a fill fraction reached in flight" in err
+    assert code == 2 and err.count("\n") == 1
+    assert "--range = (0.1, 0.7): expected fill fractions reached in flight" in err
 
 
 # ------------------------------------------------------------------------------------------ 2. vacuum
