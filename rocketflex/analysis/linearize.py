@@ -1,7 +1,8 @@
 """Frozen-time operating points, trim, exact linearisation and state-space export.
 
 Operating point. At a time of flight T the reference state is the nominal trajectory's (altitude,
-velocity, attitude, pitch rate) with the mass properties, modes and slosh parameters of T. Trim solves,
+velocity, attitude, pitch rate) with the mass properties, modes and slosh parameters of T (the vehicle data
+vector ``model.parameters_at(T)``, or a given one: ``p=``, e.g. a dispersed vehicle's). Trim solves,
 with Newton's method and the exact Jacobian, for the gimbal commands (pitch, yaw, roll) and the static modal
 and slosh deflections that make the angular, modal and slosh accelerations vanish; the translational
 acceleration is left free (an ascending rocket is not in equilibrium). Without gimballed engines the angular
