@@ -19,6 +19,10 @@ u = V^2/mu. Flutter: the two real Lambda merge and turn complex, i.e. the discri
 quadratic in u, vanishes (smallest positive root); the flutter frequency is sqrt(-B/(2A)). Divergence:
 C = 0 (det K = 0), V_D = sqrt(r^2 mu / (1 + 2a)). These closed forms are computed below, independently of
 the solver: V_F = 1.842517, w_F/w_theta = 0.556787, V_D = 2 sqrt(2) = 2.828427.
+
+Tolerances: rel 1e-15 on V_D is one square root of an exactly representable quotient (<= 1 u; measured 0);
+rtol 1e-12 CasADi-vs-NumPy eigenvalues of 2 x 2 pencils; rel 1e-6 on the root finder is 1e6x its measured
+9e-13 (asserted separately to 1e-9: 1000x).
 """
 
 from concurrent.futures import ThreadPoolExecutor
@@ -81,6 +85,7 @@ def hp_sweep():
 def test_closed_form_values():
     """Hand check of the closed forms (guards the reference itself)."""
     vf, wf, vd = closed_form(**HP)
+    # the printed values are rounded to 6 decimals (<= 5e-7; measured 1.3e-7 and 2.9e-7): abs 1e-6 is 2x that
     assert vf == pytest.approx(1.842517, abs=1e-6)
     assert wf == pytest.approx(0.556787, abs=1e-6)
     assert vd == pytest.approx(2 * np.sqrt(2), rel=1e-15)
@@ -133,7 +138,7 @@ def test_root_finder_agrees_with_dense_grid(hp_sweep):
     for b in hp_sweep.boundaries():
         chk = dense_check(section(**HP), b, 0.0, 3.0, n=2000)
         assert chk.contains, (b, chk)
-        assert chk.within_spacing and abs(chk.estimate - b.speed) <= chk.spacing
+        assert chk.within_spacing and abs(chk.estimate - b.speed) <= chk.spacing     # same grid cell (derived)
         assert chk.upper - chk.lower == pytest.approx(chk.spacing)
         assert b.bracket[0] <= b.speed <= b.bracket[1]
 

@@ -24,6 +24,7 @@ from functools import cached_property
 import numpy as np
 
 from rocketflex.errors import VehicleError
+from rocketflex.interp import interp_rows
 from rocketflex.vehicle.schema import Tank, Vehicle
 
 
@@ -72,7 +73,7 @@ class PropellantTimeline:
         t = np.asarray(t, dtype=float)
         if self.masses.shape[1] == 0:
             return np.zeros(t.shape + (0,))
-        return np.stack([np.interp(t, self.times, self.masses[:, i]) for i in range(self.masses.shape[1])], axis=-1)
+        return interp_rows(t, self.times, self.masses)
 
     def tank_flows(self, t: float) -> np.ndarray:
         """Mass flow out of each tank [kg/s] at time t (right-continuous; zero outside the timeline)."""
@@ -84,16 +85,10 @@ class PropellantTimeline:
         return -(self.masses[k + 1] - self.masses[k]) / dt if dt > 0 else np.zeros(self.masses.shape[1])
 
 
-def _engine_burning(e, t: float) -> bool:
-    return e.ignition_time <= t < e.cutoff_time
-
-
 def _flows(vehicle: Vehicle, masses: np.ndarray, t: float) -> np.ndarray:
     tanks = vehicle.tanks
     flow = np.zeros(len(tanks))
-    for e in vehicle.engines:
-        if not _engine_burning(e, t):
-            continue
+    for e in vehicle.burning_engines(t):
         roles = {tk.role for tk in tanks if e.name in tk.engines}
         shares = {"oxidizer": e.mixture_ratio / (1 + e.mixture_ratio), "fuel": 1 / (1 + e.mixture_ratio)}
         if len(roles) == 1:                        # single-role feed (monopropellant-like): all of the flow
@@ -114,7 +109,9 @@ def _integrate_draining(vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray]:
     tanks = vehicle.tanks
     masses = np.array([tk.initial_mass for tk in tanks], dtype=float).reshape(len(tanks))
     events = sorted({0.0} | {e.ignition_time for e in vehicle.engines} | {e.cutoff_time for e in vehicle.engines})
-    t_end = max([events[-1], vehicle.flight.t_final or 0.0])
+    # to the last cutoff, or further to an analysed flight that outlasts the burn (never shorter: the tanks'
+    # state after every cutoff is part of the timeline)
+    t_end = max(vehicle.burn_end or 0.0, vehicle.flight.t_final or 0.0)
     times, history = [0.0], [masses.copy()]
     t = 0.0
     while t < t_end:
@@ -139,7 +136,7 @@ def _integrate_draining(vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray]:
 def _check_not_starved(vehicle: Vehicle, masses: np.ndarray, t: float, emptied: int) -> None:
     tank = vehicle.tanks[emptied]
     for e in vehicle.engines:
-        if e.name in tank.engines and t < e.cutoff_time - 1e-9 and _engine_burning(e, t):
+        if e.name in tank.engines and t < e.cutoff_time - 1e-9 and e.burning(t):
             left = [i for i, tk in enumerate(vehicle.tanks)
                     if e.name in tk.engines and tk.role == tank.role and masses[i] > 0]
             if not left:
@@ -180,8 +177,7 @@ class MassModel:
             if e.body != "core":
                 by, bz = radial_position(boosters[e.body].radial_offset, boosters[e.body].azimuth_deg)
                 y, z = y + by, z + bz
-            own = e.inertia_gimbal - e.mass * e.arm**2
-            parts.append(Part(e.name, "engine", e.mass, (e.cg_station, y, z), (0.0, own, own)))
+            parts.append(Part(e.name, "engine", e.mass, (e.cg_station, y, z), (0.0, e.inertia_cg, e.inertia_cg)))
         return tuple(parts)
 
     def tank_position(self, tank: Tank) -> tuple[float, float]:
@@ -229,3 +225,89 @@ def combine(parts: tuple[Part, ...], t: float = 0.0) -> MassProperties:
     for p, mi, di in zip(parts, m, d, strict=True):
         inertia += np.diag(p.inertia) + mi * (np.dot(di, di) * np.eye(3) - np.outer(di, di))
     return MassProperties(t, total, float(cg[0]), (float(cg[1]), float(cg[2])), inertia, parts)
+
+
+@dataclass(frozen=True, eq=False)
+class MassTable:
+    """Frozen-liquid mass properties sampled over the burn (``rocketflex mass``).
+
+    Parameters
+    ----------
+    times : (n,) ndarray
+        Times of flight [s], increasing.
+    mass : (n,) ndarray
+        Total mass [kg].
+    cg_station : (n,) ndarray
+        Station of the centre of gravity [m], measured aft from the nose.
+    inertia : (n, 3) ndarray
+        Moments of inertia ``I_xx`` (roll), ``I_yy``, ``I_zz`` about the CG in body axes [kg m^2] (the diagonal of
+        :attr:`MassProperties.inertia`).
+
+    Attributes
+    ----------
+    times, mass, cg_station, inertia
+        As the parameters.
+    """
+
+    times: np.ndarray
+    mass: np.ndarray
+    cg_station: np.ndarray
+    inertia: np.ndarray
+
+    #: unit of each :meth:`to_dataframe` column
+    UNITS = {"time_s": "s", "mass_kg": "kg", "cg_station_m": "m", "ixx_kgm2": "kg m^2", "iyy_kgm2": "kg m^2",
+             "izz_kgm2": "kg m^2"}
+
+    def to_dict(self) -> dict:
+        """The ``mass --json`` layout (docs/cli.md).
+
+        Returns
+        -------
+        dict
+            ``times`` [s], ``mass_kg`` [kg], ``cg_station_m`` [m] (lists of floats) and ``inertia_kgm2``
+            (a list of ``[I_xx, I_yy, I_zz]`` [kg m^2] per time).
+        """
+        return {"times": [float(t) for t in self.times], "mass_kg": [float(m) for m in self.mass],
+                "cg_station_m": [float(s) for s in self.cg_station],
+                "inertia_kgm2": [[float(v) for v in row] for row in self.inertia]}
+
+    def to_dataframe(self):
+        """One row per time; columns ``time_s``, ``mass_kg``, ``cg_station_m``, ``ixx_kgm2``, ``iyy_kgm2``,
+        ``izz_kgm2`` (units in the names and in ``attrs["units"]``).
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        import pandas as pd
+
+        df = pd.DataFrame({"time_s": self.times, "mass_kg": self.mass, "cg_station_m": self.cg_station,
+                           "ixx_kgm2": self.inertia[:, 0], "iyy_kgm2": self.inertia[:, 1],
+                           "izz_kgm2": self.inertia[:, 2]})
+        df.attrs["units"] = dict(self.UNITS)
+        return df
+
+
+def mass_table(vehicle: Vehicle, step: float = 5.0, mass_model: MassModel | None = None) -> MassTable:
+    """Mass properties every ``step`` seconds from lift-off to the end of the burn, and at every engine cutoff.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    step : float
+        Sampling interval [s]; the end of the burn (:attr:`Vehicle.t_final`) and each engine cutoff up to it are added.
+    mass_model : MassModel, optional
+        The vehicle's mass model, if already built.
+
+    Returns
+    -------
+    MassTable
+    """
+    mm = mass_model or MassModel(vehicle)
+    t_end = vehicle.t_final
+    times = np.unique(np.concatenate([np.arange(0.0, t_end, step), [t_end],
+                                      [e.cutoff_time for e in vehicle.engines if e.cutoff_time <= t_end]]))
+    props = [mm.at(float(t)) for t in times]
+    return MassTable(times=times.astype(float), mass=np.array([p.mass for p in props], dtype=float),
+                     cg_station=np.array([p.cg_station for p in props], dtype=float),
+                     inertia=np.array([np.diag(p.inertia) for p in props], dtype=float).reshape(len(props), 3))
