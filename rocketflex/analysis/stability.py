@@ -122,7 +122,8 @@ class StabilitySweep:
     def boundaries(self, target_damping: float = 0.0, *, labels: tuple[str, ...] | None = None) -> list[dict]:
         """Stability boundaries and the modes unstable from the first point.
 
-        ``labels``: label prefixes (e.g. ``("bend_",)``) of the modes to report; the crossings of the other modes
+        ``labels``: label kinds, families or prefixes (``("elastic",)``, ``("bend_y",)``, ``("bend_",)``;
+        :func:`rocketflex.eom.layout.label_selected`) of the modes to report; the crossings of the other modes
         are not located at all (the root finder's cost is per crossing). Default: every mode.
 
         A boundary is labelled by the eigenvector of its mode at the grid point on the stable side of its bracket
@@ -143,7 +144,7 @@ class StabilitySweep:
             return at[k]
 
         def wanted(label: str) -> bool:
-            return labels is None or label.startswith(tuple(labels))
+            return labels is None or lay.label_selected(label, labels)
 
         def stable_side(c) -> int:                     # the grid point on the stable side of a crossing's bracket
             return c.index + (0 if c.onset else 1)

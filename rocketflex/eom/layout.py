@@ -414,6 +414,14 @@ def plane_partner(label: str) -> str | None:
     return None
 
 
+def label_selected(label: str, selectors: Iterable[str]) -> bool:
+    """Whether an eigenvalue label is one of ``selectors``: a label kind (``"elastic"``, ``"slosh"``, ...), an
+    elastic family (``"bend_y"``), or a label prefix (``"bend_z."``, ``"bend_"``)."""
+    r = label_record(label)
+    sel = tuple(selectors)
+    return r.kind in sel or r.family in sel or label.startswith(sel)
+
+
 def label_kind(label: str) -> str:
     return label_record(label).kind
 
