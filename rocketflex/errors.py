@@ -11,7 +11,18 @@ class VehicleError(RocketflexError, ValueError):
     """A vehicle description is invalid.
 
     The message names the file (when known), the field path (``tanks[1].fill``), the value found and
-    what was expected.
+    what was expected: ``FILE: PATH = VALUE: expected EXPECTED``.
+
+    Parameters
+    ----------
+    path : str
+        Field path in the vehicle description (``"tanks[1].fill"``; empty for the whole file).
+    value : object
+        The value found.
+    expected : str
+        What the field accepts, as a phrase ("a number in (0, 1]").
+    file : str or None, optional
+        The vehicle file, when known (:func:`rocketflex.vehicle.io.load_vehicle` adds it).
     """
 
     def __init__(self, path: str, value: object, expected: str, file: str | None = None):
@@ -26,11 +37,34 @@ class VehicleError(RocketflexError, ValueError):
         return f"{where}{self.path} = {_short(self.value)}: expected {self.expected}"
 
     def with_prefix(self, prefix: str) -> "VehicleError":
-        """The same error with ``prefix`` put in front of its field path."""
+        """The same error with ``prefix`` put in front of its field path.
+
+        Parameters
+        ----------
+        prefix : str
+            Field path of the enclosing table (``"tanks[1]"``).
+
+        Returns
+        -------
+        VehicleError
+            A new error at ``prefix.path`` (``prefix[i]`` for an index path), same value and expectation.
+        """
         path = f"{prefix}.{self.path}" if self.path and not self.path.startswith("[") else prefix + self.path
         return VehicleError(path if self.path else prefix, self.value, self.expected, self.file)
 
     def in_file(self, file: str) -> "VehicleError":
+        """The same error, named in ``file``.
+
+        Parameters
+        ----------
+        file : str
+            The vehicle file the error was found in.
+
+        Returns
+        -------
+        VehicleError
+            A new error with the same path, value and expectation, and ``file`` set.
+        """
         return VehicleError(self.path, self.value, self.expected, file)
 
 
@@ -48,6 +82,8 @@ class ArgumentError(RocketflexError, ValueError):
     expected : str
         What the argument accepts, as a phrase ("one of speed, time", "a file name ending in .mat or .npz").
 
+    Notes
+    -----
     The message is ``argument 'ARGUMENT' = VALUE: expected EXPECTED``.
     """
 
@@ -58,7 +94,18 @@ class ArgumentError(RocketflexError, ValueError):
         super().__init__(f"argument {argument!r} = {_short(value)}: expected {expected}")
 
     def named(self, name: str) -> str:
-        """The message with the argument called ``name`` (e.g. the CLI flag ``--param``)."""
+        """The message with the argument called ``name`` (e.g. the CLI flag ``--param``).
+
+        Parameters
+        ----------
+        name : str
+            What the caller calls the argument (a CLI flag, a file field).
+
+        Returns
+        -------
+        str
+            ``NAME = VALUE: expected EXPECTED``.
+        """
         return f"{name} = {_short(self.value)}: expected {self.expected}"
 
 

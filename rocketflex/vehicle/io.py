@@ -150,6 +150,18 @@ def _plain(value):
 def load_vehicle(source: str | Path | None = None) -> Vehicle:
     """Load a vehicle from a TOML file, or a built-in vehicle by name (default: ``"default"``).
 
+    Parameters
+    ----------
+    source : str, Path or None, optional
+        A built-in name (``"default"``, ``"uniform-beam"``, ``"beam-with-tank"``, ``"rigid-with-tank"``,
+        ``"rigid-with-engine"``) or the path of a vehicle TOML file (format: ``docs/vehicle-format.md``);
+        None loads ``"default"``.
+
+    Returns
+    -------
+    Vehicle
+        The validated vehicle (SI units, stations in metres aft from the nose tip).
+
     Raises
     ------
     VehicleError
@@ -189,6 +201,14 @@ def dumps_vehicle(vehicle: Vehicle) -> str:
 
 
 def save_vehicle(vehicle: Vehicle, path: str | Path) -> None:
-    """Write a vehicle as TOML (complete: loads back to an equal Vehicle)."""
+    """Write a vehicle as TOML (complete: loads back to an equal Vehicle).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle to write (every field, defaults included).
+    path : str or Path
+        The TOML file to write (overwritten).
+    """
     text = dumps_vehicle(vehicle)
     Path(path).write_text(text)

@@ -30,7 +30,21 @@ from rocketflex.vehicle.schema import Tank, Vehicle
 
 @dataclass(frozen=True)
 class Part:
-    """One mass item: mass [kg], CG position in (station, y, z) [m], inertia about its own CG [kg m^2]."""
+    """One mass item: mass [kg], CG position in (station, y, z) [m], inertia about its own CG [kg m^2].
+
+    Attributes
+    ----------
+    name : str
+        The item's name in the vehicle description (``"segment"`` for an unnamed beam segment).
+    kind : str
+        ``"segment"``, ``"point_mass"``, ``"booster"`` (dry mass), ``"engine"`` or ``"liquid"``.
+    mass : float
+        Mass [kg].
+    position : tuple of float
+        CG position ``(station, y, z)`` [m]: station aft from the nose tip, ``y``, ``z`` lateral in body axes.
+    inertia : tuple of float
+        Principal moments ``(I_xx, I_yy, I_zz)`` about the item's own CG, body axes [kg m^2].
+    """
 
     name: str
     kind: str
@@ -41,7 +55,23 @@ class Part:
 
 @dataclass(frozen=True)
 class MassProperties:
-    """Mass properties at one time: mass [kg], CG station [m], CG lateral offset (y, z) [m], inertia [kg m^2]."""
+    """Mass properties at one time: mass [kg], CG station [m], CG lateral offset (y, z) [m], inertia [kg m^2].
+
+    Attributes
+    ----------
+    time : float
+        Time of flight [s].
+    mass : float
+        Total mass [kg].
+    cg_station : float
+        Station of the centre of gravity [m], measured aft from the nose tip.
+    cg_offset : tuple of float
+        Lateral CG offset ``(y, z)`` from the core axis [m], body axes.
+    inertia : (3, 3) ndarray
+        Inertia tensor about the CG in body axes (x forward, ``x_b = s_ref - s``) [kg m^2].
+    parts : tuple of Part
+        The mass items summed (frozen-liquid budget).
+    """
 
     time: float
     mass: float
@@ -52,6 +82,7 @@ class MassProperties:
 
     @property
     def principal_moments(self) -> tuple[float, float, float]:
+        """The diagonal ``(I_xx, I_yy, I_zz)`` of :attr:`inertia` [kg m^2] (roll, pitch, yaw moments)."""
         return tuple(float(v) for v in np.diag(self.inertia))
 
 
@@ -151,7 +182,13 @@ def liquid_height(tank: Tank, mass: float) -> float:
 
 
 class MassModel:
-    """Mass properties of a vehicle at any time of flight."""
+    """Mass properties of a vehicle at any time of flight.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle; its propellant timeline (exact piecewise-linear draining) is integrated on construction.
+    """
 
     def __init__(self, vehicle: Vehicle):
         self.vehicle = vehicle
@@ -181,12 +218,37 @@ class MassModel:
         return tuple(parts)
 
     def tank_position(self, tank: Tank) -> tuple[float, float]:
+        """Lateral position of a tank's axis: its body's radial offset.
+
+        Parameters
+        ----------
+        tank : Tank
+            A tank of the vehicle.
+
+        Returns
+        -------
+        tuple of float
+            ``(y, z)`` of the axis of the tank's body [m] (``(0, 0)`` for a core tank).
+        """
         if tank.body == "core":
             return 0.0, 0.0
         b = next(b for b in self.vehicle.boosters if b.name == tank.body)
         return radial_position(b.radial_offset, b.azimuth_deg)
 
     def liquid_parts(self, t: float) -> tuple[Part, ...]:
+        """The liquid of each tank that is not empty, as a frozen column settled at the aft end.
+
+        Parameters
+        ----------
+        t : float
+            Time of flight [s].
+
+        Returns
+        -------
+        tuple of Part
+            One ``"liquid"`` part per non-empty tank, in input order: mass [kg], CG at the middle of the
+            settled column of its equivalent cylinder [m], solid-cylinder inertia about its CG [kg m^2].
+        """
         parts = []
         for tank, m in zip(self.vehicle.tanks, self.timeline.tank_masses(t), strict=True):
             if m <= 0:
@@ -199,16 +261,40 @@ class MassModel:
         return tuple(parts)
 
     def at(self, t: float) -> MassProperties:
-        """Mass properties at time ``t`` [s] (frozen-liquid budget)."""
+        """Mass properties at time ``t`` [s] (frozen-liquid budget).
+
+        Parameters
+        ----------
+        t : float
+            Time of flight [s].
+
+        Returns
+        -------
+        MassProperties
+            Mass [kg], CG [m] and inertia about the CG in body axes [kg m^2].
+        """
         parts = self._fixed_parts + self.liquid_parts(t)
         return combine(parts, t)
 
     def mass(self, t) -> np.ndarray:
+        """Total mass at time(s) ``t``.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time(s) of flight [s].
+
+        Returns
+        -------
+        ndarray
+            Total mass [kg], of the shape of ``t``.
+        """
         fixed = sum(p.mass for p in self._fixed_parts)
         return fixed + np.sum(self.timeline.tank_masses(t), axis=-1)
 
     @property
     def dry_mass(self) -> float:
+        """Mass of everything but the liquid propellant [kg]."""
         return sum(p.mass for p in self._fixed_parts)
 
 
@@ -272,12 +358,13 @@ class MassTable:
                 "inertia_kgm2": [[float(v) for v in row] for row in self.inertia]}
 
     def to_dataframe(self):
-        """One row per time; columns ``time_s``, ``mass_kg``, ``cg_station_m``, ``ixx_kgm2``, ``iyy_kgm2``,
-        ``izz_kgm2`` (units in the names and in ``attrs["units"]``).
+        """The table as a pandas DataFrame, one row per time.
 
         Returns
         -------
         pandas.DataFrame
+            Columns ``time_s``, ``mass_kg``, ``cg_station_m``, ``ixx_kgm2``, ``iyy_kgm2``, ``izz_kgm2`` (units
+            in the names and in ``attrs["units"]``).
         """
         import pandas as pd
 
@@ -294,6 +381,7 @@ def mass_table(vehicle: Vehicle, step: float = 5.0, mass_model: MassModel | None
     Parameters
     ----------
     vehicle : Vehicle
+        The vehicle.
     step : float
         Sampling interval [s]; the end of the burn (:attr:`Vehicle.t_final`) and each engine cutoff up to it are added.
     mass_model : MassModel, optional
@@ -302,6 +390,7 @@ def mass_table(vehicle: Vehicle, step: float = 5.0, mass_model: MassModel | None
     Returns
     -------
     MassTable
+        Time [s], mass [kg], CG station [m] and principal inertia [kg m^2] at each sample.
     """
     mm = mass_model or MassModel(vehicle)
     t_end = vehicle.t_final

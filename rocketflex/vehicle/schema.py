@@ -298,7 +298,45 @@ class Actuator(_Validated):
 
 @dataclass(frozen=True)
 class Engine(_Validated):
-    """A liquid rocket engine, gimballed (core) or fixed (boosters)."""
+    """A liquid rocket engine, gimballed (core) or fixed (boosters).
+
+    The fields are the ``[[engines]]`` table of the vehicle file (``docs/vehicle-format.md``).
+
+    Attributes
+    ----------
+    name : str
+        Label; gimbal signals are named ``delta.<name>.<pitch|yaw>``.
+    station : float
+        Gimbal (thrust application) station [m].
+    thrust_vac : float
+        Vacuum thrust [N].
+    isp_vac : float
+        Vacuum specific impulse [s].
+    exit_area : float
+        Nozzle exit area [m^2] (thrust = ``thrust_vac - p_amb exit_area``).
+    mass : float
+        Engine mass [kg].
+    mixture_ratio : float
+        Oxidizer-to-fuel mass flow ratio [-].
+    body : str
+        ``"core"`` or a booster name.
+    radial_offset : float
+        Distance of the gimbal from its body's axis [m].
+    azimuth_deg : float
+        Azimuth of the radial offset, from +y toward +z [deg].
+    inertia_gimbal : float
+        Lateral moment of inertia about the gimbal point [kg m^2].
+    arm : float
+        Distance from the gimbal aft to the engine CG [m].
+    gimballed : bool
+        True for a gimballed engine.
+    actuator : Actuator
+        Gimbal actuator (gimballed engines).
+    ignition_time : float
+        Ignition time [s].
+    cutoff_time : float
+        Cutoff time [s].
+    """
 
     name: str = _f("label; gimbal signals are named delta.<name>.<pitch|yaw>", None)
     station: float = _f("gimbal (thrust application) station [m]", "nonnegative")
@@ -333,18 +371,42 @@ class Engine(_Validated):
         """Thrust along the engine axis [N] at ambient pressure ``p_amb`` [Pa]: ``thrust_vac - p_amb exit_area``.
 
         Plain arithmetic, so ``p_amb`` may be a float, a numpy array or a CasADi expression. Whether the engine
-        burns is :meth:`burning`'s business (the equations of motion ramp it smoothly instead)."""
+        burns is :meth:`burning`'s business (the equations of motion ramp it smoothly instead).
+
+        Parameters
+        ----------
+        p_amb : float, ndarray or casadi.SX
+            Ambient pressure [Pa].
+
+        Returns
+        -------
+        float, ndarray or casadi.SX
+            Thrust [N], of the type of ``p_amb``.
+        """
         return self.thrust_vac - p_amb * self.exit_area
 
     def burning(self, t):
-        """Whether the engine burns at time ``t`` [s]: ``ignition_time <= t < cutoff_time`` (off at the cutoff
-        instant). ``t`` may be a float (gives a bool) or a numpy array (gives a boolean array)."""
+        """Whether the engine burns at time ``t`` [s]: ``ignition_time <= t < cutoff_time``.
+
+        The engine is off at the cutoff instant.
+
+        Parameters
+        ----------
+        t : float or ndarray
+            Time(s) of flight [s].
+
+        Returns
+        -------
+        bool or ndarray of bool
+            A bool for a float ``t``, a boolean array for an array.
+        """
         return (self.ignition_time <= t) & (t < self.cutoff_time)
 
     @property
     def inertia_cg(self) -> float:
-        """The engine's own lateral moment of inertia about its CG [kg m^2]: ``inertia_gimbal - mass arm^2``
-        (parallel-axis theorem; clipped at 0 for an ``inertia_gimbal`` given as ``mass arm^2`` up to rounding).
+        """The engine's own lateral moment of inertia about its CG [kg m^2]: ``inertia_gimbal - mass arm^2``.
+
+        Parallel-axis theorem; clipped at 0 for an ``inertia_gimbal`` given as ``mass arm^2`` up to rounding.
         The engine has no spin inertia about its axis in the mass model."""
         return max(self.inertia_gimbal - self.mass * self.arm**2, 0.0)
 
@@ -485,7 +547,41 @@ class Flight(_Validated):
 # ----------------------------------------------------------------------------------------------- vehicle
 @dataclass(frozen=True)
 class Vehicle(_Validated):
-    """A liquid rocket: core beam, point masses, boosters, tanks, engines, aero, sensors, flight."""
+    """A liquid rocket: core beam, point masses, boosters, tanks, engines, aero, sensors, flight.
+
+    The fields are the tables of the vehicle file (``docs/vehicle-format.md``); SI units, stations in metres
+    measured aft from the nose tip. Built by :func:`rocketflex.load_vehicle` (validated on construction: a bad
+    value raises :class:`~rocketflex.errors.VehicleError`).
+
+    Attributes
+    ----------
+    name : str
+        Vehicle name.
+    segments : tuple of Segment
+        Core beam segments, contiguous from the nose aft.
+    tanks : tuple of Tank
+        Propellant tanks.
+    engines : tuple of Engine
+        Engines.
+    point_masses : tuple of PointMass
+        Lumped masses on the core.
+    boosters : tuple of Booster
+        Strap-on boosters.
+    damping : Damping
+        Modal damping ratios per family.
+    aero : Aero
+        Aerodynamic data.
+    sensors : tuple of Sensor
+        Rate gyros and accelerometers.
+    flight : Flight
+        Flight conditions (launch altitude, pitch program, wind, ``t_final``).
+    description : str
+        Free text: sources of the numbers.
+    s_ref : float or None
+        Reference station of the body frame [m]; None: the lift-off CG.
+    beam_elements : int
+        Number of beam finite elements of the core (before refinement).
+    """
 
     name: str = _f("vehicle name", None)
     segments: tuple[Segment, ...] = _f("core beam segments, contiguous from the nose aft", None)
@@ -503,18 +599,54 @@ class Vehicle(_Validated):
 
     @property
     def length(self) -> float:
+        """Length of the core [m]: the aft end station of the last segment."""
         return self.segments[-1].end
 
     def body_range(self, body: str) -> tuple[float, float]:
+        """Forward and aft end stations of a body.
+
+        Parameters
+        ----------
+        body : str
+            ``"core"`` or a booster name.
+
+        Returns
+        -------
+        tuple of float
+            ``(start, end)`` stations [m].
+        """
         if body == "core":
             return self.segments[0].start, self.segments[-1].end
         return next((b.start, b.end) for b in self.boosters if b.name == body)
 
     def engines_of(self, tank: Tank) -> tuple[Engine, ...]:
+        """The engines a tank feeds.
+
+        Parameters
+        ----------
+        tank : Tank
+            A tank of the vehicle.
+
+        Returns
+        -------
+        tuple of Engine
+            The engines named in ``tank.engines``, in input order.
+        """
         return tuple(e for e in self.engines if e.name in tank.engines)
 
     def burning_engines(self, t: float) -> tuple[Engine, ...]:
-        """The engines burning at time ``t`` (:meth:`Engine.burning`), in input order."""
+        """The engines burning at time ``t`` (:meth:`Engine.burning`), in input order.
+
+        Parameters
+        ----------
+        t : float
+            Time of flight [s].
+
+        Returns
+        -------
+        tuple of Engine
+            The burning engines.
+        """
         return tuple(e for e in self.engines if e.burning(t))
 
     @property
@@ -529,8 +661,10 @@ class Vehicle(_Validated):
 
     @property
     def t_final(self) -> float:
-        """End of the analysed flight [s], the one rule every command and analysis uses: ``flight.t_final`` if
-        given, else the last engine cutoff (:attr:`burn_end`), else :data:`DEFAULT_T_FINAL` (no engines)."""
+        """End of the analysed flight [s], the one rule every command and analysis uses.
+
+        ``flight.t_final`` if given, else the last engine cutoff (:attr:`burn_end`), else
+        :data:`DEFAULT_T_FINAL` (no engines)."""
         if self.flight.t_final is not None:
             return self.flight.t_final
         end = self.burn_end
