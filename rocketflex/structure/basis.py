@@ -100,11 +100,11 @@ class ModalBasis:
     booster_shapes : (n_modes, n_boosters, 6) ndarray, optional
         Shapes of the booster centres of gravity (same components).  Defaults to no boosters.
     s_ref : float
-        Reference station of the body x axis (``x = s_ref - s``).
+        Reference station of the body x axis (``x = s_ref - s``), m.
     booster_names : tuple of str
         Names of the boosters (default ``booster0``, ...).
     booster_stations : (n_boosters,) ndarray
-        Stations of the booster centres of gravity (NaN when unknown).
+        Stations of the booster centres of gravity, m (NaN when unknown).
     """
 
     modes: tuple[Mode, ...]
@@ -199,21 +199,50 @@ class ModalBasis:
         return sorted(idx, key=lambda j: (self.modes[j].omega, j))
 
     def frequencies_hz(self, family: str | None = None) -> np.ndarray:
-        """Frequencies in Hz, of all modes (basis order) or of one family (frequency order)."""
+        """Frequencies in Hz, of all modes (basis order) or of one family (frequency order).
+
+        Parameters
+        ----------
+        family : str or None, optional
+            Family name (one of :data:`FAMILIES`); None: all modes.
+
+        Returns
+        -------
+        ndarray
+            ``omega_j / 2 pi``, Hz.
+        """
         idx = range(self.n_modes) if family is None else self.family(family)
         return np.array([self.modes[j].omega / (2.0 * math.pi) for j in idx], dtype=float)
 
     # --- matrices ----------------------------------------------------------------------------------
     def mass_matrix(self) -> np.ndarray:
-        """Modal mass matrix ``diag(m_j)``."""
+        """Modal mass matrix ``diag(m_j)``.
+
+        Returns
+        -------
+        (n_modes, n_modes) ndarray
+            Generalized masses on the diagonal, kg (kg m^2 for torsion-normalised modes).
+        """
         return np.diag(self.generalized_masses)
 
     def stiffness_matrix(self) -> np.ndarray:
-        """Modal stiffness matrix ``diag(m_j omega_j^2)``."""
+        """Modal stiffness matrix ``diag(m_j omega_j^2)``.
+
+        Returns
+        -------
+        (n_modes, n_modes) ndarray
+            ``m_j omega_j^2`` on the diagonal, generalized-mass unit per s^2 (kg/s^2, kg m^2/s^2 for torsion).
+        """
         return np.diag(self.generalized_masses * self.omegas**2)
 
     def damping_matrix(self) -> np.ndarray:
-        """Modal damping matrix ``diag(2 zeta_j omega_j m_j)``."""
+        """Modal damping matrix ``diag(2 zeta_j omega_j m_j)``.
+
+        Returns
+        -------
+        (n_modes, n_modes) ndarray
+            ``2 zeta_j omega_j m_j`` on the diagonal, generalized-mass unit per s (kg/s, kg m^2/s for torsion).
+        """
         return np.diag(2.0 * self.damping_ratios * self.omegas * self.generalized_masses)
 
     def dof_vectors(self) -> np.ndarray:
@@ -221,6 +250,11 @@ class ModalBasis:
 
         The DOF order is that of :func:`rocketflex.structure.assembly.assemble`: core node ``i`` at
         ``6 i .. 6 i + 5``, then booster ``b`` at ``6 n_nodes + 6 b ..``.
+
+        Returns
+        -------
+        (n_modes, 6 n_nodes + 6 n_boosters) ndarray
+            Nodal translations (m) and rotations (rad) per unit modal coordinate.
         """
         nm = self.n_modes
         return np.concatenate([self.shapes.reshape(nm, -1), self.booster_shapes.reshape(nm, -1)], axis=1)
@@ -240,11 +274,12 @@ class ModalBasis:
         Parameters
         ----------
         stations : float or array_like
-            Stations within the meshed span.
+            Stations within the meshed span, m.
 
         Returns
         -------
         (n_modes, n_stations, 3) ndarray
+            Translations in body axes, m per unit modal coordinate.
         """
         return self._interpolate(stations)[..., :3]
 
@@ -254,15 +289,34 @@ class ModalBasis:
         ``th_x`` is linear; ``th_y = du_z/ds`` and ``th_z = -du_y/ds`` are derivatives of the Hermite
         interpolant used by :meth:`displacement`.
 
+        Parameters
+        ----------
+        stations : float or array_like
+            Stations within the meshed span, m.
+
         Returns
         -------
         (n_modes, n_stations, 3) ndarray
+            Rotations in body axes, rad per unit modal coordinate.
         """
         return self._interpolate(stations)[..., 3:]
 
     # --- subsets -----------------------------------------------------------------------------------
     def take(self, indices: Sequence[int], signs: Sequence[float] | None = None) -> ModalBasis:
-        """New basis made of the given modes (in the given order), optionally sign-flipped."""
+        """New basis made of the given modes (in the given order), optionally sign-flipped.
+
+        Parameters
+        ----------
+        indices : sequence of int
+            Positions in :attr:`modes` of the modes to keep, in the new order.
+        signs : sequence of float, optional
+            Factor (``+1`` or ``-1``) applied to each kept mode's shapes; default all ``+1``.
+
+        Returns
+        -------
+        ModalBasis
+            The selected modes on the same nodes and boosters.
+        """
         idx = np.asarray(list(indices), dtype=int)
         sg = np.ones(idx.size) if signs is None else np.asarray(signs, dtype=float)
         return ModalBasis(

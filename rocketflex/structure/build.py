@@ -202,6 +202,28 @@ def modes_at(vehicle: Vehicle, t: float = 0.0, n_per_family: dict[str, int] | No
     Shared (see "Shared modal results" in the module docstring): a second call with the same vehicle, time,
     modes per family, ``slosh`` and ``axial_accel`` returns the first call's basis without solving again.
     Treat it as read-only (its arrays are).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle.
+    t : float
+        Time of flight [s] (sets the propellant loads).
+    n_per_family : dict of str to int, optional
+        Modes kept per family (``bend_y``, ``bend_z``, ``torsion``, ``axial``, ``booster``); default
+        :data:`DEFAULT_MODES` (the booster family only on a vehicle with boosters).
+    slosh : bool
+        True (default): the slosh masses are taken out of the beam (the rigid-elastic-slosh model's basis);
+        False: the liquid is frozen into it (the rigid-elastic model's basis).
+    mass_model : MassModel, optional
+        The vehicle's mass model, if already built.
+    axial_accel : float
+        Apparent axial acceleration [m/s^2] of the tanks' slosh analogs (:func:`rocketflex.tank_states`).
+
+    Returns
+    -------
+    ModalBasis
+        Free-free elastic modes (circular frequencies [rad/s], shapes per unit modal coordinate [m, rad]).
     """
     counts = mode_counts(vehicle, n_per_family)
     key = (vehicle, float(t), tuple(counts.items()), bool(slosh), float(axial_accel))
@@ -237,6 +259,24 @@ def modal_slices(vehicle: Vehicle, times=None, n_per_family: dict[str, int] | No
     with extra slices until every mode's MAC with its predecessor is at least 0.9 (see
     :func:`rocketflex.structure.slices.free_free_slices`); the result's ``times`` include those slices.
     Shared like :func:`tracked_slices`.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle.
+    times : array_like, optional
+        Slice times [s]; default :func:`slice_times` (16 over the flight plus one before each cutoff).
+    n_per_family : dict of str to int, optional
+        Modes kept per family; default :data:`DEFAULT_MODES`.
+    slosh : bool
+        True (default): slosh masses out of the beam; False: liquid frozen into it (as :func:`modes_at`).
+    mass_model : MassModel, optional
+        The vehicle's mass model, if already built.
+
+    Returns
+    -------
+    ModalSlices
+        Tracked modal bases at the (possibly refined) slice times [s].
     """
     return tracked_slices(vehicle, times, n_per_family, slosh, mass_model)[0]
 
@@ -465,13 +505,14 @@ class ModesSummary:
         return {"time": float(self.time), "families": self._rows(), "mass_model": self.mass_model}
 
     def to_dataframe(self):
-        """One row per mode, in :meth:`to_dict` order; columns ``family``, ``index``, ``frequency_hz``,
-        ``damping_ratio``, ``generalized_mass``, ``generalized_mass_unit``. ``attrs``: ``units`` (per column),
-        ``time_s`` and ``mass_model``.
+        """The modes as a pandas DataFrame, one row per mode in :meth:`to_dict` order.
 
         Returns
         -------
         pandas.DataFrame
+            Columns ``family``, ``index``, ``frequency_hz`` [Hz], ``damping_ratio`` [-], ``generalized_mass``
+            (in the row's ``generalized_mass_unit``), ``generalized_mass_unit``. ``attrs``: ``units`` (per
+            column), ``time_s`` and ``mass_model``.
         """
         import pandas as pd
 
@@ -488,6 +529,7 @@ def modes_summary(vehicle: Vehicle, t: float, slosh: bool = True, mass_model: Ma
     Parameters
     ----------
     vehicle : Vehicle
+        The vehicle.
     t : float
         Time of flight [s].
     slosh : bool
@@ -499,5 +541,6 @@ def modes_summary(vehicle: Vehicle, t: float, slosh: bool = True, mass_model: Ma
     Returns
     -------
     ModesSummary
+        The modes per family: frequency [Hz], damping ratio [-], generalized mass [kg or kg m^2].
     """
     return ModesSummary(float(t), modes_at(vehicle, t, slosh=slosh, mass_model=mass_model), mass_model_name(slosh))

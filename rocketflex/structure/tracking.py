@@ -211,7 +211,24 @@ class ModalSlices:
     @classmethod
     def from_bases(cls, times, bases: Sequence[ModalBasis], mass=None, *, within_family: bool = True
                    ) -> ModalSlices:
-        """Track ``bases`` with :func:`track_modes` and wrap them with their ``times``."""
+        """Track ``bases`` with :func:`track_modes` and wrap them with their ``times``.
+
+        Parameters
+        ----------
+        times : array_like
+            Strictly increasing times of the slices, s.
+        bases : sequence of ModalBasis
+            Untracked slices on identical nodes with the same boosters, one per time.
+        mass : array_like or sparse, optional
+            MAC weighting (FE mass matrix of a representative slice); unweighted if omitted.
+        within_family : bool
+            Restrict the assignment to modes of the same family label.
+
+        Returns
+        -------
+        ModalSlices
+            The tracked slices and the MAC of each mode with its predecessor.
+        """
         tracked, macs = track_modes(bases, mass, within_family=within_family)
         return cls(np.asarray(times, dtype=float), tuple(tracked), macs)
 
