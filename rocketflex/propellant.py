@@ -68,9 +68,22 @@ class TankState:
 
     @property
     def name(self) -> str:
+        """The tank's name."""
         return self.tank.name
 
     def station(self, height) -> np.ndarray:
+        """Station of a height in the tank's equivalent cylinder: ``bottom_station - height``.
+
+        Parameters
+        ----------
+        height : float or array_like
+            Height(s) above the bottom of the equivalent flat-bottom cylinder [m].
+
+        Returns
+        -------
+        ndarray
+            Station(s) [m], measured aft from the nose tip.
+        """
         return self.tank.bottom_station - np.asarray(height)
 
     @property
@@ -80,19 +93,28 @@ class TankState:
 
     @property
     def hinge_stations(self) -> np.ndarray:
+        """Stations of the pendulum hinges [m], per mode."""
         return self.station(self.model.hinge_heights)
 
     @property
     def fixed_station(self) -> float:
+        """Station of the fixed (non-sloshing) mass [m]."""
         return float(self.station(self.model.fixed_height))
 
     @property
     def liquid_cg_station(self) -> float:
+        """Station of the liquid's centre of gravity (half the fill height) [m]."""
         return float(self.station(self.fill_height / 2))
 
     def mode_dicts(self) -> list[dict]:
-        """Per slosh mode ``{frequency_hz [Hz], slosh_mass_kg [kg], station_m [m], pendulum_length_m [m],
-        hinge_station_m [m], damping_ratio [-]}`` (the ``modes`` list of :meth:`to_dict`)."""
+        """The slosh modes as dicts (the ``modes`` list of :meth:`to_dict`).
+
+        Returns
+        -------
+        list of dict
+            Per slosh mode ``{frequency_hz [Hz], slosh_mass_kg [kg], station_m [m], pendulum_length_m [m],
+            hinge_station_m [m], damping_ratio [-]}``.
+        """
         m = self.model
         return [{"frequency_hz": float(m.frequencies_hz[k]), "slosh_mass_kg": float(m.slosh_masses[k]),
                  "station_m": float(self.slosh_stations[k]), "pendulum_length_m": float(m.pendulum_lengths[k]),
@@ -114,13 +136,14 @@ class TankState:
                 "fixed_mass_station_m": self.fixed_station}
 
     def to_dataframe(self):
-        """One row per slosh mode: ``tank``, ``mode`` (1-based) and the :meth:`mode_dicts` columns, then the
-        tank's ``radius_m``, ``fill_height_m``, ``liquid_mass_kg``, ``axial_accel_mps2``, ``fixed_mass_kg`` and
-        ``fixed_mass_station_m`` repeated (units in the names and in ``attrs["units"]``).
+        """The tank as a pandas DataFrame, one row per slosh mode.
 
         Returns
         -------
         pandas.DataFrame
+            Columns ``tank``, ``mode`` (1-based) and the :meth:`mode_dicts` columns, then the tank's
+            ``radius_m``, ``fill_height_m``, ``liquid_mass_kg``, ``axial_accel_mps2``, ``fixed_mass_kg`` and
+            ``fixed_mass_station_m`` repeated (units in the names and in ``attrs["units"]``).
         """
         import pandas as pd
 
@@ -165,7 +188,25 @@ def tank_model(tank: Tank, liquid_mass: float, axial_accel: float) -> SloshModel
 
 def tank_states(vehicle: Vehicle, t: float, axial_accel: float, mass_model: MassModel | None = None
                 ) -> tuple[TankState, ...]:
-    """Every tank's liquid and slosh analog at time ``t`` under apparent axial acceleration ``axial_accel``."""
+    """Every tank's liquid and slosh analog at time ``t`` under apparent axial acceleration ``axial_accel``.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle.
+    t : float
+        Time of flight [s] (sets the liquid masses).
+    axial_accel : float
+        Apparent axial acceleration [m/s^2] (thrust and drag over mass; the analog clips it at 0).
+    mass_model : MassModel, optional
+        The vehicle's mass model, if already built.
+
+    Returns
+    -------
+    tuple of TankState
+        One per tank, in ``vehicle.tanks`` order (an empty tank keeps a trace of liquid, 1e-6 of its
+        capacity).
+    """
     mm = mass_model or MassModel(vehicle)
     masses = mm.timeline.tank_masses(t)
     out = []
@@ -208,12 +249,14 @@ class SloshSummary:
         return {"time": float(self.time), "tanks": [ts.to_dict() for ts in self.tanks]}
 
     def to_dataframe(self):
-        """One row per tank and slosh mode (every tank has at least one mode), columns as
-        :meth:`TankState.to_dataframe`; ``attrs``: ``units`` (per column) and ``time_s``.
+        """The analogs as a pandas DataFrame, one row per tank and slosh mode.
+
+        Every tank has at least one mode.
 
         Returns
         -------
         pandas.DataFrame
+            Columns as :meth:`TankState.to_dataframe`; ``attrs``: ``units`` (per column) and ``time_s``.
         """
         import pandas as pd
 
@@ -229,6 +272,7 @@ def slosh_summary(vehicle: Vehicle, t: float, mass_model: MassModel | None = Non
     Parameters
     ----------
     vehicle : Vehicle
+        The vehicle.
     t : float
         Time of flight [s].
     mass_model : MassModel, optional
@@ -237,6 +281,7 @@ def slosh_summary(vehicle: Vehicle, t: float, mass_model: MassModel | None = Non
     Returns
     -------
     SloshSummary
+        Every tank's analog: frequencies [Hz], slosh masses [kg], stations [m], damping ratios [-].
     """
     from rocketflex.trajectory import nominal_trajectory
 

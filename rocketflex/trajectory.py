@@ -66,7 +66,23 @@ def thrust_total(vehicle: Vehicle, t: float, pressure: float) -> float:
 
 @dataclass(frozen=True)
 class MaxQ:
-    """Maximum dynamic pressure of the nominal ascent (no wind): the table sample with the largest q."""
+    """Maximum dynamic pressure of the nominal ascent (no wind): the table sample with the largest q.
+
+    Attributes
+    ----------
+    time : float
+        Time of flight [s].
+    dynamic_pressure : float
+        Dynamic pressure ``rho V^2 / 2`` [Pa].
+    mach : float
+        Mach number [-].
+    altitude : float
+        Altitude above sea level [m].
+    speed : float
+        Air-relative speed without wind (= inertial) [m/s].
+    source : str
+        ``"nominal ascent, no wind"`` (class constant).
+    """
 
     time: float                   # s
     dynamic_pressure: float       # Pa
@@ -79,7 +95,37 @@ class MaxQ:
 
 @dataclass(frozen=True)
 class NominalTrajectory:
-    """Tabulated nominal ascent; every array has the length of ``times``."""
+    """Tabulated nominal ascent; every array has the length of ``times``.
+
+    Attributes
+    ----------
+    times : (n,) ndarray
+        Time of flight [s], every ``dt`` to ``t_final``.
+    altitude : (n,) ndarray
+        Altitude above sea level [m] (launch altitude included).
+    downrange : (n,) ndarray
+        Downrange distance [m].
+    speed : (n,) ndarray
+        Air-relative speed (no wind) [m/s].
+    velocity : (n, 2) ndarray
+        Velocity in the launch frame ``(x_up, y_downrange)`` [m/s].
+    mach : (n,) ndarray
+        Mach number [-].
+    dynamic_pressure : (n,) ndarray
+        Dynamic pressure ``rho V^2 / 2`` [Pa].
+    axial_accel : (n,) ndarray
+        Specific force along the body axis ``(T - D_A) / m`` [m/s^2].
+    pitch : (n,) ndarray
+        Attitude: body axis from the vertical toward downrange [rad].
+    flight_path : (n,) ndarray
+        Flight-path angle: velocity from the vertical [rad].
+    mass : (n,) ndarray
+        Mass [kg].
+    thrust : (n,) ndarray
+        Total thrust of the burning engines [N].
+    extras : dict
+        Further named arrays (empty for :func:`nominal_trajectory`).
+    """
 
     times: np.ndarray
     altitude: np.ndarray          # m
@@ -108,15 +154,49 @@ class NominalTrajectory:
         return self.max_q.time
 
     def at(self, t: float) -> dict[str, float]:
-        """Every tabulated quantity interpolated at time t."""
+        """Every tabulated quantity interpolated at time t.
+
+        Parameters
+        ----------
+        t : float
+            Time of flight [s] (clamped to the table's range).
+
+        Returns
+        -------
+        dict of str to float
+            ``altitude`` [m], ``downrange`` [m], ``speed`` [m/s], ``mach`` [-], ``dynamic_pressure`` [Pa],
+            ``axial_accel`` [m/s^2], ``pitch`` [rad], ``flight_path`` [rad], ``mass`` [kg], ``thrust`` [N]
+            (linear interpolation).
+        """
         names = ("altitude", "downrange", "speed", "mach", "dynamic_pressure", "axial_accel", "pitch",
                  "flight_path", "mass", "thrust")
         return {n: float(np.interp(t, self.times, getattr(self, n))) for n in names}
 
     def pitch_rate(self, t: float) -> float:
+        """Nominal pitch rate ``d pitch / dt`` at time ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Time of flight [s].
+
+        Returns
+        -------
+        float
+            Pitch rate [rad/s] (finite differences of the table, interpolated linearly).
+        """
         return float(np.interp(t, self.times, np.gradient(self.pitch, self.times)))
 
     def to_dataframe(self):
+        """The table as a pandas DataFrame, one row per time.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``time_s``, ``altitude_m``, ``downrange_m``, ``speed_mps``, ``mach``,
+            ``dynamic_pressure_pa``, ``axial_accel_mps2``, ``pitch_deg``, ``flight_path_deg``, ``mass_kg``
+            (units in the names).
+        """
         import pandas as pd
 
         return pd.DataFrame({"time_s": self.times, "altitude_m": self.altitude, "downrange_m": self.downrange,
@@ -127,7 +207,29 @@ class NominalTrajectory:
 
 def nominal_trajectory(vehicle: Vehicle, t_final: float | None = None, dt: float = 0.5,
                        mass_model: MassModel | None = None) -> NominalTrajectory:
-    """Integrate the point-mass ascent and tabulate it every ``dt`` seconds."""
+    """Integrate the point-mass ascent and tabulate it every ``dt`` seconds.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle (its engines, aero data, pitch program and flight switches).
+    t_final : float, optional
+        End of the ascent [s]; default :attr:`Vehicle.t_final`.
+    dt : float
+        Table interval [s] (``t_final`` is added when it is not a multiple).
+    mass_model : MassModel, optional
+        The vehicle's mass model, if already built.
+
+    Returns
+    -------
+    NominalTrajectory
+        The tabulated no-wind ascent (SI units, angles in rad).
+
+    Raises
+    ------
+    AnalysisError
+        If the vehicle falls back below the launch pad or the integration fails.
+    """
     mm = mass_model or MassModel(vehicle)
     t_final = t_final or vehicle.t_final
     prog = vehicle.flight.pitch_program
