@@ -49,17 +49,59 @@ class CoupledModel:
     """The vehicle's equations of motion as named CasADi Functions (see the module docstring).
 
     Functions (each ``*_p`` variant takes the vehicle data vector p as a last input, the others evaluate
-    p = ``params(t)``, or the frozen slice of the reference model, inside)
-    ---------
-    residual(t, x, a, u) -> R           the residual M(x) a - f(x, u, t) (x = coordinates and speeds)
-    xdot(t, x, a, u) -> xdot            the kinematics: coordinate rates from speeds, speed rates = a
-    outputs(t, x, a, u) -> y            every output signal (names in ``output_names``, units in ``output_units``)
-    energy(t, x, u) -> (T, V, H_L, P_L) diagnostics: kinetic, potential energy, angular and linear momentum
-    params(t) -> p                      the vehicle data, linear in time between the modal slices
-    mass_matrix(t, x, u, p) -> (M, f)   R = M a - f (derived on first use)
+    p = ``params(t)``, or the frozen slice of the reference model, inside)::
+
+        residual(t, x, a, u) -> R           the residual M(x) a - f(x, u, t) (x = coordinates and speeds)
+        xdot(t, x, a, u) -> xdot            the kinematics: coordinate rates from speeds, speed rates = a
+        outputs(t, x, a, u) -> y            every output signal (names in ``output_names``, units in
+                                            ``output_units``)
+        energy(t, x, u) -> (T, V, H_L, P_L) diagnostics: kinetic, potential energy, angular and linear momentum
+        params(t) -> p                      the vehicle data, linear in time between the modal slices
+        mass_matrix(t, x, u, p) -> (M, f)   R = M a - f (derived on first use)
 
     Models are immutable (:func:`rebuild` gives one with changed data and its Functions derived again) and
-    picklable; caches of derived Functions belong to the analyses that use them.
+    picklable; caches of derived Functions belong to the analyses that use them. Built by
+    :func:`build_model`; times in s, SI units throughout (signal units in ``output_units``).
+
+    Attributes
+    ----------
+    vehicle : Vehicle
+        The vehicle modelled.
+    variant : str
+        ``"rigid"``, ``"rigid-elastic"``, ``"rigid-slosh"`` or ``"rigid-elastic-slosh"``.
+    layout : Layout
+        Names and order of the coordinates, speeds, states ``x``, inputs ``u`` (module layout.py).
+    times : ndarray
+        Times of the modal slices [s] (with the slices inserted where modes veer).
+    slices : tuple of SliceData
+        The vehicle data at each slice time (masses, modes, tanks, aero strips).
+    packer : Packer
+        Layout of the vehicle data vector ``p``.
+    strips : AeroStrips
+        Aerodynamic strips along the body.
+    trajectory : ReferenceTrajectory
+        The reference ascent (a :class:`rocketflex.trajectory.NominalTrajectory` by default).
+    s_ref : float
+        Reference station of the body frame [m] (``x_b = s_ref - s``).
+    output_stations : ndarray
+        Stations of the displacement and load outputs [m].
+    options : ModelOptions
+        Slosh axial acceleration override, reference-model switch and slice, slosh analog kinds.
+    residual, residual_p : casadi.Function
+        ``(t, x, a, u[, p]) -> R``, the residual ``M(x) a - f(x, u, t)``.
+    xdot, xdot_p : casadi.Function
+        ``(t, x, a, u[, p]) -> xdot``, the kinematics.
+    outputs, outputs_p : casadi.Function
+        ``(t, x, a, u[, p]) -> y``, every output signal.
+    energy, energy_p : casadi.Function
+        ``(t, x, u[, p]) -> (T, V, H_L, P_L)``: kinetic and potential energy [J], angular [kg m^2/s] and
+        linear [kg m/s] momentum in the launch frame.
+    params : casadi.Function
+        ``t -> p``, the vehicle data vector, linear in time between the slices.
+    output_names : tuple of str
+        Name of each output signal, in ``y`` order.
+    output_units : tuple of str
+        Unit of each output signal.
     """
 
     vehicle: Vehicle
@@ -87,24 +129,49 @@ class CoupledModel:
 
     @property
     def n_x(self) -> int:
+        """Number of states ``x`` (coordinates and speeds)."""
         return len(self.layout.states)
 
     @property
     def n_a(self) -> int:
+        """Number of speeds, the size of the accelerations ``a``."""
         return len(self.layout.speeds)
 
     @property
     def n_u(self) -> int:
+        """Number of inputs ``u``."""
         return len(self.layout.inputs)
 
     def parameters_at(self, t: float) -> np.ndarray:
-        """The vehicle data vector p(t) (frozen at the reference slice for the reference model)."""
+        """The vehicle data vector p(t) (frozen at the reference slice for the reference model).
+
+        Parameters
+        ----------
+        t : float
+            Time of flight [s].
+
+        Returns
+        -------
+        ndarray
+            ``p`` (layout: :attr:`packer`), SI units.
+        """
         if self.options.reference:
             return self.packer.pack(self.slices[self.options.slice_index].arrays)
         return np.array(self.params(t)).ravel()
 
     def output_subset(self, indices) -> ca.Function:
-        """An SX Function (t, x, a, u, p) -> y of the outputs at ``indices`` only (pruned: cheap)."""
+        """An SX Function (t, x, a, u, p) -> y of the outputs at ``indices`` only (pruned: cheap).
+
+        Parameters
+        ----------
+        indices : sequence of int
+            Positions in :attr:`output_names` of the outputs wanted, in the order wanted.
+
+        Returns
+        -------
+        casadi.Function
+            ``outputs_subset(t, x, a, u, p) -> y``, the selected outputs (units: :attr:`output_units`).
+        """
         f = self.outputs_p
         args = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
         y = f.call(args)[0]
@@ -113,6 +180,7 @@ class CoupledModel:
 
     @cached_property
     def mass_matrix(self) -> ca.Function:
+        """``mass_matrix(t, x, u, p) -> (M, f)`` with ``R = M a - f``, exactly (``R`` is linear in ``a``)."""
         t, x, a, u = (ca.SX.sym(n, k) for n, k in (("t", 1), ("x", self.n_x), ("a", self.n_a), ("u", self.n_u)))
         p = ca.SX.sym("p", self.packer.size)
         r = self.residual_p(t, x, a, u, p)
@@ -121,13 +189,40 @@ class CoupledModel:
                         {"M": ca.substitute(ca.jacobian(r, a), a, zero), "f": -ca.substitute(r, a, zero)})
 
     def accelerations(self, t: float, x: np.ndarray, u: np.ndarray | None = None) -> np.ndarray:
-        """Solve M(x) a = f(x, u, t) numerically."""
+        """Solve M(x) a = f(x, u, t) numerically.
+
+        Parameters
+        ----------
+        t : float
+            Time of flight [s].
+        x : ndarray
+            State (coordinates and speeds, :attr:`layout` order).
+        u : ndarray, optional
+            Inputs; default zero.
+
+        Returns
+        -------
+        ndarray
+            Accelerations ``a`` (time derivatives of the speeds; m/s^2, rad/s^2, modal units per s^2).
+        """
         u = np.zeros(self.n_u) if u is None else u
         out = self.mass_matrix(t, x, u, self.parameters_at(t))
         return np.linalg.solve(np.array(out[0]), np.array(out[1]).ravel())
 
     def initial_state(self, t: float = 0.0) -> np.ndarray:
-        """State on the nominal trajectory at time t: attitude and velocity from it, no elastic/slosh motion."""
+        """State on the nominal trajectory at time t: attitude and velocity from it, no elastic/slosh motion.
+
+        Parameters
+        ----------
+        t : float
+            Time of flight [s].
+
+        Returns
+        -------
+        ndarray
+            ``x`` (:attr:`layout` order): attitude quaternion, position [m] and body velocity [m/s] and pitch
+            rate [rad/s] of the reference trajectory; elastic and slosh coordinates and speeds zero.
+        """
         L = self.layout
         nc = len(L.coords)
         x = np.zeros(self.n_x)
@@ -147,9 +242,45 @@ def build_model(vehicle: Vehicle, variant: str = "rigid-elastic-slosh", *, n_mod
                 times=None, n_slices: int = 16, output_stations=None, slosh_axial_accel: float | None = None,
                 reference: bool = False, slice_index: int = 0, trajectory: NominalTrajectory | None = None
                 ) -> CoupledModel:
-    """Build the coupled model of ``vehicle`` for a variant (``rigid``, ``rigid-elastic``, ``rigid-slosh``,
-    ``rigid-elastic-slosh``) along ``trajectory``, by default the vehicle's nominal trajectory
-    (``rocketflex.trajectory.nominal_trajectory``, computed here only). The other parameters: :func:`coupled_model`.
+    """Build the coupled model of ``vehicle`` for a variant along ``trajectory``.
+
+    Variants: ``rigid``, ``rigid-elastic``, ``rigid-slosh``, ``rigid-elastic-slosh``. The trajectory is by
+    default the vehicle's nominal trajectory (``rocketflex.trajectory.nominal_trajectory``, computed here only).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle.
+    variant : str
+        Which dynamics the model has (above).
+    n_modes : dict of str to int, optional
+        Elastic modes per family (default ``DEFAULT_MODES``); ignored by the rigid variants.
+    times : array_like, optional
+        Modal time slices [s] (default: ``n_slices`` over the burn plus each cutoff).
+    n_slices : int
+        Number of evenly spread slices when ``times`` is not given.
+    output_stations : array_like, optional
+        Stations [m] of the displacement and load outputs (default: 26 along the body).
+    slosh_axial_accel : float, optional
+        A fixed apparent axial acceleration [m/s^2] for the slosh stiffness (the conservative validation
+        configuration); default: the rigid specific force from the applied loads.
+    reference : bool
+        Build the reference particle-sum model at ``times[slice_index]`` instead of the production model
+        from inertia invariants (tests only: cost grows with the number of beam nodes).
+    slice_index : int
+        The slice of the reference model.
+    trajectory : NominalTrajectory, optional
+        The reference ascent (pitch program, axial acceleration, initial states).
+
+    Returns
+    -------
+    CoupledModel
+        The equations of motion as named CasADi Functions (SI units).
+
+    Raises
+    ------
+    VehicleError
+        For an unknown ``variant``.
     """
     if variant not in VARIANTS:
         raise VehicleError("variant", variant, "one of " + ", ".join(VARIANTS))
