@@ -40,7 +40,34 @@ GATED_ANGLES = ("alpha", "beta", "alpha_total")
 
 @dataclass
 class SimulationResult:
-    """Time histories with named signals (states, accelerations, inputs, outputs)."""
+    """Time histories with named signals (states, accelerations, inputs, outputs).
+
+    Every array has one row per output time; SI units (the outputs' units in ``output_units``).
+
+    Attributes
+    ----------
+    times : (n,) ndarray
+        Output times [s].
+    states : (n, n_x + n_c) ndarray
+        States (coordinates, speeds, then any controller states ``controller.<i>``).
+    accelerations : (n, n_a) ndarray
+        Accelerations (time derivatives of the speeds).
+    inputs : (n, n_u) ndarray
+        Inputs applied (commands and gust), feedback commands included.
+    outputs : (n, n_y) ndarray
+        Output signals (angles of attack not gated; :meth:`gated_outputs` gates them).
+    state_names, acceleration_names, input_names, output_names : tuple of str
+        Name of each column of the arrays above.
+    output_units : tuple of str
+        Unit of each output.
+    status : str
+        ``"ok"``, or ``"failed: ..."`` with the reason and time (stop condition, integrator error, non-finite
+        state); the arrays hold everything up to the last good output time.
+    variant : str
+        The model's variant.
+    info : dict
+        Further information (empty from :func:`simulate`).
+    """
 
     times: np.ndarray
     states: np.ndarray
@@ -58,13 +85,32 @@ class SimulationResult:
 
     @property
     def ok(self) -> bool:
+        """Whether the run reached ``t_final`` (``status == "ok"``)."""
         return self.status == "ok"
 
     @property
     def t_end(self) -> float:
+        """The last output time [s] (``t_final`` for a run that is :attr:`ok`)."""
         return float(self.times[-1])
 
     def signal(self, name: str) -> np.ndarray:
+        """The time history of one named signal.
+
+        Parameters
+        ----------
+        name : str
+            An output, state, acceleration or input name (looked up in that order).
+
+        Returns
+        -------
+        (n,) ndarray
+            The signal at :attr:`times`, in its unit (outputs: :attr:`output_units`); not gated.
+
+        Raises
+        ------
+        KeyError
+            If no signal has that name.
+        """
         for names, data in ((self.output_names, self.outputs), (self.state_names, self.states),
                             (self.acceleration_names, self.accelerations), (self.input_names, self.inputs)):
             if name in names:
@@ -72,6 +118,18 @@ class SimulationResult:
         raise KeyError(f"no signal named {name!r}")
 
     def signals(self, prefix: str) -> dict[str, np.ndarray]:
+        """Every state and output whose name starts with ``prefix``.
+
+        Parameters
+        ----------
+        prefix : str
+            Start of the names (``"slosh."``, ``"load.My."``).
+
+        Returns
+        -------
+        dict of str to ndarray
+            Name -> time history at :attr:`times` (states first, then outputs; a name in both once).
+        """
         out = {}
         for names, data in ((self.state_names, self.states), (self.output_names, self.outputs)):
             for i, n in enumerate(names):
@@ -85,7 +143,14 @@ class SimulationResult:
         return self.signal("airspeed") > ALPHA_GATE_AIRSPEED
 
     def gated_outputs(self) -> np.ndarray:
-        """The outputs as exported: the :data:`GATED_ANGLES` columns NaN at or below the angle-of-attack gate."""
+        """The outputs as exported: the :data:`GATED_ANGLES` columns NaN at or below the angle-of-attack gate.
+
+        Returns
+        -------
+        (n, n_y) ndarray
+            A copy of :attr:`outputs` with ``alpha``, ``beta``, ``alpha_total`` [rad] NaN where the airspeed is
+            at most :data:`ALPHA_GATE_AIRSPEED` [m/s].
+        """
         out = np.array(self.outputs, dtype=float, copy=True)
         if "airspeed" not in self.output_names:
             return out
@@ -96,7 +161,13 @@ class SimulationResult:
         return out
 
     def to_dataframe(self):
-        """Every named signal, one column each, as exported (angles of attack gated, see ``gated_outputs``)."""
+        """Every named signal, one column each, as exported (angles of attack gated, see ``gated_outputs``).
+
+        Returns
+        -------
+        pandas.DataFrame
+            Column ``time`` [s], then states, accelerations, inputs and gated outputs by name (a name once).
+        """
         import pandas as pd
 
         cols = {"time": self.times}
@@ -108,9 +179,23 @@ class SimulationResult:
         return pd.DataFrame(cols)
 
     def to_csv(self, path) -> None:
+        """Write :meth:`to_dataframe` as CSV (``NaN`` for the gated samples).
+
+        Parameters
+        ----------
+        path : str or Path
+            The CSV file to write.
+        """
         self.to_dataframe().to_csv(path, index=False, na_rep="NaN")
 
     def to_npz(self, path) -> None:
+        """Write the arrays, names, units, status and the gate airspeed as a NumPy ``.npz`` archive.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file to write (outputs gated as :meth:`gated_outputs`).
+        """
         np.savez(path, times=self.times, states=self.states, accelerations=self.accelerations, inputs=self.inputs,
                  outputs=self.gated_outputs(), state_names=np.array(self.state_names),
                  acceleration_names=np.array(self.acceleration_names), input_names=np.array(self.input_names),
@@ -118,8 +203,19 @@ class SimulationResult:
                  status=np.array(self.status), alpha_gate_airspeed_mps=np.array(ALPHA_GATE_AIRSPEED))
 
     def summary(self) -> dict:
-        """The key numbers (the CLI's JSON). The angle-of-attack numbers count only the samples above the
-        gate (:data:`ALPHA_GATE_AIRSPEED`); with no sample above it they are None (JSON null)."""
+        """The key numbers (the CLI's JSON).
+
+        The angle-of-attack numbers count only the samples above the gate (:data:`ALPHA_GATE_AIRSPEED`); with
+        no sample above it they are None (JSON null).
+
+        Returns
+        -------
+        dict
+            ``variant``, ``t_final`` [s], ``status``, ``max_abs_alpha_deg`` [deg], ``max_q_alpha_pa_rad``
+            [Pa rad], ``max_bending_deflection_m`` [m], ``max_bending_moment_nm`` [N m],
+            ``max_slosh_displacement_m`` [m], ``max_quat_norm_error`` [-], ``alpha_gate_airspeed_mps`` [m/s],
+            ``time_of_max_alpha_s`` [s], ``airspeed_at_max_alpha_mps`` [m/s].
+        """
         def peak(prefix: str) -> float:
             cols = [i for i, n in enumerate(self.output_names) if n.startswith(prefix)]
             return float(np.max(np.abs(self.outputs[:, cols]))) if cols else 0.0
@@ -159,7 +255,18 @@ class SimulationResult:
                 "airspeed_at_max_alpha_mps": alpha_stats["airspeed_at_max_alpha_mps"]}
 
     def write(self, folder) -> Path:
-        """Write ``history.csv``, ``history.npz`` and ``summary.json`` into ``folder``."""
+        """Write ``history.csv``, ``history.npz`` and ``summary.json`` into ``folder``.
+
+        Parameters
+        ----------
+        folder : str or Path
+            Output folder (created if missing).
+
+        Returns
+        -------
+        Path
+            The folder.
+        """
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         self.to_csv(folder / "history.csv")
@@ -176,14 +283,41 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
 
     Parameters
     ----------
-    x0 : initial state (default: the nominal trajectory's state at t0, no elastic or slosh motion).
-    inputs : see module docstring. feedback : a feedback law ``(t, xc, y) -> (xc_dot, u)`` or an object
-        with a ``law`` attribute (:class:`rocketflex.control.AttitudeHold`); its commands drive the first
-        inputs, ``inputs`` (if a Function of t) is added.
-    stop : ``{output name: limit}``; the run stops when ``|signal| > limit`` at an output time.
-    chunk : output intervals per IDAS call (the integrator is not restarted inside a chunk); default
+    model : CoupledModel
+        The equations of motion.
+    t_final : float, optional
+        End time [s]; default the end of the model's trajectory.
+    t0 : float
+        Start time [s].
+    dt : float
+        Output interval [s] (``t_final`` is added when it is not on the grid).
+    x0 : ndarray, optional
+        Initial state (default: the nominal trajectory's state at t0, no elastic or slosh motion); may
+        include the controller states after the model's.
+    inputs : casadi.Function, callable or None, optional
+        None (zero commands, no gust), a CasADi Function ``u(t)`` (continuous, inside the DAE) or a Python
+        callable ``u(t)`` (held constant over each output interval); see the module docstring.
+    feedback : casadi.Function or object, optional
+        A feedback law ``(t, xc, y) -> (xc_dot, u)`` or an object with a ``law`` attribute
+        (:class:`rocketflex.control.AttitudeHold`); its commands drive the first inputs, ``inputs`` (if a
+        Function of t) is added.
+    rtol, atol : float
+        IDAS relative and absolute tolerances.
+    stop : dict of str to float, optional
+        ``{output name: limit}``; the run stops when ``|signal| > limit`` at an output time.
+    max_step : float, optional
+        Largest IDAS step [s].
+    progress : bool
+        Show a progress bar.
+    chunk : int, optional
+        Output intervals per IDAS call (the integrator is not restarted inside a chunk); default
         ``max(50, CHUNK_TIME / dt)``: each restart costs a ramp-up of the step size, so fine output grids
         get longer chunks (dt = 0.01 s: 250 intervals, 30 % faster than 50).
+
+    Returns
+    -------
+    SimulationResult
+        Named time histories to the end time or the first failure (``status`` says which).
     """
     t_final = t_final if t_final is not None else float(model.trajectory.times[-1])
     law = getattr(feedback, "law", feedback)
