@@ -37,7 +37,26 @@ DEFAULT_OUTPUTS = ("alpha", "beta", "q_alpha", "q_beta", "att_err.", "omega_b.",
 
 @dataclass
 class OperatingPoint:
-    """A frozen flight condition: full state, accelerations, inputs and vehicle data at time ``time``."""
+    """A frozen flight condition: full state, accelerations, inputs and vehicle data at time ``time``.
+
+    Attributes
+    ----------
+    time : float
+        Time of flight [s].
+    x : ndarray
+        Full state (the model's layout order: coordinates, then speeds).
+    a : ndarray
+        Accelerations at the point (time derivatives of the speeds).
+    u : ndarray
+        Inputs (trim gimbal commands [rad] when trimmed).
+    p : ndarray
+        Vehicle data vector p(time) (:meth:`CoupledModel.parameters_at`).
+    conditions : dict of str to float
+        ``altitude`` [m], ``airspeed`` [m/s], ``mach`` [-], ``dynamic_pressure`` [Pa], ``axial_accel``
+        [m/s^2], ``alpha``, ``beta`` [rad], ``mass`` [kg].
+    trimmed : bool
+        Whether the point was trimmed.
+    """
 
     time: float
     x: np.ndarray
@@ -62,7 +81,36 @@ def reference_state(model: CoupledModel, time: float, speed: float | None = None
 
 def operating_point(model: CoupledModel, time: float | None = None, *, speed: float | None = None,
                     trim: bool = True, x: np.ndarray | None = None, tol: float = 1e-10) -> OperatingPoint:
-    """Operating point at ``time`` (default: time of maximum dynamic pressure), trimmed by default."""
+    """Operating point at ``time`` (default: time of maximum dynamic pressure), trimmed by default.
+
+    Parameters
+    ----------
+    model : CoupledModel
+        The equations of motion.
+    time : float, optional
+        Time of flight [s] in ``[0, end of the trajectory]``; default :attr:`NominalTrajectory.time_of_max_q`.
+    speed : float, optional
+        Air-relative speed [m/s] to scale the reference velocity to (direction kept); default the nominal.
+    trim : bool
+        Trim the gimbal commands and the static modal and slosh deflections (module docstring).
+    x : ndarray, optional
+        Reference state to start from instead of the nominal one.
+    tol : float
+        Newton tolerance of the trim on the residual (forces and moments), relative to the vehicle's mass
+        in kg (:class:`TrimSolver`).
+
+    Returns
+    -------
+    OperatingPoint
+        State, accelerations, inputs, vehicle data and flight conditions at ``time``.
+
+    Raises
+    ------
+    ArgumentError
+        If ``time`` is outside the trajectory.
+    AnalysisError
+        If the trim fails (no convergence, or a gimbal angle beyond its limit).
+    """
     time = model.trajectory.time_of_max_q if time is None else float(time)
     t_end = float(model.trajectory.times[-1])
     if not 0.0 <= time <= t_end:
@@ -173,7 +221,31 @@ def control_name(name: str) -> str:
 
 @dataclass
 class LinearModel:
-    """dz/dt = A z + B u, y = C z + D u with named signals, at one operating point."""
+    """dz/dt = A z + B u, y = C z + D u with named signals, at one operating point.
+
+    The perturbation state ``z`` is ``(phi, eta, sigma, delta, v, omega, eta_dot, sigma_dot, delta_dot)``
+    (module docstring); SI units, angles in rad.
+
+    Attributes
+    ----------
+    A : (n_z, n_z) ndarray
+        State matrix [1/s].
+    B : (n_z, n_u) ndarray
+        Input matrix.
+    C : (n_y, n_z) ndarray
+        Output matrix.
+    D : (n_y, n_u) ndarray
+        Feedthrough matrix.
+    states, inputs, outputs : tuple of str
+        Signal names of ``z``, ``u`` and ``y``.
+    time : float
+        Time of flight of the operating point [s].
+    op : OperatingPoint or None
+        The operating point (None for a model read by :meth:`load`).
+    second_order : dict or None
+        With ``linearize(..., second_order=True)``: ``M``, ``C``, ``K`` of ``M a + C z_speeds + K z_coords``
+        (the residual's Jacobians), ``coordinates`` and ``speeds`` names.
+    """
 
     A: np.ndarray
     B: np.ndarray
@@ -191,6 +263,11 @@ class LinearModel:
 
         python-control reserves '.' for subsystem paths, so every '.' of a rocketflex name becomes '_' there
         (``omega_b.z`` -> ``omega_b_z``, ``eta.bend_y.1`` -> ``eta_bend_y_1``); :func:`control_name` maps a name.
+
+        Returns
+        -------
+        control.StateSpace
+            ``(A, B, C, D)`` with the state, input and output names, named ``rocketflex_t<time>``.
         """
         import control
 
@@ -200,7 +277,19 @@ class LinearModel:
                           name=control_name(f"rocketflex_t{self.time:g}"))
 
     def save(self, path) -> None:
-        """Write ``.mat`` (scipy.io, loadable by MATLAB) or ``.npz`` at full precision."""
+        """Write ``.mat`` (scipy.io, loadable by MATLAB) or ``.npz`` at full precision.
+
+        Parameters
+        ----------
+        path : str or Path
+            File name ending in ``.mat`` or ``.npz``; holds ``A``, ``B``, ``C``, ``D``, ``time`` [s] and the
+            ``states``, ``inputs``, ``outputs`` names.
+
+        Raises
+        ------
+        ArgumentError
+            For another file extension.
+        """
         path = str(path)
         data = {"A": self.A, "B": self.B, "C": self.C, "D": self.D, "time": np.array(self.time),
                 "states": np.array(self.states, dtype=object), "inputs": np.array(self.inputs, dtype=object),
@@ -217,6 +306,18 @@ class LinearModel:
 
     @classmethod
     def load(cls, path) -> LinearModel:
+        """Read a model written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or Path
+            A ``.mat`` file, or else an ``.npz`` file.
+
+        Returns
+        -------
+        LinearModel
+            Matrices, names and time; without ``op`` and ``second_order``.
+        """
         path = str(path)
         if path.endswith(".mat"):
             import scipy.io
@@ -242,7 +343,29 @@ def state_labels(model: CoupledModel) -> tuple[str, ...]:
 
 def linearize(model: CoupledModel, op: OperatingPoint | float | None = None, *, outputs=DEFAULT_OUTPUTS,
               second_order: bool = False) -> LinearModel:
-    """Exact linear model at an operating point (or a time of flight, trimmed)."""
+    """Exact linear model at an operating point (or a time of flight, trimmed).
+
+    Parameters
+    ----------
+    model : CoupledModel
+        The equations of motion.
+    op : OperatingPoint, float or None, optional
+        The operating point, or a time of flight [s] to trim at (:func:`operating_point`); None: max q.
+    outputs : sequence of str
+        Output names, or prefixes ending in ``.`` (``"sensor."``), of the rows of ``C`` and ``D``.
+    second_order : bool
+        Also keep the second-order matrices ``M``, ``C``, ``K`` (:attr:`LinearModel.second_order`).
+
+    Returns
+    -------
+    LinearModel
+        ``(A, B, C, D)`` by CasADi AD with the accelerations eliminated numerically (SI units, angles in rad).
+
+    Raises
+    ------
+    VehicleError
+        For an output name or prefix the model does not have.
+    """
     if not isinstance(op, OperatingPoint):
         op = operating_point(model, op)
     f = linear_function(model, _select(model, outputs))
