@@ -74,56 +74,65 @@ class Flutter4Params:
 
     Attributes
     ----------
-    coordinate_names : tuple of str, (n,)
-        Elastic coordinates, e.g. ``eta.bend_y.1``, ``eta.bend_z.1``, ``eta.torsion.1``.
-    generalized_mass : (n,) kg (kg m^2 for torsion)
-        Modal masses of the frozen-liquid modes (the chosen slosh mass included, rigidly at its station).
-    omega : (n,) rad/s
-        Frozen-liquid modal circular frequencies.
-    damping_ratio : (n,) -
-        Structural modal damping ratios.
-    strip_stations : (ns,) m
-        Aerodynamic strip load points (aft from the nose).
-    strip_cn_alpha : (ns,) 1/rad
-        Normal-force slope of each strip, referred to ``reference_area``, at the frozen Mach.
-    reference_area : m^2
-    strip_disp : (ns, 2, n) m per unit coordinate
-        Lateral (y, z) displacement of each strip's load point.
-    strip_slope : (ns, 2, n) rad per unit coordinate
-        Slope ``(du_y/ds, du_z/ds) = (-th_z, th_y)`` of the strip axis (s aft).
-    density : kg/m^3
-        Frozen air density.
-    geometric_stiffness : (n, n) N/m (N m/rad, N for mixed entries)
-        ``K_G = -int N(s) (u_y' u_y' + u_z' u_z') ds`` for the frozen axial compression ``N(s)``.
-    thrust : (ne,) N
-        Thrust of each burning engine (follower force).
-    thrust_disp, thrust_slope : (ne, 2, n)
+    coordinate_names : tuple of str
+        The ``n`` elastic coordinates, e.g. ``eta.bend_y.1``, ``eta.bend_z.1``, ``eta.torsion.1``.
+    generalized_mass : (n,) ndarray
+        Modal masses of the frozen-liquid modes [kg; kg m^2 for torsion] (the chosen slosh mass included,
+        rigidly at its station).
+    omega : (n,) ndarray
+        Frozen-liquid modal circular frequencies [rad/s].
+    damping_ratio : (n,) ndarray
+        Structural modal damping ratios [-].
+    strip_stations : (ns,) ndarray
+        Aerodynamic strip load points [m] (aft from the nose).
+    strip_cn_alpha : (ns,) ndarray
+        Normal-force slope of each strip [1/rad], referred to ``reference_area``, at the frozen Mach.
+    reference_area : float
+        Aerodynamic reference area [m^2].
+    strip_disp : (ns, 2, n) ndarray
+        Lateral (y, z) displacement of each strip's load point [m per unit coordinate].
+    strip_slope : (ns, 2, n) ndarray
+        Slope ``(du_y/ds, du_z/ds) = (-th_z, th_y)`` of the strip axis (s aft) [rad per unit coordinate].
+    density : float
+        Frozen air density [kg/m^3].
+    geometric_stiffness : (n, n) ndarray
+        ``K_G = -int N(s) (u_y' u_y' + u_z' u_z') ds`` for the frozen axial compression ``N(s)`` [N/m; N m/rad,
+        N for mixed entries].
+    thrust : (ne,) ndarray
+        Thrust of each burning engine (follower force) [N].
+    thrust_disp, thrust_slope : (ne, 2, n) ndarray
         Lateral displacement [m] and slope [rad] per unit coordinate of each engine's thrust point/axis.
     tank : str
         Tank whose first slosh mode is modelled.
-    tank_station : m
-        Rest station of the slosh mass.
-    tank_disp : (2, n) m per unit coordinate
-        Lateral displacement of the tank wall at the slosh mass (``D``).
-    hinge_disp : (2, n) m per unit coordinate
-        Lateral displacement of the wall at the pendulum hinge, ``pendulum_length`` forward (``H``).
-    slosh_mass : kg
-    slosh_frequency : rad/s
-        ``sqrt(k_s / m_s)`` under ``axial_accel``.
-    slosh_damping_ratio : -
-    axial_accel : m/s^2
-        Frozen axial specific force (documentation: it set the slosh frequency, ``K_G`` and ``thrust``).
-    mach : -
-        Frozen Mach number of ``strip_cn_alpha``.
-    pendulum_length : m
-        ``axial_accel / slosh_frequency^2`` (hinge above the mass).
-    time : s, optional
-        Time of flight of the frozen condition.
-    reference_speed : m/s
-        Flight speed at ``time`` (default ``v_max`` = 3x this).
-    reference_dynamic_pressure : Pa
-        Dynamic pressure at ``time``.
+    tank_station : float
+        Rest station of the slosh mass [m].
+    tank_disp : (2, n) ndarray
+        Lateral displacement of the tank wall at the slosh mass (``D``) [m per unit coordinate].
+    hinge_disp : (2, n) ndarray
+        Lateral displacement of the wall at the pendulum hinge, ``pendulum_length`` forward (``H``) [m per unit
+        coordinate].
+    slosh_mass : float
+        Slosh mass [kg].
+    slosh_frequency : float
+        ``sqrt(k_s / m_s)`` under ``axial_accel`` [rad/s].
+    slosh_damping_ratio : float
+        Slosh damping ratio [-].
+    axial_accel : float
+        Frozen axial specific force [m/s^2] (documentation: it set the slosh frequency, ``K_G`` and ``thrust``).
+    mach : float
+        Frozen Mach number of ``strip_cn_alpha`` [-].
+    pendulum_length : float
+        ``axial_accel / slosh_frequency^2`` [m] (hinge above the mass).
+    time : float or None, optional
+        Time of flight of the frozen condition [s].
+    reference_speed : float
+        Flight speed at ``time`` [m/s] (default ``v_max`` = 3x this).
+    reference_dynamic_pressure : float
+        Dynamic pressure at ``time`` [Pa].
     description : str
+        Where the numbers come from, in words.
+    extras : dict
+        Further data of the frozen condition, for documentation (e.g. ``altitude`` [m], ``axial_force`` [N]).
     """
 
     coordinate_names: tuple[str, ...]
@@ -191,13 +200,37 @@ class Flutter4Params:
 
     @property
     def slosh_names(self) -> tuple[str, str]:
+        """Names of the two slosh coordinates, ``slosh.<tank>.1.y`` and ``slosh.<tank>.1.z``."""
         return (f"slosh.{self.tank}.1.y", f"slosh.{self.tank}.1.z")
 
     def names(self, slosh: bool = True) -> tuple[str, ...]:
-        """Coordinate names of :func:`flutter4_model` (elastic, then the two slosh coordinates)."""
+        """Coordinate names of :func:`flutter4_model` (elastic, then the two slosh coordinates).
+
+        Parameters
+        ----------
+        slosh : bool
+            With the slosh coordinates (when the slosh mass is positive).
+
+        Returns
+        -------
+        tuple of str
+            :attr:`coordinate_names`, then :attr:`slosh_names` if modelled.
+        """
         return self.coordinate_names + (self.slosh_names if _has_slosh(self, slosh) else ())
 
     def dynamic_pressure(self, speed: float) -> float:
+        """Dynamic pressure ``rho V^2 / 2`` at the frozen density.
+
+        Parameters
+        ----------
+        speed : float
+            Flight speed [m/s].
+
+        Returns
+        -------
+        float
+            Dynamic pressure [Pa].
+        """
         return 0.5 * self.density * float(speed) ** 2
 
     @property
@@ -218,7 +251,15 @@ class Flutter4Params:
         return np.einsum("e,eci,eck->ik", self.thrust, self.thrust_disp, self.thrust_slope)
 
     def summary(self) -> dict:
-        """Scalar summary (frequencies in Hz, masses, flight condition)."""
+        """Scalar summary (frequencies in Hz, masses, flight condition).
+
+        Returns
+        -------
+        dict
+            ``time_s`` [s], ``tank``, ``frequencies_hz`` (coordinate -> [Hz]), ``slosh_frequency_hz`` [Hz],
+            ``slosh_mass_kg`` [kg], ``density`` [kg/m^3], ``mach`` [-], ``axial_accel`` [m/s^2],
+            ``reference_speed_mps`` [m/s], ``total_thrust_n`` [N], ``total_cn_alpha`` [1/rad].
+        """
         return {"time_s": self.time, "tank": self.tank, "frequencies_hz": dict(zip(
             self.coordinate_names, (self.omega / (2 * np.pi)).round(4).tolist(), strict=True)),
             "slosh_frequency_hz": self.slosh_frequency / (2 * np.pi), "slosh_mass_kg": self.slosh_mass,
@@ -391,6 +432,7 @@ def flutter4_speed(params: Flutter4Params, slosh: bool = True, v_max: float | No
     Parameters
     ----------
     params : Flutter4Params
+        Every number of the reduced model (:func:`params_from_vehicle` builds them from a vehicle).
     slosh : bool
         With the slosh coordinates (True) or the liquid frozen (False).
     v_max : float, optional

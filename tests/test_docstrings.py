@@ -40,7 +40,7 @@ RESULT_OBJECTS = (
     "TankState", "SloshSummary", "NominalTrajectory", "MaxQ",
     # equations of motion and analyses
     "CoupledModel", "SimulationResult", "OperatingPoint", "LinearModel",
-    "StabilitySweep", "Eigenmode", "FlutterSweep", "Boundary", "Flutter4Params",
+    "StabilitySweep", "Eigenmode", "FlutterSweep", "Boundary", "Crossing", "Flutter4Params",
     # control design
     "AttitudeHold", "Margins", "ClassicalDesign", "Filter", "ManoeuvreSolution",
     # dispersions
@@ -245,10 +245,14 @@ def _returned_classes(fn) -> set[str]:
 
 
 def test_result_objects_list_is_complete():
-    """Every class a public verb, or a listed object's method or property, returns is in RESULT_OBJECTS."""
+    """Every class a public verb, or a listed object's method or property, returns is in RESULT_OBJECTS.
+
+    (Classes reached only through a field, such as ``StabilitySweep.flutter``, are listed by judgement: a
+    closure over field annotations would pull in the model's internals, ``Layout``, ``Packer``, ...)
+    """
     reached = set()
     todo = [obj for obj in map(functools.partial(getattr, rf), rf.__all__)
-            if not (inspect.isclass(obj) and issubclass(obj, Exception))]
+            if not (inspect.isclass(obj) and issubclass(obj, Exception))] + [_class(n) for n in RESULT_OBJECTS]
     while todo:
         obj = todo.pop()
         if inspect.isclass(obj):

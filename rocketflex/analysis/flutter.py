@@ -196,7 +196,7 @@ class Boundary:
     kind : str
         ``"flutter"`` (complex crossing root) or ``"divergence"`` (real root through ``s = 0``).
     speed : float
-        Boundary speed (root of the margin function).
+        Boundary speed (root of the margin function), in the sweep parameter's unit (m/s for a speed).
     frequency_hz : float
         ``|Im lambda| / 2 pi`` of the crossing root (0 for divergence).
     mode_index : int
@@ -221,7 +221,23 @@ class Boundary:
 
 @dataclass(frozen=True)
 class Crossing:
-    """A change of stability class of one tracked mode between grid points ``index`` and ``index + 1``."""
+    """A change of stability class of one tracked mode between grid points ``index`` and ``index + 1``.
+
+    Attributes
+    ----------
+    mode_index : int
+        Column of the tracked mode in :attr:`FlutterSweep.eigenvalues`.
+    index : int
+        Grid point below the crossing.
+    lower, upper : float
+        Grid speeds ``speeds[index]`` and ``speeds[index + 1]`` (sweep parameter unit).
+    onset : bool
+        True if the mode becomes unstable with increasing speed, False if it recovers.
+    kind : str
+        ``"flutter"`` (complex root) or ``"divergence"`` (real root).
+    estimate : float
+        Linear interpolation of the margin function's zero between the two grid points.
+    """
 
     mode_index: int
     index: int
@@ -239,6 +255,7 @@ class FlutterSweep:
     Attributes
     ----------
     speeds : ndarray, shape (N,)
+        The sweep parameter's values (speeds [m/s] for a flutter sweep; unit in ``speed_label``).
     eigenvalues : ndarray, shape (N, 2n), complex
         Column ``j`` follows one mode across the sweep (conjugates are tracked too).
     eigenvectors : ndarray, shape (N, 2n, 2n), complex
@@ -248,8 +265,18 @@ class FlutterSweep:
     labels : tuple of str
         Label of each column from its eigenvector at the first speed.
     coordinate_names : tuple of str
+        Name of each state coordinate (row of the eigenvectors).
     n_q : int
         Number of leading displacement coordinates used for labels.
+    model : FlutterModel
+        The model solved at each speed (also by the root finder's extra points).
+    tol : float
+        Default damping-ratio tolerance below the target for a root to count as unstable [-].
+    ambiguity : float
+        Correlation margin below which two assignments of the tracking count as ambiguous
+        (:func:`rocketflex.analysis.eigen.track`).
+    speed_label, frequency_label : str
+        Axis labels with units, for plots and tables.
     resolution : ndarray, shape (N, 2n)
         Numerical resolution of each root (:func:`resolution`); a root is unstable only beyond it.
     """
@@ -273,12 +300,38 @@ class FlutterSweep:
             self.resolution = np.zeros(self.eigenvalues.shape)
 
     def margins(self, target_damping: float = 0.0, tol: float | None = None) -> np.ndarray:
-        """Margin ``g`` of every tracked root, shape (N, 2n): negative exactly where the root is unstable."""
+        """Margin ``g`` of every tracked root, shape (N, 2n): negative exactly where the root is unstable.
+
+        Parameters
+        ----------
+        target_damping : float
+            Damping ratio that defines the boundary [-] (0: neutral stability).
+        tol : float, optional
+            Damping-ratio tolerance below the target (default :attr:`tol`).
+
+        Returns
+        -------
+        ndarray, shape (N, 2n)
+            ``|lambda| (zeta - target + tol) + resolution`` [1/s].
+        """
         tol = self.tol if tol is None else tol
         return _margin(self.eigenvalues, target_damping, tol, self.resolution)
 
     def unstable(self, target_damping: float = 0.0, tol: float | None = None) -> np.ndarray:
-        """Whether each tracked root is unstable (damping ratio below the target, beyond its resolution)."""
+        """Whether each tracked root is unstable (damping ratio below the target, beyond its resolution).
+
+        Parameters
+        ----------
+        target_damping : float
+            Damping ratio that defines the boundary [-].
+        tol : float, optional
+            Damping-ratio tolerance below the target (default :attr:`tol`).
+
+        Returns
+        -------
+        ndarray of bool, shape (N, 2n)
+            ``margins(target_damping, tol) < 0``.
+        """
         return self.margins(target_damping, tol) < 0
 
     @property
@@ -308,8 +361,11 @@ class FlutterSweep:
     def to_dataframe(self):
         """Long table: one row per speed and tracked column.
 
-        Columns: ``speed, mode, label, distinct, eig_real, eig_imag, frequency_hz, damping_ratio,
-        correlation``.
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``speed`` (sweep unit), ``mode``, ``label``, ``distinct``, ``eig_real``, ``eig_imag``
+            [1/s], ``frequency_hz`` [Hz], ``damping_ratio`` [-], ``correlation`` [-].
         """
         import pandas as pd
 
@@ -334,6 +390,18 @@ class FlutterSweep:
         """Grid intervals where a tracked mode changes stability class (no refinement).
 
         Conjugate duplicates (the partner of a complex crossing root in the same interval) are dropped.
+
+        Parameters
+        ----------
+        target_damping : float
+            Damping ratio that defines the boundary [-].
+        tol : float, optional
+            Damping-ratio tolerance below the target (default :attr:`tol`).
+
+        Returns
+        -------
+        list of Crossing
+            Sorted by estimated speed, then column.
         """
         g = self.margins(target_damping, tol)
         unstable = g < 0

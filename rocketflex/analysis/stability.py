@@ -89,6 +89,21 @@ def plane_of(name: str) -> str | None:
 
 @dataclass(frozen=True)
 class Eigenmode:
+    """One labelled eigenvalue of a linear model (:func:`eigenmodes`).
+
+    Attributes
+    ----------
+    label : str
+        Group of coordinates carrying the largest share of the eigenvector (``rigid.pitch``, ``bend_y.1``,
+        ``slosh.core_lox.1.y``, ...; module docstring).
+    eigenvalue : complex
+        The root ``lambda`` [1/s].
+    frequency_hz : float
+        ``|Im lambda| / 2 pi`` [Hz].
+    damping_ratio : float
+        ``-Re lambda / |lambda|`` [-] (``-sign(lambda)`` for a real root).
+    """
+
     label: str
     eigenvalue: complex
     frequency_hz: float
@@ -131,7 +146,18 @@ def label_modes(lam: np.ndarray, vec: np.ndarray, names, speed: float = 1.0) -> 
 
 
 def eigenmodes(lm: LinearModel) -> list[Eigenmode]:
-    """Labelled eigenvalues of a linear model, sorted by frequency then real part."""
+    """Labelled eigenvalues of a linear model, sorted by frequency then real part.
+
+    Parameters
+    ----------
+    lm : LinearModel
+        The linear model (its operating point's airspeed scales the body velocities for the labels).
+
+    Returns
+    -------
+    list of Eigenmode
+        Every eigenvalue of ``lm.A`` with its label, frequency [Hz] and damping ratio [-].
+    """
     lam, vec = np.linalg.eig(lm.A)
     speed = lm.op.conditions.get("airspeed", 1.0) if lm.op is not None else 1.0
     labels = label_modes(lam, vec, lm.states, speed)
@@ -164,7 +190,26 @@ def closed_loop(lm: LinearModel, model: CoupledModel, gains) -> LinearModel:
 
 @dataclass
 class StabilitySweep:
-    """A parameter sweep of the linearised vehicle with tracked, labelled modes."""
+    """A parameter sweep of the linearised vehicle with tracked, labelled modes.
+
+    Attributes
+    ----------
+    parameter : str
+        The swept parameter, one of :data:`SWEEP_PARAMETERS`.
+    values : ndarray
+        The parameter values, in the parameter's unit (speed [m/s], dynamic pressure [Pa], time [s], fill
+        fraction, scale factors [-]).
+    time : float
+        Time of flight of the frozen condition [s].
+    holds : str
+        What the sweep holds fixed, in words (module docstring).
+    flutter : FlutterSweep
+        The tracked roots (its ``speeds`` are the parameter values).
+    closed : bool
+        Whether the rigid attitude hold closes the loop.
+    labeller : callable or None
+        ``(value, roots, eigenvectors) -> labels`` of all roots of one sweep point; None: the column labels.
+    """
 
     parameter: str
     values: np.ndarray
@@ -176,11 +221,35 @@ class StabilitySweep:
     labeller: Callable | None = field(default=None, repr=False, compare=False)
 
     def to_dataframe(self):
+        """Long table of the tracked roots (:meth:`FlutterSweep.to_dataframe`), named for the parameter.
+
+        The ``speed`` column is renamed to :attr:`parameter`.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per parameter value and tracked column.
+        """
         df = self.flutter.to_dataframe()
         return df.rename(columns={"speed": self.parameter})
 
     def labels_at(self, value: float, roots: np.ndarray, vectors: np.ndarray) -> list[str]:
-        """Labels of the tracked roots ``roots`` (eigenvectors ``vectors``) at the parameter value ``value``."""
+        """Labels of the tracked roots ``roots`` (eigenvectors ``vectors``) at the parameter value ``value``.
+
+        Parameters
+        ----------
+        value : float
+            Parameter value of the sweep point.
+        roots : ndarray
+            The tracked eigenvalues at that point [1/s].
+        vectors : ndarray
+            Their eigenvectors (columns).
+
+        Returns
+        -------
+        list of str
+            One label per root (module docstring).
+        """
         return list(self.flutter.labels) if self.labeller is None else self.labeller(value, roots, vectors)
 
     def boundaries(self, target_damping: float = 0.0) -> list[dict]:
@@ -192,7 +261,20 @@ class StabilitySweep:
         is unstable above or below the value (a flutter speed: above; a stiffness scale: below). A mode already
         unstable at the first point is one entry at that point (a conjugate pair is one mode), labelled and
         classified there, with ``unstable_from_start`` and, if it is unstable at every point of the sweep,
-        ``unstable_throughout``: it is not a boundary."""
+        ``unstable_throughout``: it is not a boundary.
+
+        Parameters
+        ----------
+        target_damping : float
+            Damping ratio that defines the boundary [-] (0: neutral stability).
+
+        Returns
+        -------
+        list of dict
+            Per entry ``label``, ``kind``, the parameter's name -> its value at the boundary (parameter unit),
+            ``frequency_hz`` [Hz], ``unstable_from_start``, ``unstable_throughout`` and, for a boundary,
+            ``unstable_side`` (``"above"`` or ``"below"``).
+        """
         fs = self.flutter
         unstable = fs.unstable(target_damping)
         out = []
@@ -229,7 +311,37 @@ def _kind(label: str, lam: complex, roots: np.ndarray) -> str:
 
 def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = None, closed_loop_gains=None,
           executor: Executor | None = None, progress: bool = False) -> StabilitySweep:
-    """Sweep ``parameter`` (one of ``SWEEP_PARAMETERS``) at the frozen condition of ``time``."""
+    """Sweep ``parameter`` (one of ``SWEEP_PARAMETERS``) at the frozen condition of ``time``.
+
+    Parameters
+    ----------
+    model : CoupledModel
+        The equations of motion.
+    parameter : str
+        ``"speed"``, ``"dynamic_pressure"``, ``"time"``, ``"fill"``, ``"stiffness_scale"`` or
+        ``"slosh_damping_scale"`` (what each holds: module docstring).
+    values : array_like
+        Parameter values: speed [m/s], dynamic pressure [Pa], time of flight [s], fill fraction [-] of the
+        largest core tank, or a scale factor [-].
+    time : float, optional
+        Time of flight of the frozen condition [s]; default :attr:`NominalTrajectory.time_of_max_q`.
+    closed_loop_gains : AttitudeHold, optional
+        Close the rigid attitude hold (``times``, ``kp``, ``kd``, ``tau``) around each linear model.
+    executor : concurrent.futures.Executor, optional
+        Runs the tracking's extra points (:func:`rocketflex.executor`).
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    StabilitySweep
+        Tracked, labelled roots [1/s] over ``values`` and their stability boundaries.
+
+    Raises
+    ------
+    ArgumentError
+        For an unknown ``parameter`` (or a fill outside the flight's range).
+    """
     if parameter not in SWEEP_PARAMETERS:
         raise ArgumentError("parameter", parameter, "one of " + ", ".join(SWEEP_PARAMETERS))
     values = np.asarray(values, dtype=float)
