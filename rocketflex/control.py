@@ -31,7 +31,24 @@ CHANNELS = ("pitch", "yaw", "roll")
 
 @dataclass
 class AttitudeHold:
-    """Feedback law ``law(t, xc, y) -> (xc_dot, u)`` on the model outputs (see module docstring)."""
+    """Feedback law ``law(t, xc, y) -> (xc_dot, u)`` on the model outputs (see module docstring).
+
+    Attributes
+    ----------
+    law : casadi.Function
+        ``attitude_hold(t, xc, y) -> (xc_dot, u)``: ``t`` [s], controller states ``xc`` (the three filtered
+        commands [rad]), model outputs ``y``; gimbal commands ``u`` (pitch, yaw, roll) [rad].
+    n_states : int
+        Number of controller states (3).
+    times : (n_t,) ndarray
+        Gain schedule times [s] (the gains are interpolated linearly, held outside).
+    kp : (n_t, 3) ndarray
+        Attitude gains ``K_p`` (pitch, yaw, roll) [rad of command per rad of error].
+    kd : (n_t, 3) ndarray
+        Rate gains ``K_d`` (pitch, yaw, roll) [rad of command per rad/s, i.e. s].
+    tau : float
+        Roll-off time constant [s].
+    """
 
     law: ca.Function
     n_states: int
@@ -43,7 +60,27 @@ class AttitudeHold:
 
 def attitude_hold(model, omega_c: float = 1.5, zeta: float = 0.7, omega_roll: float = 2.0, tau: float = 0.1,
                   ) -> AttitudeHold:
-    """Design the rigid attitude hold for a :class:`rocketflex.eom.model.CoupledModel`."""
+    """Design the rigid attitude hold for a :class:`rocketflex.eom.model.CoupledModel`.
+
+    Parameters
+    ----------
+    model : CoupledModel
+        The model (its vehicle, trajectory and output names).
+    omega_c : float
+        Rigid pitch and yaw closed-loop natural frequency [rad/s].
+    zeta : float
+        Closed-loop damping ratio of every channel [-].
+    omega_roll : float
+        Roll closed-loop natural frequency [rad/s].
+    tau : float
+        Roll-off time constant of the commands [s].
+
+    Returns
+    -------
+    AttitudeHold
+        The feedback law with its gain schedule (30 times over the trajectory; gains held after the last
+        gimballed cutoff).
+    """
     vehicle = model.vehicle
     mm = MassModel(vehicle)
     traj = model.trajectory
