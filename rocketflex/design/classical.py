@@ -52,7 +52,32 @@ FILTER_KINDS = ("lowpass", "notch", "lead")
 
 @dataclass(frozen=True)
 class Filter:
-    """A filter section: ``kind`` one of lowpass, notch, lead; ``f_hz`` a number or a schedule on ``times``."""
+    """A filter section: ``kind`` one of lowpass, notch, lead; ``f_hz`` a number or a schedule on ``times``.
+
+    The transfer functions are in the module docstring.
+
+    Parameters
+    ----------
+    kind : str
+        ``"lowpass"``, ``"notch"`` or ``"lead"`` (a lag for a negative ``phase_deg``).
+    f_hz : float or tuple of float
+        Centre (lowpass: natural) frequency [Hz], or its values at ``times``.
+    times : tuple of float, optional
+        Schedule times [s] of a tuple ``f_hz`` (interpolated linearly, held beyond).
+    zeta : float
+        Low-pass damping ratio [-].
+    depth : float
+        Notch attenuation at ``f_hz`` [dB].
+    width : float
+        Notch pole damping ratio ``zeta_p`` [-] (the -3 dB band is about ``2 zeta_p f_hz`` wide).
+    phase_deg : float
+        Lead (> 0) or lag (< 0) phase at ``f_hz`` [deg], in (-80, 80).
+
+    Raises
+    ------
+    VehicleError
+        For an unknown kind, a non-positive frequency, a schedule without matching times, or a phase out of range.
+    """
 
     kind: str
     f_hz: float | tuple = 1.0
@@ -77,19 +102,53 @@ class Filter:
             object.__setattr__(self, "times", tuple(float(x) for x in self.times))
 
     def frequency_hz(self, t: float) -> float:
+        """The filter frequency at time ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Time of flight [s].
+
+        Returns
+        -------
+        float
+            ``f_hz`` [Hz], interpolated on the schedule (held beyond it).
+        """
         if isinstance(self.f_hz, tuple):
             return float(np.interp(t, self.times, self.f_hz))
         return float(self.f_hz)
 
     def frequency_expr(self, t):
-        """f_hz(t) as a CasADi expression (linear interpolation, held beyond the schedule)."""
+        """f_hz(t) as a CasADi expression (linear interpolation, held beyond the schedule).
+
+        Parameters
+        ----------
+        t : casadi.SX
+            Time [s].
+
+        Returns
+        -------
+        float or casadi.SX
+            The frequency [Hz] (a float for a constant ``f_hz``).
+        """
         if not isinstance(self.f_hz, tuple):
             return self.f_hz
         tc = ca.fmin(ca.fmax(t, self.times[0]), self.times[-1])
         return ca.interpolant(f"f_{self.kind}", "linear", [list(self.times)], list(self.f_hz))(tc)
 
     def coefficients(self, f_hz):
-        """(numerator, monic denominator), highest power first; ``f_hz`` a float or a CasADi expression."""
+        """(numerator, monic denominator), highest power first; ``f_hz`` a float or a CasADi expression.
+
+        Parameters
+        ----------
+        f_hz : float or casadi.SX
+            Filter frequency [Hz].
+
+        Returns
+        -------
+        tuple of list
+            ``(num, den)`` of the section in ``s`` [rad/s], ``den`` monic.
+        """
         w = 2 * np.pi * f_hz
         if self.kind == "lowpass":
             return [0.0, 0.0, w * w], [1.0, 2 * self.zeta * w, w * w]
@@ -122,7 +181,39 @@ def _ss(sec) -> control.StateSpace:
 
 @dataclass
 class ClassicalDesign:
-    """Gain schedule, sensor blend, filters and delay model of the three attitude channels (module docstring)."""
+    """Gain schedule, sensor blend, filters and delay model of the three attitude channels (module docstring).
+
+    Built by :func:`classical_design`; pass it as ``simulate(..., feedback=design)`` (:attr:`law`).
+
+    Attributes
+    ----------
+    times : (n_t,) ndarray
+        Gain schedule times [s].
+    kp : (n_t, 3) ndarray
+        Attitude gains (pitch, yaw, roll) [rad of command per rad of error].
+    kd : (n_t, 3) ndarray
+        Rate gains (pitch, yaw, roll) [rad of command per rad/s, i.e. s].
+    tau : float
+        Roll-off time constant [s].
+    output_names : tuple of str
+        The model's output names (what the law reads).
+    rate_sensors : dict of str to float
+        ``{gyro name: weight}``; empty: the rigid ``omega_b``.
+    sensor_bandwidth_hz : float or None
+        Rate-gyro bandwidth [Hz] (a first-order lag); None: none.
+    filters : tuple of Filter
+        Pitch and yaw filter sections after the roll-off.
+    roll_filters : tuple of Filter
+        Roll filter sections.
+    delay : float
+        Computation delay [s].
+    sample_rate : float or None
+        Sampling rate [Hz] (zero-order hold); None: continuous.
+    pade_order : int
+        Order of the Pade delay of the closed loop and the nonlinear law.
+    program_rate : tuple
+        ``(times [s], nominal pitch rate [rad/s])`` subtracted from the pitch rate in the nonlinear law.
+    """
 
     times: np.ndarray
     kp: np.ndarray                      # (n_t, 3) pitch, yaw, roll
@@ -141,10 +232,36 @@ class ClassicalDesign:
 
     # ------------------------------------------------------------------------------------------ schedule
     def gains(self, t: float, channel: str) -> tuple[float, float]:
+        """The scheduled gains of one channel.
+
+        Parameters
+        ----------
+        t : float
+            Time of flight [s].
+        channel : str
+            ``"pitch"``, ``"yaw"`` or ``"roll"``.
+
+        Returns
+        -------
+        tuple of float
+            ``(K_p [rad/rad], K_d [s])``, interpolated linearly.
+        """
         k = list(CHANNEL_AXES).index(channel)
         return float(np.interp(t, self.times, self.kp[:, k])), float(np.interp(t, self.times, self.kd[:, k]))
 
     def channel_filters(self, channel: str) -> tuple[Filter, ...]:
+        """The filter sections of one channel.
+
+        Parameters
+        ----------
+        channel : str
+            ``"pitch"``, ``"yaw"`` or ``"roll"``.
+
+        Returns
+        -------
+        tuple of Filter
+            :attr:`roll_filters` for roll, else :attr:`filters`.
+        """
         return self.roll_filters if channel == "roll" else self.filters
 
     @property
@@ -158,7 +275,18 @@ class ClassicalDesign:
         return control.ss(control.tf(*control.pade(self.total_delay, self.pade_order)))
 
     def sensors(self, channel: str) -> dict:
-        """The rate blend of one channel as ``{output name: weight}`` (``loop_margins``' ``sensors``)."""
+        """The rate blend of one channel as ``{output name: weight}`` (``loop_margins``' ``sensors``).
+
+        Parameters
+        ----------
+        channel : str
+            ``"pitch"``, ``"yaw"`` or ``"roll"``.
+
+        Returns
+        -------
+        dict of str to float
+            ``sensor.<gyro>.<axis>`` -> weight, or ``{"omega_b.<axis>": 1.0}`` without rate sensors.
+        """
         a = CHANNEL_AXES[channel]
         if not self.rate_sensors:
             return {f"omega_b.{a}": 1.0}
@@ -166,8 +294,27 @@ class ClassicalDesign:
 
     # ------------------------------------------------------------------------------------------ linear form
     def controller(self, t: float, channel: str = "pitch", *, delay: bool = False) -> control.StateSpace:
-        """The channel's controller at time t: inputs (attitude error, blended rate), output the command;
-        ``delay=True`` appends the Pade delay (otherwise ``loop_margins`` applies the exact one)."""
+        """The channel's controller at time t: inputs (attitude error, blended rate), output the command.
+
+        Parameters
+        ----------
+        t : float
+            Time of flight [s] (gains and filter frequencies).
+        channel : str
+            ``"pitch"``, ``"yaw"`` or ``"roll"``.
+        delay : bool
+            Append the Pade delay (otherwise ``loop_margins`` applies the exact one).
+
+        Returns
+        -------
+        control.StateSpace
+            Inputs ``att_err_<a>`` [rad], ``rate_<a>`` [rad/s]; output ``delta_cmd_<channel>`` [rad].
+
+        Raises
+        ------
+        VehicleError
+            For an unknown channel.
+        """
         if channel not in CHANNEL_AXES:
             raise VehicleError("channel", channel, "pitch, yaw or roll")
         kp, kd = self.gains(t, channel)
@@ -188,16 +335,43 @@ class ClassicalDesign:
                           name=f"classical_{channel}_t{t:g}".replace(".", "_"))
 
     def margins(self, lm: LinearModel, channel: str = "pitch", **kw):
-        """:func:`loop_margins` of the channel at ``lm.time`` with this design's sensors, delay and ZOH."""
+        """:func:`loop_margins` of the channel at ``lm.time`` with this design's sensors, delay and ZOH.
+
+        Parameters
+        ----------
+        lm : LinearModel
+            The linear model (with the sensor outputs the blend uses).
+        channel : str
+            ``"pitch"`` or ``"yaw"``.
+        **kw : dict
+            Further keyword arguments of :func:`rocketflex.design.margins.loop_margins` (``w_min``, ``modes``, ...).
+
+        Returns
+        -------
+        Margins
+            The loop's margins [dB, deg].
+        """
         from rocketflex.design.margins import loop_margins
 
         return loop_margins(lm, self.controller(lm.time, channel), channel=channel, sensors=self.sensors(channel),
                             delay=self.delay, sample_rate=self.sample_rate, **kw)
 
     def closed_loop(self, lm: LinearModel, channels=tuple(CHANNEL_AXES)) -> LinearModel:
-        """The ``channels`` (default all three; Pade delay) closed around ``lm``: states lm.states +
-        controller.<channel>.<i>, inputs the commands of the open channels and the rest (wind_gust.*), outputs
-        lm's."""
+        """The ``channels`` (default all three; Pade delay) closed around ``lm``.
+
+        Parameters
+        ----------
+        lm : LinearModel
+            The open-loop linear model (with ``att_err.*`` and the sensor outputs).
+        channels : sequence of str
+            Channels to close (``"pitch"``, ``"yaw"``, ``"roll"``).
+
+        Returns
+        -------
+        LinearModel
+            States ``lm.states`` + ``controller.<channel>.<i>``, inputs the commands of the open channels and
+            the rest (``wind_gust.*``), outputs ``lm``'s.
+        """
         sel = {n: i for i, n in enumerate(lm.outputs)}
         blocks, names = [], []
         rows_c, rows_d = [], []
@@ -235,10 +409,24 @@ class ClassicalDesign:
                            tuple(lm.outputs), lm.time, lm.op)
 
     def steady_state(self, t: float, command) -> np.ndarray:
-        """Controller states of the nonlinear law (its ordering) with the command ``command`` (delta_cmd pitch,
-        yaw, roll) at time t: every section in equilibrium for the constant raw PD command that gives it, zero
-        rate. A trimmed start, like the shipped hold's roll-off state set to the trim command (the PD then
-        acts on the actual attitude error)."""
+        """Controller states of the nonlinear law (its ordering) that hold the command ``command`` at time t.
+
+        Every section is in equilibrium for the constant raw PD command that gives it, zero rate. A trimmed
+        start, like the shipped hold's roll-off state set to the trim command (the PD then acts on the actual
+        attitude error).
+
+        Parameters
+        ----------
+        t : float
+            Time of flight [s] (filter frequencies).
+        command : sequence of float
+            ``delta_cmd`` pitch, yaw, roll [rad].
+
+        Returns
+        -------
+        ndarray
+            ``xc`` of :attr:`law` (size :attr:`n_states`).
+        """
         xs = []
         pade = self._pade()
         for k, ch in enumerate(CHANNEL_AXES):
@@ -259,6 +447,7 @@ class ClassicalDesign:
     # ------------------------------------------------------------------------------------------ nonlinear form
     @property
     def n_states(self) -> int:
+        """Number of states of the nonlinear law."""
         return self.law.size1_in(1)
 
     @property
@@ -336,11 +525,43 @@ def classical_design(model, *, omega_c: float = 1.5, zeta: float = 0.7, omega_ro
                      sample_rate: float | None = None, pade_order: int = 2) -> ClassicalDesign:
     """Design the classical attitude controller of a :class:`rocketflex.eom.model.CoupledModel`.
 
-    ``rate_sensors``: ``{gyro name: weight}`` (weights summing to 1 keep the rigid rate gain) or None for the
-    rigid ``omega_b``; the gyros' bandwidth (the lowest ``bandwidth_hz`` of the blend) is a first-order lag in
-    the loop. ``filters`` (pitch and yaw) and ``roll_filters``: :class:`Filter` sections after the roll-off.
-    ``delay`` [s] computation delay, ``sample_rate`` [Hz] (ZOH), ``pade_order`` of the nonlinear/closed-loop
-    delay model."""
+    Parameters
+    ----------
+    model : CoupledModel
+        The model (vehicle, trajectory, output names).
+    omega_c : float
+        Rigid pitch and yaw closed-loop natural frequency [rad/s].
+    zeta : float
+        Closed-loop damping ratio [-], in (0, 5).
+    omega_roll : float
+        Roll closed-loop natural frequency [rad/s].
+    tau : float
+        Roll-off time constant [s].
+    rate_sensors : dict of str to float, optional
+        ``{gyro name: weight}`` (weights summing to 1 keep the rigid rate gain) or None for the rigid
+        ``omega_b``; the gyros' bandwidth (the lowest ``bandwidth_hz`` of the blend) is a first-order lag in
+        the loop.
+    filters : sequence of Filter
+        Pitch and yaw sections after the roll-off.
+    roll_filters : sequence of Filter
+        Roll sections after the roll-off.
+    delay : float
+        Computation delay [s].
+    sample_rate : float, optional
+        Sampling rate [Hz] (ZOH); None: continuous.
+    pade_order : int
+        Order of the nonlinear/closed-loop delay model.
+
+    Returns
+    -------
+    ClassicalDesign
+        The gain schedule of :func:`rocketflex.control.attitude_hold` with the sensors, filters and delay.
+
+    Raises
+    ------
+    VehicleError
+        For a design parameter out of range or a rate sensor that is not a rate gyro of the vehicle.
+    """
     from rocketflex.control import attitude_hold
 
     if omega_c <= 0 or not 0 < zeta < 5 or tau <= 0 or delay < 0 or (sample_rate is not None and sample_rate <= 0):
@@ -384,9 +605,31 @@ REFERENCE = {"omega_c": 1.5, "zeta": 0.7, "rate_sensors": {"gyro_iu": 0.5, "gyro
 
 
 def reference_design(model, lms, **changes) -> ClassicalDesign:
-    """The study's design: :data:`REFERENCE` (with ``changes``) and the notch scheduled on the first pitch
-    bending frequency of the linear models ``lms`` (times of flight in increasing order; no notch when the
-    models have no such mode)."""
+    """The study's design: :data:`REFERENCE` (with ``changes``) and a notch on the first pitch bending mode.
+
+    The notch is scheduled on the first pitch bending frequency of the linear models ``lms`` (times of flight
+    in increasing order; no notch when the models have no such mode).
+
+    Parameters
+    ----------
+    model : CoupledModel
+        The model (its rate gyros among ``REFERENCE["rate_sensors"]`` are blended, weights renormalised).
+    lms : sequence of LinearModel
+        Linear models at increasing times of flight (the notch schedule).
+    **changes : dict
+        Values replacing keys of :data:`REFERENCE` (``omega_c`` [rad/s], ``delay`` [s], ``lead_hz`` [Hz],
+        ``notch_depth_db`` [dB], ...).
+
+    Returns
+    -------
+    ClassicalDesign
+        Lead, scheduled notch and low-pass filters on the reference gains.
+
+    Raises
+    ------
+    VehicleError
+        For a key of ``changes`` that is not in :data:`REFERENCE`.
+    """
     unknown = set(changes) - set(REFERENCE)
     if unknown:
         raise VehicleError("design parameter", sorted(unknown), "keys of REFERENCE: " + ", ".join(REFERENCE))

@@ -50,7 +50,34 @@ def _subset(lm: LinearModel, states, inputs):
 
 
 def lqr_design(lm: LinearModel, Q, R, *, states=None, inputs=("delta_cmd.pitch",)):
-    """(K, closed-loop poles of A - B K) on the subset; Q a matrix or a {signal name: weight} dict."""
+    """(K, closed-loop poles of A - B K) on the subset; Q a matrix or a {signal name: weight} dict.
+
+    Parameters
+    ----------
+    lm : LinearModel
+        The linear model.
+    Q : array_like or dict of str to float
+        State weight on the subset: a matrix, or weights by signal name (:func:`state_weights`: a state's
+        diagonal entry, or an output's ``w C_i' C_i``), in the inverse squared unit of the signal.
+    R : array_like or float
+        Input weight [1/rad^2 for gimbal commands].
+    states : sequence of str, optional
+        The state subset (e.g. :func:`pitch_plane_states`); default all states.
+    inputs : sequence of str
+        The inputs fed back.
+
+    Returns
+    -------
+    K : ndarray
+        Gain of ``u = -K z`` on the subset, shape ``(len(inputs), len(states))`` [input unit per state unit].
+    poles : ndarray
+        Closed-loop eigenvalues of the subset ``A - B K`` [1/s].
+
+    Raises
+    ------
+    VehicleError
+        For a state, input or weight name the linear model does not have.
+    """
     states = tuple(lm.states) if states is None else tuple(states)
     A, B, _, _ = _subset(lm, states, inputs)
     Q = state_weights(lm, Q, states) if isinstance(Q, dict) else np.atleast_2d(np.asarray(Q, dtype=float))

@@ -79,6 +79,33 @@ def attitude_hold_controller(gains, time: float, channel: str = "pitch", filters
 # ---------------------------------------------------------------------------------------------------- result
 @dataclass
 class Margins:
+    """Stability margins of one attitude loop at one time of flight (:func:`loop_margins`).
+
+    Attributes
+    ----------
+    time : float
+        Time of flight of the linear model [s].
+    channel : str
+        ``"pitch"`` or ``"yaw"``.
+    rigid : dict
+        Margins of the rigid loop: ``gain_margin_db`` [dB], ``phase_margin_deg`` [deg], ``aero_gain_margin_db``
+        [dB]; each None when the loop has no such crossing (module docstring).
+    modes : list of dict
+        Per flex/slosh mode of the channel's plane: ``label``, ``gain_margin_db`` [dB], ``phase_margin_deg``
+        [deg] (None for a gain-stabilised mode), ``stabilisation`` (``"gain"`` or ``"phase"``).
+    omega : ndarray
+        Frequency grid [rad/s].
+    L : ndarray of complex
+        Full loop transfer ``L(j omega)`` on the grid [-].
+    L_rigid : ndarray of complex
+        Rigid loop transfer on the grid [-].
+    mode_freqs : list of float
+        Frequency of each entry of ``modes`` [Hz].
+    crossings : dict
+        ``gain``: gain-crossover frequencies, ``phase``: -180 deg crossing frequencies of the rigid loop
+        [rad/s].
+    """
+
     time: float
     channel: str
     rigid: dict
@@ -90,6 +117,15 @@ class Margins:
     crossings: dict = field(default_factory=dict, repr=False)
 
     def to_dict(self) -> dict:
+        """The ``margins --json`` layout (docs/cli.md).
+
+        Returns
+        -------
+        dict
+            ``time`` [s]; ``rigid``: ``gain_margin_db`` [dB], ``phase_margin_deg`` [deg], ``aero_gain_margin_db``
+            [dB]; ``modes``: per mode ``label``, ``gain_margin_db``, ``phase_margin_deg``, ``stabilisation``
+            (None for an absent margin).
+        """
         def f(v):
             return None if v is None else float(v)
 
@@ -100,6 +136,14 @@ class Margins:
                           for m in self.modes]}
 
     def table(self) -> str:
+        """The margins as a text table (the CLI's output).
+
+        Returns
+        -------
+        str
+            A header line with the rigid margins, then one line per mode: label, frequency [Hz], GM [dB], PM
+            [deg], stabilisation.
+        """
         r = self.rigid
 
         def s(v, fmt="8.2f"):
@@ -308,13 +352,48 @@ def loop_margins(lm: LinearModel, controller, *, channel: str = "pitch", sensors
                  w_min: float = 1e-2, w_max: float | None = None, modes=None) -> Margins:
     """Margins of the ``channel`` attitude loop broken at ``delta_cmd.<channel>`` (see the module docstring).
 
-    ``controller``: a 2-input (attitude, rate) 1-output ``control.StateSpace``, or an
-    :class:`rocketflex.control.AttitudeHold` (its PD + roll-off at ``lm.time``, then ``filters`` in series).
-    ``sensors``: None (rigid ``att_err``/``omega_b``), a rate-gyro name or {name: weight} blend for the rate, or
-    {"attitude": ..., "rate": ...}. ``delay`` [s]: exact phase or Pade (``delay_model``); ``sample_rate`` [Hz]
-    adds a zero-order hold. ``w_min`` [rad/s] (default 0.01, below which the frozen-time
-    model is not meaningful: trajectory time scales) bounds the grid and is the "DC end". ``modes``: labelled
-    eigenmodes (default :func:`eigenmodes` of ``lm``)."""
+    Parameters
+    ----------
+    lm : LinearModel
+        The linear model, with the outputs the measurements use (``att_err.*``, ``omega_b.*``, sensors).
+    controller : control.StateSpace or AttitudeHold
+        A 2-input (attitude [rad], rate [rad/s]) 1-output (command [rad]) ``control.StateSpace``, or an
+        :class:`rocketflex.control.AttitudeHold` (its PD + roll-off at ``lm.time``, then ``filters`` in series).
+    channel : str
+        ``"pitch"`` or ``"yaw"``.
+    sensors : str or dict, optional
+        None (rigid ``att_err``/``omega_b``), a rate-gyro name or {name: weight} blend for the rate, or
+        {"attitude": ..., "rate": ...}.
+    delay : float
+        Loop delay [s].
+    delay_model : str
+        ``"exact"`` (phase ``e^{-j w delay}``) or ``"pade"``.
+    pade_order : int
+        Order of the Pade approximation.
+    sample_rate : float, optional
+        Sampling rate [Hz]: adds a zero-order hold.
+    filters : sequence of control.StateSpace
+        SISO filters in series after the controller (:func:`lowpass`, :func:`notch`).
+    w_min : float
+        Lowest grid frequency [rad/s] (default 0.01, below which the frozen-time model is not meaningful:
+        trajectory time scales); the "DC end".
+    w_max : float, optional
+        Highest grid frequency [rad/s]; default 3 x the largest pole magnitude (at least 30).
+    modes : list of Eigenmode, optional
+        Labelled eigenmodes (default :func:`eigenmodes` of ``lm``).
+
+    Returns
+    -------
+    Margins
+        Rigid-loop margins [dB, deg] and the margin of each flex/slosh mode of the channel's plane.
+
+    Raises
+    ------
+    VehicleError
+        For an unknown channel, sensor or a controller of the wrong shape.
+    AnalysisError
+        If ``delta_cmd.<channel>`` does not act on the model (no gimballed engine burning).
+    """
     if channel not in CHANNELS:
         raise VehicleError("channel", channel, "pitch or yaw")
     if hasattr(controller, "kp") and hasattr(controller, "times"):
