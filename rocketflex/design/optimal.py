@@ -59,20 +59,50 @@ class ManoeuvreSolution:
 
     Attributes
     ----------
-    success : IPOPT reported ``Solve_Succeeded``.
-    return_status, iterations : IPOPT's return status and iteration count.
-    constraint_violation : IPOPT's final primal infeasibility (scaled problem, dimensionless).
-    bound_violation : largest violation of the physical bounds over every node and collocation point, each
-        relative to its bound (0 when all hold).
-    terminal_error : (attitude error [rad], pitch-rate error [rad/s]) of the last node against the target.
-    times [s], states, accelerations : the nodes t0 + k h (k = 0..N), with the full state and accelerations.
-    command [rad] : ``delta_cmd.pitch`` at the nodes (linear in between).
-    point_times, point_states : every node and collocation point (for the bound checks).
-    theta [rad] : attitude about z_b relative to x0's, at the nodes.
-    slosh [m], moment [N m] : pitch-plane slosh displacements (nodes x slosh masses) and bending moments
-        (nodes x output stations).
-    peaks : the largest |slosh| [m], |bending moment| [N m], |gimbal| [rad] and |command rate| [rad/s] over all
-        points (increments from x0 for slosh and moment under ``*_increment``).
+    success : bool
+        IPOPT reported ``Solve_Succeeded``.
+    return_status : str
+        IPOPT's return status.
+    iterations : int
+        IPOPT's iteration count.
+    constraint_violation : float
+        IPOPT's final primal infeasibility (scaled problem, dimensionless).
+    bound_violation : float
+        Largest violation of the physical bounds over every node and collocation point, each relative to its
+        bound (0 when all hold) [-].
+    objective : float
+        The time-averaged objective ``J`` at the solution (dimensionless: every term is normalised).
+    terminal_error : tuple of float
+        (attitude error [rad], pitch-rate error [rad/s]) of the last node against the target.
+    delta_theta : float
+        The attitude change asked [rad].
+    duration : float
+        Manoeuvre time T [s].
+    t0 : float
+        Start time [s].
+    times : (N + 1,) ndarray
+        The nodes ``t0 + k h`` (k = 0..N) [s].
+    states, accelerations : ndarray
+        The full state and accelerations at the nodes (one row per node).
+    command : (N + 1,) ndarray
+        ``delta_cmd.pitch`` at the nodes (linear in between) [rad].
+    inputs0 : ndarray
+        The inputs at the start ``u0`` (the yaw and roll commands stay there) [rad].
+    point_times, point_states : ndarray
+        Every node and collocation point [s] and the state there (for the bound checks).
+    theta : (N + 1,) ndarray
+        Attitude about z_b relative to x0's, at the nodes [rad].
+    slosh : ndarray
+        Pitch-plane slosh displacements (nodes x slosh masses) [m].
+    moment : ndarray
+        Pitch-plane bending moments (nodes x output stations) [N m].
+    state_names, slosh_names, moment_names : tuple of str
+        Names of the columns of ``states``, ``slosh`` and ``moment``.
+    peaks : dict
+        The largest |slosh| [m], |bending moment| [N m], |gimbal| [rad] and |command rate| [rad/s] over all
+        points (increments from x0 for slosh and moment under ``*_increment``), and ``pitch_authority_rad_s2``.
+    solve_time_s : float
+        Wall-clock time of the solve [s].
     """
 
     success: bool
@@ -103,21 +133,48 @@ class ManoeuvreSolution:
     _warm: dict = field(default_factory=dict, repr=False)
 
     def message(self) -> str:
-        """One line: what was asked, what IPOPT said."""
+        """One line: what was asked, what IPOPT said.
+
+        Returns
+        -------
+        str
+            Manoeuvre [deg, s], IPOPT status, iterations and the constraint and bound violations.
+        """
         return (f"pitch manoeuvre of {np.degrees(self.delta_theta):.3g} deg in {self.duration:.3g} s at "
                 f"t = {self.t0:.3g} s: IPOPT {self.return_status} after {self.iterations} iterations "
                 f"(constraint violation {self.constraint_violation:.2e}, bound violation {self.bound_violation:.2e})")
 
     def command_function(self) -> ca.Function:
-        """The optimal inputs as a CasADi Function u(t) (the pitch command linear between the nodes, the other
-        inputs held): pass it as ``inputs=`` to :func:`~rocketflex.analysis.simulate.simulate`."""
+        """The optimal inputs as a CasADi Function u(t): pass it as ``inputs=`` to ``simulate``.
+
+        The pitch command is linear between the nodes, the other inputs are held
+        (:func:`~rocketflex.analysis.simulate.simulate`).
+
+        Returns
+        -------
+        casadi.Function
+            ``optimal_inputs(t [s]) -> u`` (commands [rad]).
+        """
         t = ca.MX.sym("t")
         cmd = time_interpolant("delta_cmd_pitch", self.times, self.command)
         u = ca.vertcat(cmd(t), ca.DM(self.inputs0[1:]))
         return ca.Function("optimal_inputs", [t], [u], ["t"], ["u"])
 
     def replay(self, model: CoupledModel, *, rtol: float = 1e-9, atol: float = 1e-10):
-        """Simulate ``model`` from the solution's first state with its command (output grid = the nodes)."""
+        """Simulate ``model`` from the solution's first state with its command (output grid = the nodes).
+
+        Parameters
+        ----------
+        model : CoupledModel
+            The model the solution was computed on.
+        rtol, atol : float
+            IDAS tolerances.
+
+        Returns
+        -------
+        SimulationResult
+            The nonlinear replay from ``t0`` to ``t0 + duration``.
+        """
         from rocketflex.analysis.simulate import simulate
 
         h = self.duration / (len(self.times) - 1)
@@ -125,6 +182,15 @@ class ManoeuvreSolution:
                         inputs=self.command_function(), rtol=rtol, atol=atol)
 
     def summary(self) -> dict:
+        """The key numbers, JSON-ready (the ``optimal_manoeuvre`` study writes them).
+
+        Returns
+        -------
+        dict
+            ``success``, ``return_status``, ``iterations``, ``constraint_violation``, ``bound_violation``,
+            ``objective``, ``delta_theta_deg`` [deg], ``duration_s`` [s], ``t0_s`` [s], ``solve_time_s`` [s],
+            ``terminal_attitude_error_rad`` [rad], ``terminal_rate_error_rad_s`` [rad/s] and :attr:`peaks`.
+        """
         return {"success": self.success, "return_status": self.return_status, "iterations": self.iterations,
                 "constraint_violation": self.constraint_violation, "bound_violation": self.bound_violation,
                 "objective": self.objective, "delta_theta_deg": float(np.degrees(self.delta_theta)),
@@ -146,25 +212,61 @@ def pitch_manoeuvre(model: CoupledModel, delta_theta: float, duration: float, *,
 
     Parameters
     ----------
-    delta_theta : attitude change [rad] relative to the free drift; duration : manoeuvre time T [s].
-    t0, x0, u0 : start time [s] (default: max q of the trajectory), state (default: the trimmed operating point
-        at t0) and inputs (default: the trim inputs, else zero).
-    n_intervals, degree : collocation intervals N and Radau degree d.
-    gimbal_limit [rad], gimbal_rate_limit [rad/s] : default the actuators' angle and rate limits (the smallest).
-    slosh_bound [m], moment_bound [N m] : optional bounds on |slosh.*| and |load.Mz.*| at every point.
-    *_weight, slosh_scale [m], moment_scale [N m] : objective weights and normalisations (moment_scale default:
-        the moment of the lateral thrust at 1 deg of gimbal over a quarter of the vehicle's length).
-    free_end_commands : let the command start and end anywhere (default: at u0's, so that the actuator starts
-        without a step, which the collocation would resolve poorly, and the vehicle ends in its initial
-        equilibrium of moments).
-    warm_start : a previous solution (same N and d) whose trajectory, command and multipliers start IPOPT.
-    raise_on_failure : raise a one-line :class:`~rocketflex.errors.RocketflexError` instead of returning a
-        solution with ``success = False``.
-    expand : expand the NLP to SX before IPOPT (default). False keeps the MX graph of the mapped SX Functions:
-        less construction with the exact Hessian (default vehicle, N = 4, d = 3: 5 s instead of 12 s) but slower
+    model : CoupledModel
+        The equations of motion.
+    delta_theta : float
+        Attitude change [rad] relative to the free drift.
+    duration : float
+        Manoeuvre time T [s].
+    t0 : float, optional
+        Start time [s] (default: max q of the trajectory).
+    x0 : ndarray, optional
+        Start state (default: the trimmed operating point at t0).
+    u0 : ndarray, optional
+        Start inputs (default: the trim inputs, else zero) [rad].
+    n_intervals : int
+        Collocation intervals N.
+    degree : int
+        Radau degree d.
+    gimbal_limit : float, optional
+        Gimbal angle bound [rad]; default the actuators' angle limit (the smallest).
+    gimbal_rate_limit : float, optional
+        Gimbal rate bound [rad/s]; default the actuators' rate limit (the smallest).
+    slosh_bound : float, optional
+        Bound on |slosh.*| at every point [m].
+    moment_bound : float, optional
+        Bound on |load.Mz.*| at every point [N m].
+    slosh_weight, moment_weight, rate_weight, command_weight : float
+        Objective weights ``w_s``, ``w_m``, ``w_r``, ``w_c`` [-] (module docstring).
+    slosh_scale : float
+        Slosh normalisation ``s_ref`` of the objective [m].
+    moment_scale : float, optional
+        Moment normalisation ``M_ref`` [N m]; default the moment of the lateral thrust at 1 deg of gimbal over a
+        quarter of the vehicle's length.
+    free_end_commands : bool
+        Let the command start and end anywhere (default: at u0's, so that the actuator starts without a step,
+        which the collocation would resolve poorly, and the vehicle ends in its initial equilibrium of moments).
+    warm_start : ManoeuvreSolution, optional
+        A previous solution (same N and d) whose trajectory, command and multipliers start IPOPT.
+    max_iter : int
+        IPOPT iteration limit.
+    tol : float
+        IPOPT convergence tolerance (scaled problem).
+    expand : bool
+        Expand the NLP to SX before IPOPT (default). False keeps the MX graph of the mapped SX Functions: less
+        construction with the exact Hessian (default vehicle, N = 4, d = 3: 5 s instead of 12 s) but slower
         evaluations (8x); worth it only for very large grids with an exact Hessian.
-    ipopt_options : IPOPT options, over the defaults (METIS ordering for MUMPS, tol, print level); for large
-        models ``{"hessian_approximation": "limited-memory"}`` (docs/optimal-control.md, "Cost").
+    raise_on_failure : bool
+        Raise a one-line :class:`~rocketflex.errors.RocketflexError` instead of returning a solution with
+        ``success = False``.
+    ipopt_options : dict, optional
+        IPOPT options, over the defaults (METIS ordering for MUMPS, tol, print level); for large models
+        ``{"hessian_approximation": "limited-memory"}`` (docs/optimal-control.md, "Cost").
+
+    Returns
+    -------
+    ManoeuvreSolution
+        The solver's report and the optimal command [rad] and trajectory at the nodes.
     """
     _check_inputs(model, delta_theta, duration, n_intervals, degree)
     L = model.layout
