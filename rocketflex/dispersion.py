@@ -62,7 +62,22 @@ ELASTIC = ("bend_", "torsion", "axial", "booster")
 
 @dataclass(frozen=True)
 class Spread:
-    """One knob's distribution: ``normal`` (a = mean, b = 1-sigma), ``uniform`` (a = low, b = high), ``fixed``."""
+    """One knob's distribution: ``normal`` (a = mean, b = 1-sigma), ``uniform`` (a = low, b = high), ``fixed``.
+
+    Parameters
+    ----------
+    kind : str
+        ``"normal"``, ``"uniform"`` or ``"fixed"``.
+    a : float
+        Mean (normal), low end (uniform) or the value (fixed), in the knob's unit.
+    b : float
+        1-sigma (normal, >= 0) or high end (uniform, >= a), in the knob's unit; unused when fixed.
+
+    Raises
+    ------
+    VehicleError
+        For an unknown kind, a non-finite number, a negative sigma or ``high < low``.
+    """
 
     kind: str
     a: float
@@ -81,7 +96,18 @@ class Spread:
             raise VehicleError("high", self.b, f"a value >= low = {self.a}")
 
     def draw(self, rng: np.random.Generator) -> float:
-        """One value (always consumes exactly one random number, so knobs never shift each other's draws)."""
+        """One value (always consumes exactly one random number, so knobs never shift each other's draws).
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            The sample's generator.
+
+        Returns
+        -------
+        float
+            The drawn value, in the knob's unit.
+        """
         u = rng.standard_normal() if self.kind == "normal" else rng.random()
         if self.kind == "normal":
             return float(self.a + self.b * u)
@@ -104,9 +130,28 @@ def fixed(value: float) -> Spread:
 
 @dataclass(frozen=True)
 class Dispersion:
-    """The knobs' distributions (see the module docstring for what each changes). Defaults: a typical
-    launch-vehicle uncertainty set (5 % 1-sigma on modal frequency, i.e. 10 % on stiffness; slosh damping a
-    factor 0.5 to 2; 5 % on slosh frequency; 5 cm on the CG; 10 % on C_N_alpha; 0.25 deg per axis)."""
+    """The knobs' distributions (see the module docstring for what each changes).
+
+    Defaults: a typical launch-vehicle uncertainty set (5 % 1-sigma on modal frequency, i.e. 10 % on stiffness;
+    slosh damping a factor 0.5 to 2; 5 % on slosh frequency; 5 cm on the CG; 10 % on C_N_alpha; 0.25 deg per
+    axis).
+
+    Parameters
+    ----------
+    stiffness_scale : Spread
+        Factor on every modal stiffness [-] (default normal(1, 0.10)).
+    slosh_damping_scale : Spread
+        Factor on every slosh damping ratio [-] (default uniform(0.5, 2)).
+    slosh_frequency_scale : Spread
+        Factor on every slosh natural frequency [-] (default normal(1, 0.05)).
+    cg_shift_m : Spread
+        Aft shift of the centre of mass [m] (default normal(0, 0.05)).
+    aero_cn_scale : Spread
+        Factor on every strip's normal-force coefficient [-] (default normal(1, 0.10)).
+    thrust_misalignment_deg : Spread
+        Thrust-line misalignment of the gimballed engines [deg], drawn for pitch and for yaw (default
+        normal(0, 0.25)).
+    """
 
     stiffness_scale: Spread = field(default_factory=lambda: normal(1.0, 0.10))
     slosh_damping_scale: Spread = field(default_factory=lambda: uniform(0.5, 2.0))
@@ -116,11 +161,29 @@ class Dispersion:
     thrust_misalignment_deg: Spread = field(default_factory=lambda: normal(0.0, 0.25))
 
     def spread_of(self, knob: str) -> Spread:
+        """The distribution of one knob of :data:`KNOBS`.
+
+        Parameters
+        ----------
+        knob : str
+            A name of :data:`KNOBS` (both ``thrust_misalignment_*_deg`` use ``thrust_misalignment_deg``).
+
+        Returns
+        -------
+        Spread
+            The knob's distribution.
+        """
         return self.thrust_misalignment_deg if knob.startswith("thrust_misalignment") else getattr(self, knob)
 
     @classmethod
     def none(cls) -> Dispersion:
-        """Every knob fixed at its nominal value."""
+        """Every knob fixed at its nominal value.
+
+        Returns
+        -------
+        Dispersion
+            Scales fixed at 1, the CG shift and the misalignment at 0.
+        """
         return cls(fixed(1.0), fixed(1.0), fixed(1.0), fixed(0.0), fixed(1.0), fixed(0.0))
 
 
@@ -391,7 +454,21 @@ def evaluate_sample(job: tuple[Setup, int, dict[str, float]]) -> dict[str, float
 # ------------------------------------------------------------------------------------------------ the run
 @dataclass
 class MonteCarloResult:
-    """The table of a run (one row per sample) and how it was made."""
+    """The table of a run (one row per sample) and how it was made.
+
+    Attributes
+    ----------
+    table : pandas.DataFrame
+        One row per sample (:func:`evaluate_sample`): ``sample``, ``time_s`` [s], the drawn knob values, the
+        metrics (margins [dB, deg], closed-loop damping ratios [-], ``cl_max_real`` [1/s], trim gimbal angles
+        [deg], ``cg_station_m`` [m], ``flutter_speed_mps`` [m/s]) and ``error`` for a sample that failed.
+    seed : int
+        The run's seed.
+    setup : Setup
+        What every sample shares (vehicle, variant, time, modes, channel, flutter grid).
+    dispersion : Dispersion
+        The knobs' distributions.
+    """
 
     table: object            # pandas.DataFrame
     seed: int
@@ -399,6 +476,13 @@ class MonteCarloResult:
     dispersion: Dispersion
 
     def to_csv(self, path) -> None:
+        """Write :attr:`table` as CSV at full precision (17 significant digits).
+
+        Parameters
+        ----------
+        path : str or Path
+            The CSV file to write.
+        """
         self.table.to_csv(path, index=False, float_format="%.17g")
 
 
@@ -406,10 +490,49 @@ def monte_carlo(vehicle, n: int, *, seed: int = 0, dispersion: Dispersion | None
                 variant: str = "rigid-elastic-slosh", time: float | None = None, n_modes: dict | None = None,
                 channel: str = "pitch", flutter_speeds: int = 0, flutter_max_factor: float = 3.0,
                 progress: bool = False) -> MonteCarloResult:
-    """``n`` dispersed samples of ``vehicle`` at ``time`` (default max q) evaluated on ``executor`` (any
-    ``concurrent.futures.Executor``, see :func:`rocketflex.parallel.executor`; default in-process).
+    """``n`` dispersed samples of ``vehicle`` at ``time`` (default max q), evaluated on ``executor``.
 
-    The same ``seed`` gives the same table on any number of workers (single-threaded BLAS in each)."""
+    ``executor`` is any ``concurrent.futures.Executor`` (see :func:`rocketflex.parallel.executor`; default
+    in-process). The same ``seed`` gives the same table on any number of workers (single-threaded BLAS in each).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The nominal vehicle.
+    n : int
+        Number of samples (positive).
+    seed : int
+        Seed of the run (non-negative); sample ``i`` depends only on ``(seed, i)``.
+    dispersion : Dispersion, optional
+        The knobs' distributions; default ``Dispersion()`` (the typical set).
+    executor : concurrent.futures.Executor, optional
+        Where the samples are evaluated; default in-process.
+    variant : str
+        Model variant (:func:`rocketflex.build_model`).
+    time : float, optional
+        Time of flight [s]; default the time of max q.
+    n_modes : dict of str to int, optional
+        Elastic modes per family.
+    channel : str
+        ``"pitch"`` or ``"yaw"``: the loop whose margins are computed.
+    flutter_speeds : int
+        Number of air speeds of the per-sample flutter-speed grid (0: no flutter speed; at least 2 to compute
+        one).
+    flutter_max_factor : float
+        Top of the flutter-speed grid, as a factor on the nominal air speed [-].
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    MonteCarloResult
+        One row per sample with the drawn values and the metrics (units in the column names).
+
+    Raises
+    ------
+    VehicleError
+        For an unknown channel, a bad ``n`` or ``seed``, or a sample with a non-positive scale.
+    """
     import pandas as pd
 
     from rocketflex.parallel import map_ordered
