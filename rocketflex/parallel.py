@@ -90,11 +90,28 @@ def executor(workers: int | None = None, scheduler: str | None = None, *, proces
              timeout: float = 10.0) -> Iterator[Executor]:
     """An executor for :func:`map_ordered` (see the module docstring); shut down when the block ends.
 
-    ``workers``: None or 1 -> in-process; N > 1 -> N local processes (spawn context, single-threaded BLAS).
-    ``processes``: True gives a process pool even for one worker (a single-threaded-BLAS reference), False
-    forbids more than one worker.
-    ``scheduler``: address of a running Dask scheduler (``tcp://host:port``); ``workers`` is then ignored (the
-    cluster has its own). ``timeout`` [s]: how long to wait for the scheduler.
+    Parameters
+    ----------
+    workers : int or None, optional
+        None or 1 -> in-process; N > 1 -> N local processes (spawn context, single-threaded BLAS).
+    scheduler : str or None, optional
+        Address of a running Dask scheduler (``tcp://host:port``); ``workers`` is then ignored (the cluster has
+        its own).
+    processes : bool or None, optional
+        True gives a process pool even for one worker (a single-threaded-BLAS reference), False forbids more
+        than one worker.
+    timeout : float
+        How long to wait for the scheduler [s].
+
+    Yields
+    ------
+    concurrent.futures.Executor
+        A :class:`SerialExecutor`, a ``ProcessPoolExecutor`` or the Dask client's executor.
+
+    Raises
+    ------
+    VehicleError
+        For a bad scheduler address or worker count.
     """
     if scheduler is not None:
         if not isinstance(scheduler, str) or not scheduler.strip():

@@ -495,8 +495,28 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
                  log=None) -> dict:
     """Write ``report.md``, ``report.html``, ``report.json`` and the figures into ``out``; return the numbers.
 
-    ``quick``: the studies' quick modes (flights of max q ± 3 s, coarse sweeps) — for tests; the default is the
-    whole burn. ``workers``: processes for the four flights. ``log``: a callable taking one progress line.
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle reported on.
+    out : str or Path
+        Output folder (created if missing).
+    source : str
+        How the vehicle was given (a file or built-in name), printed in the report.
+    quick : bool
+        The studies' quick modes (flights of max q ± 3 s, coarse sweeps) — for tests; the default is the whole
+        burn.
+    workers : int
+        Processes for the four flights.
+    log : callable, optional
+        Takes one progress line (a str).
+
+    Returns
+    -------
+    dict
+        The content of ``report.json``: ``vehicle``, ``source``, ``quick``, ``numbers`` (per section; units in
+        the key names where they have one, e.g. ``max_q_pa``), ``sections_not_computed`` (section -> reason) and
+        ``timings_s`` [s].
     """
     from importlib.metadata import PackageNotFoundError, version
 

@@ -60,7 +60,29 @@ def _load(name: str):
 
 
 def run_study(name: str, vehicle=None, out=".", quick: bool = False) -> dict:
-    """Run study ``name`` on ``vehicle`` (a Vehicle, a file or built-in name, default the built-in vehicle)."""
+    """Run study ``name`` on ``vehicle`` (a Vehicle, a file or built-in name, default the built-in vehicle).
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`STUDIES` (``rocketflex study --list``).
+    vehicle : Vehicle, str or Path, optional
+        The vehicle, or a vehicle file or built-in name; default the built-in ``"default"``.
+    out : str or Path
+        Output folder (created if missing) for the PNGs and ``summary.json``.
+    quick : bool
+        The study's quick mode (coarser, shorter: what the tests run).
+
+    Returns
+    -------
+    dict
+        The study's summary (as written to ``summary.json``; units in the key names).
+
+    Raises
+    ------
+    VehicleError
+        For an unknown study name.
+    """
     from rocketflex.vehicle.io import load_vehicle
 
     module = _load(name)
