@@ -22,6 +22,7 @@ import functools
 import inspect
 import pkgutil
 import re
+import sys
 import textwrap
 from importlib import import_module
 
@@ -58,8 +59,6 @@ def _classes() -> dict[str, list[type]]:
     for info in pkgutil.walk_packages(rf.__path__, "rocketflex."):
         import_module(info.name)
     out: dict[str, list[type]] = {}
-    import sys
-
     for name, module in list(sys.modules.items()):
         if not (name == "rocketflex" or name.startswith("rocketflex.")) or module is None:
             continue
@@ -78,11 +77,8 @@ def _class(name: str) -> type:
 def _sections(doc: str) -> dict[str, list[str]]:
     """Numpydoc sections of a (dedented) docstring: title -> body lines (header and dashes excluded)."""
     heads = [m for m in _HEADER.finditer(doc) if len(m["dashes"]) >= len(m["title"])]
-    out = {}
-    for m, nxt in zip(heads, [*heads[1:], None][:len(heads)], strict=True):
-        body = doc[m.end():nxt.start() if nxt else len(doc)]
-        out[m["title"]] = body.strip("\n").splitlines()
-    return out
+    ends = [m.start() for m in heads[1:]] + [len(doc)]
+    return {m["title"]: doc[m.end():end].strip("\n").splitlines() for m, end in zip(heads, ends, strict=True)}
 
 
 def _entries(body: list[str]) -> tuple[dict[str, str | None], list[str]]:
@@ -209,6 +205,67 @@ def _members(cls):
             yield attr, member.func
         elif inspect.isfunction(member):
             yield attr, member
+
+
+def _good(x, *args, scale: float = 1.0, **kwargs) -> float:
+    """Scale ``x``.
+
+    Parameters
+    ----------
+    x : float
+        Value [m].
+    *args : tuple
+        Ignored.
+    scale : float, optional
+        Factor [-].
+    **kwargs : dict
+        Ignored.
+
+    Returns
+    -------
+    float
+        ``scale x`` [m].
+    """
+    return scale * x
+
+
+def _bad(x, y, z=None):
+    """A summary that
+    runs on.
+
+    Parameters
+    ----------
+    x: float
+        No space before the colon.
+    y
+        No type.
+    w : int
+        Not a parameter.
+    """
+    return x
+
+
+class _BadResult:
+    """A result."""
+
+    def __init__(self, a):
+        self.a = a
+
+    @property
+    def size(self):
+        return 1
+
+
+def test_checker_finds_what_it_checks():
+    """The checker passes a numpydoc docstring and names each kind of problem (it can fail)."""
+    assert _problems("_good", _good) == []
+    issues = _problems("_bad", _bad)
+    for expected in ("no one-line summary", "entry not in numpydoc form 'name : type': 'x: float'",
+                     "parameters not documented: ['x', 'z']", "parameters without a type: ['y']",
+                     "Parameters names what the signature lacks: ['w']", "no Returns or Yields section"):
+        assert any(expected in i for i in issues), (expected, issues)
+    assert _problems("_BadResult", _BadResult) == ["_BadResult: no Parameters section for ['a']"]
+    assert [a for a, fn in _members(_BadResult) if not inspect.getdoc(fn)] == ["size"]
 
 
 def _surface():
