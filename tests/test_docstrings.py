@@ -77,7 +77,7 @@ def _class(name: str) -> type:
 def _sections(doc: str) -> dict[str, list[str]]:
     """Numpydoc sections of a (dedented) docstring: title -> body lines (header and dashes excluded)."""
     heads = [m for m in _HEADER.finditer(doc) if len(m["dashes"]) >= len(m["title"])]
-    ends = [m.start() for m in heads[1:]] + [len(doc)]
+    ends = [m.start() for m in heads[1:]] + [len(doc)] * bool(heads)
     return {m["title"]: doc[m.end():end].strip("\n").splitlines() for m, end in zip(heads, ends, strict=True)}
 
 
