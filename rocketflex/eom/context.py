@@ -56,6 +56,9 @@ class ModelOptions:
     reference: bool                      # the reference particle-sum model, frozen at one slice
     slice_index: int                     # the slice of the reference model
     slosh_kinds: dict[str, str]          # tank name -> slosh analog kind ("spring-mass" or "pendulum")
+    #: per modal slice, the eigenvalue label of each modal coordinate: the mode it stands for at that slice
+    #: (rocketflex.eom.layout.current_mode_labels; read by rocketflex.analysis.labels.mode_labels_at)
+    mode_labels: tuple[tuple[str, ...], ...] = ()
 
 
 @dataclass

@@ -23,7 +23,7 @@ from rocketflex.eom.assemble import model_functions
 from rocketflex.eom.context import Context, ModelOptions, ReferenceTrajectory
 from rocketflex.eom.contributions.actuators import mixing as _mixing  # noqa: F401  (analyses import it from here)
 from rocketflex.eom.data import SliceData, slice_arrays
-from rocketflex.eom.layout import Layout
+from rocketflex.eom.layout import Layout, current_mode_labels
 from rocketflex.eom.pack import Packer
 from rocketflex.errors import VehicleError
 from rocketflex.interp import interp_rows
@@ -335,7 +335,8 @@ def coupled_model(vehicle: Vehicle, variant: str, trajectory: ReferenceTrajector
             "slices": slices, "packer": Packer.from_arrays(slices[0].arrays), "strips": strips,
             "trajectory": trajectory, "s_ref": beams[0].s_ref, "output_stations": out_st,
             "options": ModelOptions(slosh_axial_accel, reference, slice_index,
-                                    {ts.name: ts.model.kind for ts in tanks_t[0]})}
+                                    {ts.name: ts.model.kind for ts in tanks_t[0]},
+                                    tuple(current_mode_labels(b.modes) for b in bases))}
     return CoupledModel(**data, **_derive(data))
 
 
