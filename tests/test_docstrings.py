@@ -41,7 +41,7 @@ RESULT_OBJECTS = (
     "TankState", "SloshSummary", "NominalTrajectory", "MaxQ",
     # equations of motion and analyses
     "CoupledModel", "SimulationResult", "OperatingPoint", "LinearModel",
-    "StabilitySweep", "Eigenmode", "FlutterSweep", "Boundary", "Crossing", "Flutter4Params",
+    "StabilitySweep", "Eigenmode", "LabelRecord", "FlutterSweep", "Boundary", "Crossing", "Flutter4Params",
     # control design
     "AttitudeHold", "Margins", "ClassicalDesign", "Filter", "ManoeuvreSolution",
     # dispersions

@@ -204,7 +204,20 @@ def mode_labels_at(model, time: float) -> dict[str, str]:
 # ------------------------------------------------------------------------------------------------ eigenmodes
 @dataclass(frozen=True)
 class Eigenmode:
-    """A labelled root: ``label`` (unique among the roots with Im >= 0), eigenvalue, frequency and damping."""
+    """A labelled root: ``label`` (unique among the roots with Im >= 0), eigenvalue, frequency and damping.
+
+    Attributes
+    ----------
+    label : str
+        The root's label (module docstring): ``rigid.pitch``, ``bend_y.1``, ``slosh.<tank>.<k>.<y|z>``, ...,
+        with an ordinal (``rigid.pitch.2``) for a further root of the same states.
+    eigenvalue : complex
+        The root ``lambda`` [1/s].
+    frequency_hz : float
+        ``|Im lambda| / 2 pi`` [Hz].
+    damping_ratio : float
+        ``-Re lambda / |lambda|`` [-] (``-sign(lambda)`` for a real root).
+    """
 
     label: str
     eigenvalue: complex
@@ -213,6 +226,7 @@ class Eigenmode:
 
     @property
     def record(self) -> lay.LabelRecord:
+        """The parsed label (:func:`rocketflex.eom.layout.label_record`)."""
         return lay.label_record(self.label)
 
     @property
@@ -222,12 +236,25 @@ class Eigenmode:
 
     @property
     def plane(self) -> str | None:
+        """``"y"`` (pitch plane), ``"z"`` (yaw plane) or None."""
         return self.record.plane
 
 
 def eigenmodes(lm) -> list[Eigenmode]:
-    """Labelled eigenvalues of a linear model, sorted by frequency then real part (modal coordinates renamed
-    by the linear model's ``mode_labels``, see :func:`mode_labels_at`)."""
+    """Labelled eigenvalues of a linear model, sorted by frequency then real part.
+
+    Modal coordinates are renamed by the linear model's ``mode_labels`` (see :func:`mode_labels_at`).
+
+    Parameters
+    ----------
+    lm : LinearModel
+        The linear model (its ``A``, ``states`` and ``mode_labels``).
+
+    Returns
+    -------
+    list of Eigenmode
+        Every eigenvalue of ``lm.A`` with its label, frequency [Hz] and damping ratio [-].
+    """
     lam, vec = np.linalg.eig(lm.A)
     labels = label_modes(lam, vec, lm.states, mode_labels=getattr(lm, "mode_labels", None))
     f, z = modal_properties(lam)

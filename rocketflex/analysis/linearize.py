@@ -247,6 +247,9 @@ class LinearModel:
     second_order : dict or None
         With ``linearize(..., second_order=True)``: ``M``, ``C``, ``K`` of ``M a + C z_speeds + K z_coords``
         (the residual's Jacobians), ``coordinates`` and ``speeds`` names.
+    mode_labels : dict or None
+        ``{coordinate label: label at this time}`` of the modal coordinates whose mode has changed family or
+        rank (:func:`rocketflex.analysis.labels.mode_labels_at`); None or {}: the coordinates' own names.
     """
 
     A: np.ndarray

@@ -83,9 +83,31 @@ class Record:
 
 @dataclass(frozen=True)
 class LabelRecord:
-    """An eigenvalue label: ``base`` is the state label it names (``bend_y.1``), ``ordinal`` > 1 marks a further
-    root of the same states (``rigid.pitch.2``); ``kind`` is rigid, elastic, slosh, actuator, controller or
-    other; ``family``/``index`` the elastic family and mode number."""
+    """An eigenvalue label, parsed.
+
+    ``base`` is the state label it names (``bend_y.1``), ``ordinal`` > 1 marks a further root of the same
+    states (``rigid.pitch.2``); ``kind`` is rigid, elastic, slosh, actuator, controller or other;
+    ``family``/``index`` the elastic family and mode number.
+
+    Attributes
+    ----------
+    label : str
+        The label parsed (:func:`label_record`).
+    base : str
+        The state label it names, without the ordinal.
+    kind : str
+        ``"rigid"``, ``"elastic"``, ``"slosh"``, ``"actuator"``, ``"controller"`` or ``"other"``.
+    group : str
+        The group of states (rigid, the elastic family, ``slosh.<tank>``, ``actuator.<engine>``, ...).
+    plane : str or None
+        ``"y"`` (pitch plane x-y), ``"z"`` (yaw plane x-z) or None (no plane: roll, torsion, axial).
+    family : str or None
+        Elastic family (``bend_y``, ...), None for other kinds.
+    index : int or None
+        Mode number within the family.
+    ordinal : int
+        1 for the first root of the states, 2, 3, ... for further ones.
+    """
 
     label: str
     base: str
