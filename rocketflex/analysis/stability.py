@@ -100,7 +100,26 @@ def _hold_states() -> tuple[str, ...]:
 
 @dataclass
 class StabilitySweep:
-    """A parameter sweep of the linearised vehicle with tracked, labelled modes."""
+    """A parameter sweep of the linearised vehicle with tracked, labelled modes.
+
+    Attributes
+    ----------
+    parameter : str
+        The swept parameter, one of :data:`SWEEP_PARAMETERS`.
+    values : ndarray
+        The parameter values, in the parameter's unit (speed [m/s], dynamic pressure [Pa], time [s], fill
+        fraction, scale factors [-]).
+    time : float
+        Time of flight of the frozen condition [s].
+    holds : str
+        What the sweep holds fixed, in words (module docstring).
+    flutter : FlutterSweep
+        The tracked roots (its ``speeds`` are the parameter values).
+    closed : bool
+        Whether the rigid attitude hold closes the loop.
+    labeller : callable or None
+        ``(value, roots, eigenvectors) -> labels`` of all roots of one sweep point; None: the column labels.
+    """
 
     parameter: str
     values: np.ndarray
@@ -112,11 +131,35 @@ class StabilitySweep:
     labeller: Callable | None = field(default=None, repr=False, compare=False)
 
     def to_dataframe(self):
+        """Long table of the tracked roots (:meth:`FlutterSweep.to_dataframe`), named for the parameter.
+
+        The ``speed`` column is renamed to :attr:`parameter`.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per parameter value and tracked column.
+        """
         df = self.flutter.to_dataframe()
         return df.rename(columns={"speed": self.parameter})
 
     def labels_at(self, value: float, roots: np.ndarray, vectors: np.ndarray) -> list[str]:
-        """Labels of the tracked roots ``roots`` (eigenvectors ``vectors``) at the parameter value ``value``."""
+        """Labels of the tracked roots ``roots`` (eigenvectors ``vectors``) at the parameter value ``value``.
+
+        Parameters
+        ----------
+        value : float
+            Parameter value of the sweep point.
+        roots : ndarray
+            The tracked eigenvalues at that point [1/s].
+        vectors : ndarray
+            Their eigenvectors (columns).
+
+        Returns
+        -------
+        list of str
+            One label per root (module docstring).
+        """
         return list(self.flutter.labels) if self.labeller is None else self.labeller(value, roots, vectors)
 
     def boundaries(self, target_damping: float = 0.0, *, labels: tuple[str, ...] | None = None) -> list[dict]:
@@ -132,7 +175,20 @@ class StabilitySweep:
         is unstable above or below the value (a flutter speed: above; a stiffness scale: below). A mode already
         unstable at the first point is one entry at that point (a conjugate pair is one mode), labelled and
         classified there, with ``unstable_from_start`` and, if it is unstable at every point of the sweep,
-        ``unstable_throughout``: it is not a boundary."""
+        ``unstable_throughout``: it is not a boundary.
+
+        Parameters
+        ----------
+        target_damping : float
+            Damping ratio that defines the boundary [-] (0: neutral stability).
+
+        Returns
+        -------
+        list of dict
+            Per entry ``label``, ``kind``, the parameter's name -> its value at the boundary (parameter unit),
+            ``frequency_hz`` [Hz], ``unstable_from_start``, ``unstable_throughout`` and, for a boundary,
+            ``unstable_side`` (``"above"`` or ``"below"``).
+        """
         fs = self.flutter
         unstable = fs.unstable(target_damping)
         out = []
@@ -188,9 +244,40 @@ def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = N
           ) -> StabilitySweep:
     """Sweep ``parameter`` (one of ``SWEEP_PARAMETERS``) at the frozen condition of ``time``.
 
-    ``op``: the frozen condition itself (default: the trimmed ``operating_point(model, time)``), e.g. one at
-    dispersed vehicle data (:mod:`rocketflex.dispersion`); every point is linearised at its data ``op.p``. Only
-    for the parameters that hold the condition (not ``time`` and ``fill``, which re-trim at the nominal data)."""
+    Parameters
+    ----------
+    model : CoupledModel
+        The equations of motion.
+    parameter : str
+        ``"speed"``, ``"dynamic_pressure"``, ``"time"``, ``"fill"``, ``"stiffness_scale"`` or
+        ``"slosh_damping_scale"`` (what each holds: module docstring).
+    values : array_like
+        Parameter values: speed [m/s], dynamic pressure [Pa], time of flight [s], fill fraction [-] of the
+        largest core tank, or a scale factor [-].
+    time : float, optional
+        Time of flight of the frozen condition [s]; default :attr:`NominalTrajectory.time_of_max_q`.
+    closed_loop_gains : AttitudeHold, optional
+        Close the rigid attitude hold (``times``, ``kp``, ``kd``, ``tau``) around each linear model.
+    executor : concurrent.futures.Executor, optional
+        Runs the tracking's extra points (:func:`rocketflex.executor`).
+    progress : bool
+        Show a progress bar.
+    op : OperatingPoint, optional
+        The frozen condition itself (default: the trimmed ``operating_point(model, time)``), e.g. one at
+        dispersed vehicle data (:mod:`rocketflex.dispersion`); every point is linearised at its data ``op.p``.
+        Only for the parameters that hold the condition (not ``time`` and ``fill``, which re-trim at the
+        nominal data).
+
+    Returns
+    -------
+    StabilitySweep
+        Tracked, labelled roots [1/s] over ``values`` and their stability boundaries.
+
+    Raises
+    ------
+    ArgumentError
+        For an unknown ``parameter`` (or a fill outside the flight's range).
+    """
     if parameter not in SWEEP_PARAMETERS:
         raise ArgumentError("parameter", parameter, "one of " + ", ".join(SWEEP_PARAMETERS))
     values = np.asarray(values, dtype=float)
