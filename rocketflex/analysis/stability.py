@@ -165,10 +165,6 @@ class StabilitySweep:
     def boundaries(self, target_damping: float = 0.0, *, labels: tuple[str, ...] | None = None) -> list[dict]:
         """Stability boundaries and the modes unstable from the first point.
 
-        ``labels``: label kinds, families or prefixes (``("elastic",)``, ``("bend_y",)``, ``("bend_",)``;
-        :func:`rocketflex.eom.layout.label_selected`) of the modes to report; the crossings of the other modes
-        are not located at all (the root finder's cost is per crossing). Default: every mode.
-
         A boundary is labelled by the eigenvector of its mode at the grid point on the stable side of its bracket
         (module docstring); ``kind`` is ``flutter`` (complex root) or ``divergence`` (real root), or
         ``rigid-instability`` if that eigenvector is rigid-body dominated; ``unstable_side`` says whether the mode
@@ -181,6 +177,10 @@ class StabilitySweep:
         ----------
         target_damping : float
             Damping ratio that defines the boundary [-] (0: neutral stability).
+        labels : tuple of str, optional
+            Label kinds, families or prefixes (``("elastic",)``, ``("bend_y",)``, ``("bend_",)``;
+            :func:`rocketflex.eom.layout.label_selected`) of the modes to report; the crossings of the other
+            modes are not located at all (the root finder's cost is per crossing). Default: every mode.
 
         Returns
         -------
