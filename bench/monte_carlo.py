@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from rocketflex.dispersion import (
+from rocketflex.analysis.dispersion import (
     LIN_OUTPUTS,
     Dispersion,
     Setup,
@@ -29,7 +29,7 @@ from rocketflex.dispersion import (
     evaluate_sample,
     prepared,
 )
-from rocketflex.parallel import executor, map_ordered
+from rocketflex.analysis.parallel import executor, map_ordered
 from rocketflex.vehicle.io import load_vehicle
 
 

@@ -31,19 +31,19 @@ from rocketflex.vehicle.schema import Vehicle
 #: lazily imported names (``import rocketflex`` stays fast): name -> module
 _LAZY = {
     "modes_at": "rocketflex.structure.build", "modal_slices": "rocketflex.structure.build",
-    "tank_states": "rocketflex.propellant", "nominal_trajectory": "rocketflex.trajectory",
+    "tank_states": "rocketflex.slosh.tanks", "nominal_trajectory": "rocketflex.guidance.trajectory",
     "mass_table": "rocketflex.vehicle.mass", "MassTable": "rocketflex.vehicle.mass",
     "modes_summary": "rocketflex.structure.build", "ModesSummary": "rocketflex.structure.build",
-    "slosh_summary": "rocketflex.propellant", "SloshSummary": "rocketflex.propellant",
-    "TankState": "rocketflex.propellant",
+    "slosh_summary": "rocketflex.slosh.tanks", "SloshSummary": "rocketflex.slosh.tanks",
+    "TankState": "rocketflex.slosh.tanks",
     "build_model": "rocketflex.eom.model", "simulate": "rocketflex.analysis.simulate",
-    "attitude_hold": "rocketflex.control", "operating_point": "rocketflex.analysis.linearize",
+    "attitude_hold": "rocketflex.design.hold", "operating_point": "rocketflex.analysis.linearize",
     "linearize": "rocketflex.analysis.linearize", "sweep": "rocketflex.analysis.stability",
-    "eigenmodes": "rocketflex.analysis.stability", "flutter4_speed": "rocketflex.flutter4",
+    "eigenmodes": "rocketflex.analysis.stability", "flutter4_speed": "rocketflex.models.flutter4",
     "loop_margins": "rocketflex.design.margins", "classical_design": "rocketflex.design.classical",
     "reference_design": "rocketflex.design.classical", "lqr_design": "rocketflex.design.lqr",
-    "pitch_manoeuvre": "rocketflex.design.optimal", "monte_carlo": "rocketflex.dispersion",
-    "executor": "rocketflex.parallel", "run_study": "rocketflex.studies", "build_report": "rocketflex.report",
+    "pitch_manoeuvre": "rocketflex.design.optimal", "monte_carlo": "rocketflex.analysis.dispersion",
+    "executor": "rocketflex.analysis.parallel", "run_study": "rocketflex.studies", "build_report": "rocketflex.report",
 }
 
 try:

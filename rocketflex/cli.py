@@ -114,7 +114,7 @@ def cmd_modes(args) -> int:
 
 
 def cmd_slosh(args) -> int:
-    from rocketflex.propellant import slosh_summary
+    from rocketflex.slosh.tanks import slosh_summary
 
     v = _vehicle(args)
     out = slosh_summary(v, _check_time(v, args.time)).to_dict()
@@ -142,7 +142,7 @@ def cmd_summary(args) -> int:
 def cmd_simulate(args) -> int:
     v = _vehicle(args)
     from rocketflex.analysis.simulate import simulate
-    from rocketflex.control import attitude_hold
+    from rocketflex.design.hold import attitude_hold
     from rocketflex.eom.model import build_model
 
     t_final = _flight_end(v) if args.t_final is None else args.t_final
@@ -238,7 +238,7 @@ def cmd_linearize(args) -> int:
 def _gains(args, model):
     if not args.closed_loop:
         return None
-    from rocketflex.control import attitude_hold
+    from rocketflex.design.hold import attitude_hold
 
     return attitude_hold(model)
 
@@ -329,7 +329,7 @@ def cmd_flutter(args) -> int:
 def cmd_margins(args) -> int:
     v = _vehicle(args)
     from rocketflex.analysis.linearize import linearize
-    from rocketflex.control import attitude_hold
+    from rocketflex.design.hold import attitude_hold
     from rocketflex.design.margins import loop_margins
 
     model = _model(args, v)
@@ -368,7 +368,7 @@ def cmd_report(args) -> int:
 
 
 def _density(model, t: float) -> float:
-    from rocketflex.atmosphere import us76
+    from rocketflex.aero.atmosphere import us76
 
     if not model.vehicle.flight.atmosphere:
         return 0.0

@@ -357,8 +357,8 @@ def nominal_ascent(trajectory, *, title: str | None = None) -> Figure:
     Parameters
     ----------
     trajectory : NominalTrajectory
-        The ascent (:func:`rocketflex.trajectory.nominal_trajectory`): ``times`` [s], ``altitude`` [m], ``speed``
-        [m/s], ``dynamic_pressure`` [Pa], ``mach`` [-].
+        The ascent (:func:`rocketflex.guidance.trajectory.nominal_trajectory`): ``times`` [s], ``altitude`` [m],
+        ``speed`` [m/s], ``dynamic_pressure`` [Pa], ``mach`` [-].
     title : str, optional
         Figure title.
 

@@ -26,7 +26,7 @@ from rocketflex import plots
 from rocketflex.analysis.simulate import ALPHA_GATE_AIRSPEED
 from rocketflex.eom.model import VARIANTS
 from rocketflex.errors import RocketflexError
-from rocketflex.propellant import slosh_summary
+from rocketflex.slosh.tanks import slosh_summary
 from rocketflex.structure.build import MASS_MODELS, mass_model_name, modes_summary
 from rocketflex.studies import STUDIES, prefetch_flights, run_study
 from rocketflex.vehicle.mass import mass_table
@@ -395,8 +395,8 @@ def _flutter_section(r: _Report, vehicle, quick: bool) -> None:
 
 def _margins_section(r: _Report, vehicle, quick: bool) -> None:
     from rocketflex.analysis.linearize import linearize
-    from rocketflex.control import attitude_hold
     from rocketflex.design.classical import reference_design
+    from rocketflex.design.hold import attitude_hold
     from rocketflex.design.margins import loop_margins
 
     model = r.model(vehicle, EIGEN_VARIANT)
@@ -426,7 +426,7 @@ def _margins_section(r: _Report, vehicle, quick: bool) -> None:
     r.h(2, "Attitude-loop margins")
     r.p("Pitch loop of the `rigid-elastic-slosh` model broken at the actuator command, from state space on frequency "
         "grids refined near the lightly damped modes (`rocketflex margins`), for two controllers: the shipped rigid "
-        "attitude hold (`rocketflex/control.py`: PD on the rigid attitude and rate, first-order roll-off) and the "
+        "attitude hold (`rocketflex/design/hold.py`: PD on the rigid attitude and rate, first-order roll-off) and the "
         "classical reference design (`--design classical`, `docs/control-design.md`: blended gyros, lead for slosh "
         "phase stabilisation, notch scheduled on the first bending mode, 5 Hz low-pass, 20 ms delay, 100 Hz "
         "sampling). Rigid gain and phase margins, the aerodynamic (low-frequency) gain margin, and the smallest "

@@ -144,7 +144,7 @@ def nominal_flight(vehicle, variant: str, quick: bool, *, dt: float = STUDY_DT):
     treat it as read-only.
     """
     from rocketflex.analysis.simulate import simulate
-    from rocketflex.control import attitude_hold
+    from rocketflex.design.hold import attitude_hold
     from rocketflex.eom.model import build_model
 
     key = (vehicle, variant, bool(quick), float(dt))         # vehicles are frozen dataclasses: equal data, one hit
@@ -167,8 +167,8 @@ def _flight_task(vehicle, variant: str, quick: bool, dt: float):
 def prefetch_flights(vehicle, variants, quick: bool, *, dt: float = STUDY_DT, workers: int = 2) -> None:
     """Simulate the study flights of ``variants`` in ``workers`` processes (the slowest first) and keep them in
     :func:`nominal_flight`'s cache (models rebuilt here: a few seconds each); ``workers <= 1`` runs them here."""
+    from rocketflex.analysis.parallel import executor
     from rocketflex.eom.model import build_model
-    from rocketflex.parallel import executor
 
     todo = [v for v in variants if (vehicle, v, bool(quick), float(dt)) not in _FLIGHTS]
     if workers <= 1 or len(todo) <= 1:

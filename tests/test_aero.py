@@ -1,4 +1,4 @@
-"""Tests of rocketflex.aero: slender-body normal force, strip integration and smooth Mach tables.
+"""Tests of rocketflex.aero.tables: slender-body normal force, strip integration and smooth Mach tables.
 
 Tolerances (measured values and margins in docs/testing.md):
 

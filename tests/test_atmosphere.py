@@ -1,4 +1,4 @@
-"""Tests of rocketflex.atmosphere against the published U.S. Standard Atmosphere 1976 tables.
+"""Tests of rocketflex.aero.atmosphere against the published U.S. Standard Atmosphere 1976 tables.
 
 Reference values are *printed* values of U.S. Standard Atmosphere, 1976 (NOAA-S/T 76-1562,
 NASA-TM-X-74335, NOAA/NASA/USAF, Washington DC, October 1976), not values computed by this code:

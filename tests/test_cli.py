@@ -23,8 +23,8 @@ import numpy as np
 import pytest
 
 from rocketflex.cli import main
+from rocketflex.guidance.trajectory import nominal_trajectory
 from rocketflex.structure.build import modes_at
-from rocketflex.trajectory import nominal_trajectory
 from rocketflex.vehicle.io import load_vehicle
 from rocketflex.vehicle.mass import MassModel
 

@@ -167,7 +167,7 @@ def test_fill_check_agrees_with_the_sweep():
     tank's fill at burnout to its fill at lift-off (``fill_at`` of the sweep's own definition)."""
     from rocketflex.analysis.stability import fill_at, time_of_fill
     from rocketflex.cli import _check_sweep_range, _flight_end
-    from rocketflex.trajectory import nominal_trajectory
+    from rocketflex.guidance.trajectory import nominal_trajectory
 
     v = vehicle_io.load_vehicle()
     stub = SimpleNamespace(vehicle=v, trajectory=nominal_trajectory(v))        # all that fill_at/time_of_fill read

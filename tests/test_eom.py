@@ -41,12 +41,12 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import eig
 from scipy.optimize import least_squares
 
-from rocketflex.aerodata import aero_strips
+from rocketflex.aero.atmosphere import us76
+from rocketflex.aero.strips import aero_strips
 from rocketflex.analysis.linearize import assemble, linear_function, linearize, operating_point, state_labels
 from rocketflex.analysis.simulate import simulate
-from rocketflex.atmosphere import us76
 from rocketflex.eom.model import build_model
-from rocketflex.propellant import tank_states
+from rocketflex.slosh.tanks import tank_states
 from rocketflex.structure.build import modes_at
 from rocketflex.vehicle.io import load_vehicle
 from rocketflex.vehicle.mass import MassModel, Part, combine, radial_position

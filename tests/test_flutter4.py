@@ -1,4 +1,4 @@
-"""The reduced bending/torsion/slosh flutter model (rocketflex.flutter4, docs/flutter4.md).
+"""The reduced bending/torsion/slosh flutter model (rocketflex.models.flutter4, docs/flutter4.md).
 
 Independent references used here:
 
@@ -31,7 +31,7 @@ from scipy.linalg import eig
 from scipy.optimize import brentq
 
 from rocketflex.analysis.flutter import dense_check
-from rocketflex.flutter4 import (
+from rocketflex.models.flutter4 import (
     Flutter4Params,
     flutter4_matrices,
     flutter4_model,
@@ -113,7 +113,7 @@ def test_zero_speed_frequencies_are_modal_when_couplings_vanish(synthetic):
 
 def test_zero_speed_frequencies_of_the_default_vehicle(default_vehicle, default_params):
     """Same limit on the vehicle: the modal data equal an independent modes_at call and the tank's slosh model."""
-    from rocketflex.propellant import tank_states
+    from rocketflex.slosh.tanks import tank_states
     from rocketflex.structure.build import clear_modal_cache, modes_at
 
     p = default_params

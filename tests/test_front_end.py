@@ -23,7 +23,7 @@ import rocketflex as rf
 from rocketflex import plots
 from rocketflex.cli import OPTION_OF, main
 from rocketflex.errors import ArgumentError, RocketflexError
-from rocketflex.propellant import SloshSummary, TankState, slosh_summary
+from rocketflex.slosh.tanks import SloshSummary, TankState, slosh_summary
 from rocketflex.structure.build import MASS_MODELS, ModesSummary, modes_summary
 from rocketflex.vehicle.io import load_vehicle
 from rocketflex.vehicle.mass import MassTable, mass_table
@@ -185,7 +185,7 @@ def test_the_report_draws_no_figure_itself():
 
 # ---------------------------------------------------------------------------------------------- report figures
 def test_report_figures_are_plots_functions_returning_figures(vehicle):
-    from rocketflex.trajectory import nominal_trajectory
+    from rocketflex.guidance.trajectory import nominal_trajectory
 
     figs = {"ascent": plots.nominal_ascent(nominal_trajectory(vehicle), title="t"),
             "mass": plots.mass_properties(mass_table(vehicle)),

@@ -28,7 +28,7 @@ import pytest
 import scipy.linalg
 from scipy.special import jnp_zeros
 
-from rocketflex.aerodata import aero_strips
+from rocketflex.aero.strips import aero_strips
 from rocketflex.analysis.flutter import dense_check
 from rocketflex.analysis.linearize import (
     DEFAULT_OUTPUTS,
@@ -40,10 +40,10 @@ from rocketflex.analysis.linearize import (
 from rocketflex.analysis.simulate import simulate
 from rocketflex.analysis.stability import closed_loop, eigenmodes, sweep
 from rocketflex.cli import main
-from rocketflex.control import attitude_hold
+from rocketflex.design.hold import attitude_hold
 from rocketflex.eom.model import build_model
 from rocketflex.errors import ArgumentError, VehicleError
-from rocketflex.propellant import tank_states
+from rocketflex.slosh.tanks import tank_states
 from rocketflex.structure.build import modes_at
 from rocketflex.vehicle.io import load_vehicle
 from rocketflex.vehicle.mass import MassModel, liquid_height
@@ -675,7 +675,7 @@ def test_cli_flutter_json(capsys, default_vehicle):
     out = run_cli(capsys, ["flutter", "--json", "--points", "10", "--variant", "rigid-elastic"])
     assert set(out) == FLUTTER_KEYS
     assert out["time"] == T_MAXQ
-    from rocketflex.trajectory import nominal_trajectory
+    from rocketflex.guidance.trajectory import nominal_trajectory
 
     traj = nominal_trajectory(default_vehicle)
     k = int(np.argmin(np.abs(traj.times - out["time"])))

@@ -105,7 +105,7 @@ def test_third_order_gain_margin_and_delay(k):
 
 @pytest.mark.parametrize("mu_a, mu_c, wc_design", [(1.2, 2.5, 1.5), (0.3, 4.0, 2.0)])
 def test_rigid_vehicle_aero_gain_margin_closed_form(mu_a, mu_c, wc_design):
-    K = (wc_design**2 + mu_a) / mu_c                 # the shipped attitude-hold design (rocketflex.control)
+    K = (wc_design**2 + mu_a) / mu_c                 # the shipped attitude-hold design (rocketflex.design.hold)
     Td = 2 * 0.7 * wc_design / mu_c / K
     m = loop_margins(rigid_lm(mu_c, mu_a), pd(K, Td), w_min=1e-5)
     assert m.rigid["aero_gain_margin_db"] == pytest.approx(20 * np.log10(K * mu_c / mu_a), abs=1e-6)
@@ -201,7 +201,7 @@ def test_scalar_lqr_closed_form(a, b, q, r):
 def vehicle_lm():
     from rocketflex import load_vehicle
     from rocketflex.analysis.linearize import linearize
-    from rocketflex.control import attitude_hold
+    from rocketflex.design.hold import attitude_hold
     from rocketflex.eom.model import build_model
 
     model = build_model(load_vehicle(), "rigid-elastic-slosh")

@@ -202,13 +202,13 @@ def test_no_function_in_eom_is_longer_than_80_lines():
 
 
 def test_the_plant_does_not_import_the_guidance():
-    """Importing every module of the equations of motion leaves rocketflex.trajectory unimported: the nominal
+    """Importing every module of the equations of motion leaves rocketflex.guidance.trajectory unimported: the nominal
     trajectory is an argument (coupled_model), defaulted in build_model only."""
     root = EOM.parents[1]
     modules = sorted(".".join(f.relative_to(root).with_suffix("").parts).removesuffix(".__init__")
                      for f in EOM.rglob("*.py"))
     code = "import importlib, sys\n" + "".join(f"importlib.import_module({m!r})\n" for m in modules) \
-        + "print('rocketflex.trajectory' in sys.modules)"
+        + "print('rocketflex.guidance.trajectory' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False", (modules, out.stdout, out.stderr)
 
@@ -216,7 +216,7 @@ def test_the_plant_does_not_import_the_guidance():
 def test_the_pitch_program_is_an_argument():
     """A model built along another pitch program has that program's theta_ref and attitude error, and the same
     residual (the pitch program is guidance: it does not enter the dynamics)."""
-    from rocketflex.trajectory import nominal_trajectory
+    from rocketflex.guidance.trajectory import nominal_trajectory
 
     v = load_vehicle("rigid-with-engine")
     nominal = nominal_trajectory(v)

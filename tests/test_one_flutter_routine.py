@@ -25,10 +25,10 @@ import numpy as np
 import pytest
 
 import rocketflex.analysis.flutter as flutter_module
+from rocketflex.analysis.dispersion import LIN_OUTPUTS, Dispersion, dispersed_parameters, monte_carlo, prepared
 from rocketflex.analysis.linearize import linearize, operating_point
 from rocketflex.analysis.stability import sweep
 from rocketflex.cli import main
-from rocketflex.dispersion import LIN_OUTPUTS, Dispersion, dispersed_parameters, monte_carlo, prepared
 from rocketflex.eom.model import build_model
 from rocketflex.errors import VehicleError
 from rocketflex.report import _flutter_section, _Report

@@ -20,7 +20,7 @@ import json
 import numpy as np
 import pytest
 
-from rocketflex.dispersion import (
+from rocketflex.analysis.dispersion import (
     KNOBS,
     Dispersion,
     Setup,
@@ -33,8 +33,8 @@ from rocketflex.dispersion import (
     prepared,
     uniform,
 )
+from rocketflex.analysis.parallel import SerialExecutor, executor, map_ordered
 from rocketflex.errors import RocketflexError, VehicleError
-from rocketflex.parallel import SerialExecutor, executor, map_ordered
 from rocketflex.vehicle.io import load_vehicle
 
 MODES = {"bend_y": 1, "bend_z": 1, "torsion": 0, "axial": 0}

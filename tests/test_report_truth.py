@@ -13,7 +13,7 @@ import pytest
 
 from rocketflex.analysis.simulate import ALPHA_GATE_AIRSPEED, GATED_ANGLES, simulate
 from rocketflex.cli import main
-from rocketflex.control import attitude_hold
+from rocketflex.design.hold import attitude_hold
 from rocketflex.eom.model import build_model
 from rocketflex.structure.build import modes_at, modes_summary
 from rocketflex.vehicle.io import load_vehicle
@@ -77,8 +77,8 @@ def test_max_q_is_defined_once_and_the_windy_operating_point_says_so(capsys, rig
     prints the operating point's conditions, which include the vehicle's wind: its airspeed is |v_nominal - w(h)|
     (the body velocity is the nominal one), so its q is the nominal q times (V_air / V_nominal)^2, and it names
     both sources."""
+    from rocketflex.aero.wind import wind_model
     from rocketflex.analysis.linearize import operating_point
-    from rocketflex.wind import wind_model
 
     traj = rigid.trajectory
     mq = traj.max_q

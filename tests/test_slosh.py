@@ -1,4 +1,4 @@
-"""Tests of rocketflex.slosh against independent closed forms, series identities and hand values.
+"""Tests of rocketflex.slosh.analogs against independent closed forms, series identities and hand values.
 
 Notation: R radius, h fill height, xi_n roots of J1', q_n = xi_n h / R, m liquid mass. The reference
 values below are recomputed here from the formulas (roots found by brentq on scipy's jvp, not by the
@@ -15,7 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import integrate, optimize, special
 
-from rocketflex.slosh import SloshModel, bessel_roots, cylinder_slosh, smooth_wall_damping
+from rocketflex.slosh.analogs import SloshModel, bessel_roots, cylinder_slosh, smooth_wall_damping
 
 FILLS = (0.3, 1.0, 2.0, 4.0)  # h/R
 

@@ -1,4 +1,4 @@
-"""Nominal point-mass ascent (``rocketflex.trajectory.nominal_trajectory``).
+"""Nominal point-mass ascent (``rocketflex.guidance.trajectory.nominal_trajectory``).
 
 Closed forms and their sources:
 
@@ -9,10 +9,10 @@ Closed forms and their sources:
   ``c = sum F / sum mdot`` of the burning engines.
 * Mass flow ``mdot = F_vac / (g0 Isp_vac)`` (ibid., ch. 2); thrust ``F = F_vac - p_amb A_exit`` (ibid., ch. 3).
 * Axial (specific) force along the body axis ``a_x = (T - q S C_A(M)) / m`` with ``q = rho V^2 / 2``:
-  module docstring of ``rocketflex.trajectory``; ambient state from the U.S. Standard Atmosphere 1976
-  (``rocketflex.atmosphere.us76``, tested against its tables in ``tests/test_atmosphere.py``).
+  module docstring of ``rocketflex.guidance.trajectory``; ambient state from the U.S. Standard Atmosphere 1976
+  (``rocketflex.aero.atmosphere.us76``, tested against its tables in ``tests/test_atmosphere.py``).
 * Pitch program: vertical rise, linear kick, then ``d theta/dt = (gamma - theta)/tau``, ``tau = 3 s``
-  (zero-angle-of-attack gravity turn): module docstring of ``rocketflex.trajectory``.
+  (zero-angle-of-attack gravity turn): module docstring of ``rocketflex.guidance.trajectory``.
 
 Masses are recomputed here from the vehicle data (lift-off mass = sum of every item and initial load;
 engines drain ``mdot`` while ``ignition <= t < cutoff``), not taken from ``MassModel``.
@@ -31,9 +31,9 @@ import math
 import numpy as np
 import pytest
 
-from rocketflex.aero import AxialForceTable
-from rocketflex.atmosphere import us76
-from rocketflex.trajectory import RELAX_TIME, nominal_trajectory
+from rocketflex.aero.atmosphere import us76
+from rocketflex.aero.tables import AxialForceTable
+from rocketflex.guidance.trajectory import RELAX_TIME, nominal_trajectory
 from rocketflex.vehicle.io import load_vehicle
 
 G0 = 9.80665

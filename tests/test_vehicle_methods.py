@@ -59,7 +59,7 @@ def test_thrust_at_sea_level_and_in_vacuum():
     f = ca.Function("thrust", [ps], [e.thrust(ps)])
     assert float(f(P0)) == pytest.approx(1.2e6 - P0 * 0.8, rel=1e-15)
     # the model's sea-level pressure is the standard one the closed form uses
-    from rocketflex.atmosphere import us76
+    from rocketflex.aero.atmosphere import us76
     assert float(us76(0.0).pressure) == pytest.approx(P0, rel=1e-9)
 
 

@@ -1,4 +1,4 @@
-"""Tests of rocketflex.wind: profile interpolation, linear shear layer, 1-cosine gust, CasADi parity."""
+"""Tests of rocketflex.aero.wind: profile interpolation, linear shear layer, 1-cosine gust, CasADi parity."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from rocketflex.wind import WindModel
+from rocketflex.aero.wind import WindModel
 
 ALT = np.array([0.0, 1000.0, 3000.0, 8000.0, 12000.0, 20000.0])
 SPD = np.array([4.0, 8.0, 15.0, 45.0, 60.0, 20.0])

@@ -104,7 +104,7 @@ def operating_point(model: CoupledModel, time: float | None = None, *, speed: fl
         in kg (:class:`TrimSolver`).
     p : ndarray, optional
         The vehicle data vector to use instead of the nominal ``model.parameters_at(time)`` (e.g. a dispersed
-        one, :mod:`rocketflex.dispersion`); the trim, accelerations and conditions are those at ``p``.
+        one, :mod:`rocketflex.analysis.dispersion`); the trim, accelerations and conditions are those at ``p``.
 
     Returns
     -------
@@ -152,8 +152,8 @@ class TrimSolver:
 
     The vehicle data p (and ``n_extra`` further parameters of a custom ``residual(t, x, a, u, p, e)``, e.g. an
     aerodynamic blend factor) are parameters of one rootfinder, so one solver serves many data vectors
-    (:mod:`rocketflex.dispersion`); ``p_scale`` (a data vector) sets the absolute tolerance from the structure's
-    mass (the residual rows are forces and moments).
+    (:mod:`rocketflex.analysis.dispersion`); ``p_scale`` (a data vector) sets the absolute tolerance from the
+    structure's mass (the residual rows are forces and moments).
     """
 
     def __init__(self, model: CoupledModel, time: float, x0: np.ndarray, u0: np.ndarray, p_scale: np.ndarray, *,

@@ -8,7 +8,7 @@ accelerations come from a numeric solve of M(x) a = f (never a symbolic inverse)
 
 Inputs: ``None`` (zero commands, no gust), a CasADi Function ``u(t)`` (continuous, inside the DAE), a Python
 callable ``u(t)`` (held constant over each output interval), or a feedback law (a CasADi Function
-``(t, xc, y) -> (xc_dot, u)`` on the model outputs, e.g. :func:`rocketflex.control.attitude_hold`), whose
+``(t, xc, y) -> (xc_dot, u)`` on the model outputs, e.g. :func:`rocketflex.design.hold.attitude_hold`), whose
 controller states are integrated with the vehicle's.
 """
 
@@ -299,7 +299,7 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
         callable ``u(t)`` (held constant over each output interval); see the module docstring.
     feedback : casadi.Function or object, optional
         A feedback law ``(t, xc, y) -> (xc_dot, u)`` or an object with a ``law`` attribute
-        (:class:`rocketflex.control.AttitudeHold`); its commands drive the first inputs, ``inputs`` (if a
+        (:class:`rocketflex.design.hold.AttitudeHold`); its commands drive the first inputs, ``inputs`` (if a
         Function of t) is added.
     rtol, atol : float
         IDAS relative and absolute tolerances.

@@ -71,7 +71,7 @@ SWEEP_PARAMETERS = ("speed", "dynamic_pressure", "time", "fill", "stiffness_scal
 
 
 def closed_loop(lm: LinearModel, model: CoupledModel, gains) -> LinearModel:
-    """Close the rigid attitude hold (:mod:`rocketflex.control`) around a linear model at its time."""
+    """Close the rigid attitude hold (:mod:`rocketflex.design.hold`) around a linear model at its time."""
     t = lm.time
     kp = np.array([np.interp(t, gains.times, gains.kp[:, k]) for k in range(3)])
     kd = np.array([np.interp(t, gains.times, gains.kd[:, k]) for k in range(3)])
@@ -264,7 +264,7 @@ def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = N
         Show a progress bar.
     op : OperatingPoint, optional
         The frozen condition itself (default: the trimmed ``operating_point(model, time)``), e.g. one at
-        dispersed vehicle data (:mod:`rocketflex.dispersion`); every point is linearised at its data ``op.p``.
+        dispersed vehicle data (:mod:`rocketflex.analysis.dispersion`); every point is linearised at its data ``op.p``.
         Only for the parameters that hold the condition (not ``time`` and ``fill``, which re-trim at the
         nominal data).
 

@@ -16,7 +16,7 @@ r = sum_i w_i ``sensor.<gyro_i>.<a>`` (for pitch, minus the program pitch rate i
                                                    roll: ``roll_filters``), frequencies scheduled over time
     delta_cmd.c = D(s) u                           computation delay tau_d and zero-order hold at f_s
 
-The gains are those of :func:`rocketflex.control.attitude_hold` (K_p = (omega_c^2 + mu_alpha)/mu_c,
+The gains are those of :func:`rocketflex.design.hold.attitude_hold` (K_p = (omega_c^2 + mu_alpha)/mu_c,
 K_d = 2 zeta omega_c/mu_c against the rigid short period). The delay D(s) is exact in the margins
 (e^{-jw tau_d} and the ZOH (1 - e^{-jwT})/(jwT), applied by ``loop_margins``); in the linear closed loop and
 in the nonlinear law it is a Pade approximation (order ``pade_order``) of tau_d + T/2, the ZOH's mean delay
@@ -564,14 +564,14 @@ def classical_design(model, *, omega_c: float = 1.5, zeta: float = 0.7, omega_ro
     Returns
     -------
     ClassicalDesign
-        The gain schedule of :func:`rocketflex.control.attitude_hold` with the sensors, filters and delay.
+        The gain schedule of :func:`rocketflex.design.hold.attitude_hold` with the sensors, filters and delay.
 
     Raises
     ------
     VehicleError
         For a design parameter out of range or a rate sensor that is not a rate gyro of the vehicle.
     """
-    from rocketflex.control import attitude_hold
+    from rocketflex.design.hold import attitude_hold
 
     if omega_c <= 0 or not 0 < zeta < 5 or tau <= 0 or delay < 0 or (sample_rate is not None and sample_rate <= 0):
         raise VehicleError("design", dict(omega_c=omega_c, zeta=zeta, tau=tau, delay=delay, sample_rate=sample_rate),

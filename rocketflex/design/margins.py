@@ -67,7 +67,7 @@ def notch(f_hz: float, depth: float = 20.0, width: float = 0.3) -> control.State
 
 
 def attitude_hold_controller(gains, time: float, channel: str = "pitch", filters=()) -> control.StateSpace:
-    """The shipped attitude hold (:mod:`rocketflex.control`) of one channel at ``time`` as a 2-input StateSpace:
+    """The shipped attitude hold (:mod:`rocketflex.design.hold`) of one channel at ``time`` as a 2-input StateSpace:
     u = F(s) (-(K_p e + K_d w))/(tau s + 1), inputs (attitude error, rate), then the filters F in series."""
     k = {"pitch": 0, "yaw": 1, "roll": 2}[channel]
     kp = float(np.interp(time, gains.times, gains.kp[:, k]))
@@ -350,7 +350,7 @@ def loop_margins(lm: LinearModel, controller, *, channel: str = "pitch", sensors
         The linear model, with the outputs the measurements use (``att_err.*``, ``omega_b.*``, sensors).
     controller : control.StateSpace or AttitudeHold
         A 2-input (attitude [rad], rate [rad/s]) 1-output (command [rad]) ``control.StateSpace``, or an
-        :class:`rocketflex.control.AttitudeHold` (its PD + roll-off at ``lm.time``, then ``filters`` in series).
+        :class:`rocketflex.design.hold.AttitudeHold` (its PD + roll-off at ``lm.time``, then ``filters`` in series).
     channel : str
         ``"pitch"`` or ``"yaw"``.
     sensors : str or dict, optional

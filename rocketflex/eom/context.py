@@ -21,20 +21,20 @@ from typing import TYPE_CHECKING, Protocol
 import casadi as ca
 import numpy as np
 
-from rocketflex.atmosphere import us76_casadi
+from rocketflex.aero.atmosphere import us76_casadi
+from rocketflex.aero.wind import wind_model
 from rocketflex.casadi_tools import quat_to_dcm
 from rocketflex.vehicle.schema import G0, Vehicle
-from rocketflex.wind import wind_model
 
 if TYPE_CHECKING:
-    from rocketflex.aerodata import AeroStrips
+    from rocketflex.aero.strips import AeroStrips
     from rocketflex.eom.data import Particles
     from rocketflex.eom.layout import Layout
     from rocketflex.eom.pack import Packer
 
 
 class ReferenceTrajectory(Protocol):
-    """What the plant reads of the nominal ascent (rocketflex.trajectory.NominalTrajectory is one): the pitch
+    """What the plant reads of the nominal ascent (rocketflex.guidance.trajectory.NominalTrajectory is one): the pitch
     program for the attitude-error outputs, the axial acceleration for the modal slices, the state for
     ``initial_state``."""
 

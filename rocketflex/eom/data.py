@@ -23,8 +23,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rocketflex.aerodata import AeroStrips
-from rocketflex.propellant import TankState
+from rocketflex.aero.strips import AeroStrips
+from rocketflex.slosh.tanks import TankState
 from rocketflex.structure.basis import ModalBasis
 from rocketflex.structure.build import point_mass_items
 from rocketflex.structure.model import BeamFE

@@ -4,7 +4,7 @@ r"""The coupled rigid-elastic-slosh model of a vehicle: its data, its CasADi Fun
 (module layout.py) and derives the equations of motion (module assemble.py, from the contributions in the
 package ``contributions``) as the Functions of a frozen :class:`CoupledModel`. The nominal trajectory (pitch
 program, axial acceleration, initial states) is an argument of the physics (:func:`coupled_model`);
-:func:`build_model` defaults it to ``rocketflex.trajectory.nominal_trajectory``, the one place the plant meets
+:func:`build_model` defaults it to ``rocketflex.guidance.trajectory.nominal_trajectory``, the one place the plant meets
 the guidance.
 """
 
@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import numpy as np
 
-from rocketflex.aerodata import AeroStrips, aero_strips
+from rocketflex.aero.strips import AeroStrips, aero_strips
 from rocketflex.casadi_tools import function, time_interpolant
 from rocketflex.eom.assemble import model_functions
 from rocketflex.eom.context import Context, ModelOptions, ReferenceTrajectory
@@ -32,7 +32,7 @@ from rocketflex.vehicle.mass import MassModel
 from rocketflex.vehicle.schema import Vehicle
 
 if TYPE_CHECKING:
-    from rocketflex.trajectory import NominalTrajectory
+    from rocketflex.guidance.trajectory import NominalTrajectory
 
 VARIANTS = {
     "rigid": (False, False),
@@ -80,7 +80,7 @@ class CoupledModel:
     strips : AeroStrips
         Aerodynamic strips along the body.
     trajectory : ReferenceTrajectory
-        The reference ascent (a :class:`rocketflex.trajectory.NominalTrajectory` by default).
+        The reference ascent (a :class:`rocketflex.guidance.trajectory.NominalTrajectory` by default).
     s_ref : float
         Reference station of the body frame [m] (``x_b = s_ref - s``).
     output_stations : ndarray
@@ -111,7 +111,7 @@ class CoupledModel:
     slices: tuple[SliceData, ...]
     packer: Packer
     strips: AeroStrips
-    trajectory: ReferenceTrajectory      # the nominal ascent (rocketflex.trajectory.NominalTrajectory)
+    trajectory: ReferenceTrajectory      # the nominal ascent (rocketflex.guidance.trajectory.NominalTrajectory)
     s_ref: float
     output_stations: np.ndarray
     options: ModelOptions
@@ -245,7 +245,8 @@ def build_model(vehicle: Vehicle, variant: str = "rigid-elastic-slosh", *, n_mod
     """Build the coupled model of ``vehicle`` for a variant along ``trajectory``.
 
     Variants: ``rigid``, ``rigid-elastic``, ``rigid-slosh``, ``rigid-elastic-slosh``. The trajectory is by
-    default the vehicle's nominal trajectory (``rocketflex.trajectory.nominal_trajectory``, computed here only).
+    default the vehicle's nominal trajectory (``rocketflex.guidance.trajectory.nominal_trajectory``, computed
+    here only).
 
     Parameters
     ----------
@@ -286,7 +287,7 @@ def build_model(vehicle: Vehicle, variant: str = "rigid-elastic-slosh", *, n_mod
         raise VehicleError("variant", variant, "one of " + ", ".join(VARIANTS))
     mm = MassModel(vehicle)
     if trajectory is None:
-        from rocketflex.trajectory import nominal_trajectory
+        from rocketflex.guidance.trajectory import nominal_trajectory
 
         trajectory = nominal_trajectory(vehicle, mass_model=mm)
     return coupled_model(vehicle, variant, trajectory, n_modes=n_modes, times=times, n_slices=n_slices,

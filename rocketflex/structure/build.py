@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rocketflex.errors import VehicleError
-from rocketflex.propellant import TankState, tank_states
+from rocketflex.slosh.tanks import TankState, tank_states
 from rocketflex.structure.assembly import booster_mechanisms
 from rocketflex.structure.basis import ModalBasis
 from rocketflex.structure.families import generalized_mass_unit

@@ -26,8 +26,8 @@ from matplotlib.figure import Figure
 from rocketflex.analysis.linearize import linearize, operating_point
 from rocketflex.analysis.simulate import simulate
 from rocketflex.analysis.stability import closed_loop, eigenmodes
-from rocketflex.control import attitude_hold
 from rocketflex.design.classical import REFERENCE, reference_design
+from rocketflex.design.hold import attitude_hold
 from rocketflex.design.lqr import apply_gain, lqr_design, state_weights
 from rocketflex.design.margins import bode, margins_of_loop, nichols
 from rocketflex.eom.model import build_model

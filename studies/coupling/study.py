@@ -27,11 +27,11 @@ from pathlib import Path
 import numpy as np
 
 from rocketflex.errors import RocketflexError
+from rocketflex.guidance.trajectory import nominal_trajectory
 from rocketflex.plots import time_histories
-from rocketflex.propellant import slosh_summary
+from rocketflex.slosh.tanks import slosh_summary
 from rocketflex.structure.build import modes_at
 from rocketflex.studies import nominal_flight
-from rocketflex.trajectory import nominal_trajectory
 
 DT = 0.01               # s, output step (Nyquist 50 Hz: above every modelled mode); the same in studies/aeroelasticity
 SPECTRUM_HALF_WINDOW_FULL = 10.0     # s, full mode: spectra over max q +- this

@@ -19,7 +19,13 @@ from matplotlib.figure import Figure
 from scipy.linalg import expm
 
 from rocketflex.analysis.eigen import eig_first_order, label_eigenvectors, modal_properties
-from rocketflex.flutter4 import flutter4_matrices, flutter4_speed, params_from_vehicle, synthetic_params, time_response
+from rocketflex.models.flutter4 import (
+    flutter4_matrices,
+    flutter4_speed,
+    params_from_vehicle,
+    synthetic_params,
+    time_response,
+)
 from rocketflex.plots import time_histories, vg_vf
 
 Q0 = 0.01               # initial first-bending coordinate (unit-peak-translation shapes: ~1 cm at the nose)
@@ -116,7 +122,7 @@ def _freq_and_decay(t, y):
 def _reduced_vs_full(vehicle, pv, out, t_final):
     from rocketflex.analysis.linearize import linearize
     from rocketflex.analysis.stability import closed_loop, eigenmodes
-    from rocketflex.control import attitude_hold
+    from rocketflex.design.hold import attitude_hold
     from rocketflex.eom.model import build_model
 
     V = pv.reference_speed

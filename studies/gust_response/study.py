@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 
 from rocketflex.analysis.linearize import operating_point
 from rocketflex.analysis.simulate import simulate
-from rocketflex.control import attitude_hold
+from rocketflex.design.hold import attitude_hold
 from rocketflex.eom.model import build_model
 
 DT = 0.02

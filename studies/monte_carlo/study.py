@@ -1,8 +1,8 @@
 """Monte Carlo dispersions at max q (rigid-elastic-slosh model, shipped attitude hold, pitch loop): histograms of
 the loop margins and of the closed-loop elastic damping, the sample table (CSV) and summary statistics.
 
-Knobs and their spreads: :class:`rocketflex.dispersion.Dispersion` defaults (modal stiffness 10 % 1-sigma, slosh
-damping factor uniform 0.5-2, slosh frequency 5 %, CG 5 cm, C_N_alpha 10 %, thrust misalignment 0.25 deg per
+Knobs and their spreads: :class:`rocketflex.analysis.dispersion.Dispersion` defaults (modal stiffness 10 % 1-sigma,
+slosh damping factor uniform 0.5-2, slosh frequency 5 %, CG 5 cm, C_N_alpha 10 %, thrust misalignment 0.25 deg per
 axis). quick: 4 samples in this process (bend_y 2 and bend_z 1 elastic modes, no torsion, axial or booster
 modes; the process path is tested on a small vehicle in ``tests/test_parallel.py``); full: 100 samples with the
 default modes on 2 local worker processes, with a closed-loop flutter search from the nominal to 3 times the
@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from rocketflex.dispersion import Dispersion, monte_carlo, summarize
-from rocketflex.parallel import executor
+from rocketflex.analysis.dispersion import Dispersion, monte_carlo, summarize
+from rocketflex.analysis.parallel import executor
 
 SEED = 2026
 QUICK_MODES = {"bend_y": 2, "bend_z": 1, "torsion": 0, "axial": 0, "booster": 0}

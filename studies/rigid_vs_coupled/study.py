@@ -22,7 +22,7 @@ from matplotlib.figure import Figure
 from rocketflex.analysis.linearize import linearize
 from rocketflex.analysis.simulate import ALPHA_GATE_AIRSPEED
 from rocketflex.analysis.stability import closed_loop, eigenmodes
-from rocketflex.control import attitude_hold
+from rocketflex.design.hold import attitude_hold
 from rocketflex.errors import RocketflexError
 from rocketflex.plots import time_histories
 from rocketflex.studies import nominal_flight

@@ -10,7 +10,7 @@ about the CG. The dominant frequency of a tank is the peak of the amplitude spec
 lateral displacement (y and z together; linear trend removed, Hann window, zero-padded), in the whole quick window
 or, in full mode, in max q +- 5 s and in successive 10 s windows over the burn (compared where the spectral
 amplitude is at least 1 mm), searched between 0.5 and 2 times the
-analog's first-mode frequency (:func:`rocketflex.propellant.slosh_summary`) at the window's centre and compared with it
+analog's first-mode frequency (:func:`rocketflex.slosh.tanks.slosh_summary`) at the window's centre and compared with it
 (below that band the slosh masses follow the closed-loop rigid attitude motion, about 0.2 Hz: a forced response,
 not the slosh frequency).
 """
@@ -24,10 +24,10 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from rocketflex.errors import RocketflexError
+from rocketflex.guidance.trajectory import nominal_trajectory
 from rocketflex.plots import time_histories
-from rocketflex.propellant import slosh_summary
+from rocketflex.slosh.tanks import slosh_summary
 from rocketflex.studies import nominal_flight
-from rocketflex.trajectory import nominal_trajectory
 
 VARIANT = "rigid-elastic-slosh"
 HALF_WINDOW = 5.0             # s, full mode: frequency windows of 2 x this

@@ -14,7 +14,7 @@ from matplotlib.figure import Figure
 
 from rocketflex.analysis.simulate import ALPHA_GATE_AIRSPEED
 from rocketflex.eom.model import VARIANTS
-from rocketflex.propellant import slosh_summary
+from rocketflex.slosh.tanks import slosh_summary
 from rocketflex.studies import nominal_flight
 
 

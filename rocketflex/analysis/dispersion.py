@@ -298,7 +298,7 @@ class _Prepared:
     linearisation Functions are the model's own caches in :mod:`rocketflex.analysis.linearize`)."""
 
     def __init__(self, setup: Setup):
-        from rocketflex.control import attitude_hold
+        from rocketflex.design.hold import attitude_hold
         from rocketflex.eom.model import build_model
 
         n_modes = dict(setup.n_modes) if setup.n_modes is not None else None
@@ -453,7 +453,7 @@ def monte_carlo(vehicle, n: int, *, seed: int = 0, dispersion: Dispersion | None
                 progress: bool = False) -> MonteCarloResult:
     """``n`` dispersed samples of ``vehicle`` at ``time`` (default max q), evaluated on ``executor``.
 
-    ``executor`` is any ``concurrent.futures.Executor`` (see :func:`rocketflex.parallel.executor`; default
+    ``executor`` is any ``concurrent.futures.Executor`` (see :func:`rocketflex.analysis.parallel.executor`; default
     in-process). The same ``seed`` gives the same table on any number of workers (single-threaded BLAS in each).
 
     Parameters
@@ -496,7 +496,7 @@ def monte_carlo(vehicle, n: int, *, seed: int = 0, dispersion: Dispersion | None
     """
     import pandas as pd
 
-    from rocketflex.parallel import map_ordered
+    from rocketflex.analysis.parallel import map_ordered
 
     if channel not in ("pitch", "yaw"):
         raise VehicleError("channel", channel, "pitch or yaw")

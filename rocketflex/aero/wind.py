@@ -19,7 +19,7 @@ Model
 * **Profile** :math:`\mathbf{w}_{prof}`: the tabulated speeds/directions are converted to components
   :math:`(u_y, u_z)` at the nodes and each component is interpolated (not speed and direction, which
   would need angle unwrapping and misbehaves where the speed passes through zero). Interpolation is
-  the monotone cubic Hermite (PCHIP, no overshoot between nodes) of :class:`rocketflex.aero.SmoothTable`,
+  the monotone cubic Hermite (PCHIP, no overshoot between nodes) of :class:`rocketflex.aero.tables.SmoothTable`,
   with zero slope at the end nodes and the end values held outside the table: C1 in altitude.
 * **Shear layer**: the speed increment :math:`\Delta V_s` is added along :math:`\theta_s` over the layer
   :math:`z_s \le z \le z_s + \Delta_s`, linearly in the middle of the layer, with the two corners
@@ -59,7 +59,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from rocketflex.aero import SmoothTable
+from rocketflex.aero.tables import SmoothTable
 
 __all__ = ["WindModel"]
 

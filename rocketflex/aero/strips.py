@@ -8,7 +8,7 @@ strip carries C_N_alpha_j (per rad, referred to S_ref) and acts at its load cent
   own elastic/booster-mode motion does not change its aerodynamic load - a documented simplification). The
   booster bases, like the vehicle base, carry no negative lift (separated base flow). Mach-independent.
 * ``table``: the user's dC_N/ds(s, M), integrated over each strip (trapezoid on a fine grid) at every
-  table Mach, then smooth in Mach (monotone cubic, :class:`rocketflex.aero.SmoothTable`).
+  table Mach, then smooth in Mach (monotone cubic, :class:`rocketflex.aero.tables.SmoothTable`).
 
 A uniform ``cylinder_cn_alpha_per_length`` (viscous crossflow, per metre) is added to either.
 """
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rocketflex.aero import AxialForceTable, SmoothTable, strip_cn_alpha
+from rocketflex.aero.tables import AxialForceTable, SmoothTable, strip_cn_alpha
 from rocketflex.vehicle.schema import Vehicle
 
 

@@ -21,8 +21,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from rocketflex.aerodata import aero_strips
-from rocketflex.atmosphere import us76
+from rocketflex.aero.atmosphere import us76
+from rocketflex.aero.strips import aero_strips
 from rocketflex.casadi_tools import function
 from rocketflex.eom import layout as lay
 from rocketflex.vehicle.mass import MassModel

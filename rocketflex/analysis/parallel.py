@@ -1,6 +1,6 @@
 """Executors for sweeps and Monte Carlo runs: in-process, local processes, or a Dask distributed cluster.
 
-Every analysis that fans out (``rocketflex.analysis.stability.sweep``, :mod:`rocketflex.dispersion`) takes any
+Every analysis that fans out (``rocketflex.analysis.stability.sweep``, :mod:`rocketflex.analysis.dispersion`) takes any
 :class:`concurrent.futures.Executor`. :func:`executor` makes one:
 
 * ``workers=None`` or ``1``: :class:`SerialExecutor`, in this process (no pickling, easiest to debug);

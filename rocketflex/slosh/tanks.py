@@ -1,6 +1,6 @@
 """The liquid in every tank at a time of flight: fill height, slosh analog, fixed mass, all by station.
 
-Heights from :mod:`rocketflex.slosh` are measured up from the bottom of the tank's equivalent flat-bottom
+Heights from :mod:`rocketflex.slosh.analogs` are measured up from the bottom of the tank's equivalent flat-bottom
 cylinder (``Tank.bottom_station``); stations are ``bottom_station - height``. Tanks with a user
 ``slosh_table`` take their first-mode parameters from it (interpolated in fill fraction) instead of the
 cylinder theory; their fixed mass and its location follow from conservation of mass and centre of mass
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rocketflex.slosh import SloshModel, cylinder_slosh, smooth_wall_damping
+from rocketflex.slosh.analogs import SloshModel, cylinder_slosh, smooth_wall_damping
 from rocketflex.vehicle.mass import MassModel, liquid_height
 from rocketflex.vehicle.schema import G0, Tank, Vehicle
 
@@ -283,7 +283,7 @@ def slosh_summary(vehicle: Vehicle, t: float, mass_model: MassModel | None = Non
     SloshSummary
         Every tank's analog: frequencies [Hz], slosh masses [kg], stations [m], damping ratios [-].
     """
-    from rocketflex.trajectory import nominal_trajectory
+    from rocketflex.guidance.trajectory import nominal_trajectory
 
     traj = nominal_trajectory(vehicle)
     a_x = float(np.interp(t, traj.times, traj.axial_accel))

@@ -33,9 +33,9 @@ from functools import cached_property
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from rocketflex.aero import AxialForceTable
-from rocketflex.aerodata import reference_area, total_cn_alpha
-from rocketflex.atmosphere import us76
+from rocketflex.aero.atmosphere import us76
+from rocketflex.aero.strips import reference_area, total_cn_alpha
+from rocketflex.aero.tables import AxialForceTable
 from rocketflex.errors import AnalysisError
 from rocketflex.vehicle.mass import MassModel
 from rocketflex.vehicle.schema import G0, Vehicle

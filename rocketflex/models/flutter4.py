@@ -590,11 +590,11 @@ def params_from_vehicle(vehicle, time: float | None = None, tank: str | None = N
     thrust of every burning engine at the flight ambient pressure, and the first slosh mode of ``tank`` (default
     the core tank with the most liquid at that time).
     """
-    from rocketflex.aerodata import aero_strips
+    from rocketflex.aero.strips import aero_strips
     from rocketflex.eom.data import body_point_shapes, geometric_stiffness
-    from rocketflex.propellant import tank_states
+    from rocketflex.guidance.trajectory import environment, nominal_trajectory
+    from rocketflex.slosh.tanks import tank_states
     from rocketflex.structure.build import beam_model, modes_at
-    from rocketflex.trajectory import environment, nominal_trajectory
     from rocketflex.vehicle.mass import MassModel, radial_position
 
     if int(n_bending) < 1:

@@ -1,0 +1,1 @@
+"""Aerodynamics: atmosphere, wind, aerodynamic tables and the vehicle's aero strips."""
