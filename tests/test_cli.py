@@ -25,7 +25,6 @@ import pytest
 from rocketflex.cli import main
 from rocketflex.guidance.trajectory import nominal_trajectory
 from rocketflex.structure.build import modes_at
-from rocketflex.vehicle.io import load_vehicle
 from rocketflex.vehicle.mass import MassModel
 
 MASS_KEYS = {"times", "mass_kg", "cg_station_m", "inertia_kgm2"}
@@ -38,9 +37,7 @@ SLOSH_MODE_KEYS = {"frequency_hz", "slosh_mass_kg", "station_m", "pendulum_lengt
                    "damping_ratio"}
 
 
-@pytest.fixture(scope="module")
-def vehicle():
-    return load_vehicle()
+# `vehicle` (the default vehicle) and the other shared fixtures: tests/conftest.py
 
 
 def run(capsys, *argv) -> tuple[int, str, str]:

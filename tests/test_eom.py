@@ -4,8 +4,9 @@ Every reference value here is computed independently of the equations of motion:
 docs/theory.md (pendulum on a thrusting body, tail-wags-dog zero, rigid aerodynamic instability root),
 mass properties from ``MassModel`` with each liquid replaced by its slosh analog, a hand-written 6-DOF
 integration with SciPy, a hand-written Euler-Bernoulli finite-element solution of Beal's follower-thrust
-problem, finite differences, the particle-sum reference kinetic energy and the modal basis. The
-tolerances are the ones of the acceptance brief; none was widened to make a test pass.
+problem (tests/problems.py, with the vehicles shared with other files), finite differences, the particle-sum
+reference kinetic energy and the modal basis. The tolerances are the ones of the acceptance brief; none was
+widened to make a test pass.
 
 Measured on the reference machine (2 cores):
 
@@ -31,14 +32,12 @@ Measured on the reference machine (2 cores):
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import casadi as ca
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
-from scipy.linalg import eig
 from scipy.optimize import least_squares
 
 from rocketflex.aero.atmosphere import us76
@@ -50,19 +49,22 @@ from rocketflex.slosh.tanks import tank_states
 from rocketflex.structure.build import modes_at
 from rocketflex.vehicle.io import load_vehicle
 from rocketflex.vehicle.mass import MassModel, Part, combine, radial_position
-from rocketflex.vehicle.schema import Damping, Engine, Tank, Wind
 
-rep = dataclasses.replace
-NO_DAMPING = Damping(0.0, 0.0, 0.0, 0.0, 0.0)
+from problems import (
+    BEAL_PUBLISHED,
+    beal_fe_reference,
+    beal_vehicle,
+    conservative,
+    flexible_tank_vehicle,
+    pendulum_vehicle,
+    rep,
+    windless,
+)
+
 LIN_OUT = ("alpha",)          # linearize() needs some output; the validation vehicles have no sensors
 
 
 # ------------------------------------------------------------------------------------------------ helpers
-def conservative(vehicle):
-    """The vehicle with zero structural and slosh damping."""
-    return rep(vehicle, damping=NO_DAMPING, tanks=tuple(rep(t, damping_ratio=0.0) for t in vehicle.tanks))
-
-
 def state(model, values: dict[str, float], base: np.ndarray | None = None) -> np.ndarray:
     """A state vector from named values (identity attitude, everything else zero unless given)."""
     x = np.zeros(model.n_x) if base is None else np.array(base, dtype=float)
@@ -273,14 +275,6 @@ def test_conservation_drift_shrinks_with_tolerance(conservative_model):
 
 
 # ------------------------------------------------------------------------------------------------ 2 invariants
-def flexible_tank_vehicle():
-    """rigid-with-tank made flexible (bending, torsion, axial modes in the tens of Hz) and draining fast enough
-    (Isp 1000 s: 1.6 t of water in 20 s) that the two modal slices differ; pendulum slosh."""
-    v = load_vehicle("rigid-with-tank")
-    seg = rep(v.segments[0], ei_y=5e9, ei_z=5e9, gj=2e9, ea=1e10)
-    return rep(v, segments=(seg,), engines=(rep(v.engines[0], isp_vac=1000.0),))
-
-
 def test_production_matches_particle_reference_two_slices():
     """The production kinetic energy from the inertia invariants (rocketflex.eom.data, docs/eom.md) equals the
     particle-by-particle sum (``reference=True``) exactly: residual, dR/dx and dR/da agree to 1e-10 relative (per
@@ -365,7 +359,7 @@ def test_free_vibration_frequencies_equal_modal_basis():
     decouple; Meirovitch, *Fundamentals of Vibrations*, 2001, ch. 7). Frequencies fitted by least squares to the
     simulated history of bend_y.1, bend_z.2, torsion.1 and axial.1 agree within 1e-4; the imaginary parts of the
     linearised eigenvalues within 1e-8. Measured: 8e-14, 7e-13, 2e-12, 1e-10 (simulated), < 1e-15 (linear)."""
-    v = rep(load_vehicle("uniform-beam"), damping=NO_DAMPING)
+    v = conservative(load_vehicle("uniform-beam"))
     nm = {"bend_y": 2, "bend_z": 2, "torsion": 1, "axial": 1}
     model = build_model(v, "rigid-elastic", n_modes=nm, times=[0.0])
     basis = modes_at(v, 0.0, nm, slosh=False)
@@ -498,8 +492,7 @@ def test_pendulum_slosh_frequency_on_thrusting_body():
     (m/M_b) and the hinge offset from the body CG with the body's pitch inertia. Linearised frequency to 1e-6
     (measured 2e-16), simulated (least-squares fit over 10 periods, amplitude 1e-3 L) to 1e-6 (measured 6e-8).
     The test separates the exact form from the textbook sqrt(a/L) (4 %) and from the point-body form (0.12 %)."""
-    v0 = load_vehicle("rigid-with-tank")
-    v = rep(v0, tanks=(rep(v0.tanks[0], damping_ratio=0.0),))
+    v = pendulum_vehicle()
     cf = pendulum_closed_form(v)
     w = cf["omega"]
     assert abs(cf["free_point"] - w) > 1e-3 * w and abs(cf["naive"] - w) > 1e-2 * w
@@ -520,58 +513,7 @@ def test_pendulum_slosh_frequency_on_thrusting_body():
 
 
 # ------------------------------------------------------------------------------------------------ 7 Beal
-BEAL_PUBLISHED = 109.9          # Beal (1965), P_cr L^2 / EI of the free-free uniform beam under end follower thrust
-
-
-def beal_fe_reference(n_elements: int = 80) -> float:
-    """Beal's problem solved here with an independent Euler-Bernoulli finite-element model (Hermite cubics,
-    consistent mass, 6-point Gauss geometric stiffness): EI w'''' + (N w')' + m w_tt = 0 on 0 <= s <= L, free
-    ends, axial compression N(s) = P s/L (the inertia load of the beam accelerating at P/(m L)), and the follower
-    thrust's lateral component -P w'(L) at the tail: M q'' + (K - P K_G + P F) q = 0 with F the non-symmetric
-    follower-load matrix. Flutter: first P at which an elastic eigenvalue leaves the imaginary axis. The same
-    code with a clamped root and N = P gives Beck's column, 20.05 EI/L^2."""
-    h = 1.0 / n_elements
-    nd = 2 * (n_elements + 1)
-    K, M, G = np.zeros((nd, nd)), np.zeros((nd, nd)), np.zeros((nd, nd))
-    ke = np.array([[12, 6 * h, -12, 6 * h], [6 * h, 4 * h * h, -6 * h, 2 * h * h],
-                   [-12, -6 * h, 12, -6 * h], [6 * h, 2 * h * h, -6 * h, 4 * h * h]]) / h**3
-    me = h / 420 * np.array([[156, 22 * h, 54, -13 * h], [22 * h, 4 * h * h, 13 * h, -3 * h * h],
-                             [54, 13 * h, 156, -22 * h], [-13 * h, -3 * h * h, -22 * h, 4 * h * h]])
-    xg, wg = np.polynomial.legendre.leggauss(6)
-    for e in range(n_elements):
-        i = slice(2 * e, 2 * e + 4)
-        K[i, i] += ke
-        M[i, i] += me
-        for xi, w in zip(0.5 * (xg + 1), 0.5 * wg, strict=True):
-            dn = np.array([(-6 * xi + 6 * xi**2) / h, 1 - 4 * xi + 3 * xi**2, (6 * xi - 6 * xi**2) / h,
-                           3 * xi**2 - 2 * xi])
-            G[i, i] += w * h * (e + xi) * h * np.outer(dn, dn)
-    F = np.zeros((nd, nd))
-    F[nd - 2, nd - 1] = 1.0
-
-    def unstable(P):
-        lam = eig(K - P * G + P * F, M, right=False)      # lam = omega^2
-        lam = lam[np.isfinite(lam) & (np.abs(lam) > 1.0)]    # elastic roots (the rigid ones are ~0)
-        return bool(np.max(np.abs(lam.imag) / np.abs(lam)) > 1e-9)
-
-    lo, hi = 100.0, 120.0
-    for _ in range(40):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (lo, mid) if unstable(mid) else (mid, hi)
-    return 0.5 * (lo + hi)
-
-
-def beal_vehicle(load: float):
-    """uniform-beam (EI 2e9 N m^2, 30 m, 1 t/m) with a fixed engine at the tail of thrust load EI/L^2, vacuum,
-    no gravity, no damping. The engine (1 kg) must be fed: a 0.8 kg tank at the nose, Isp 1e10 s (mass flow
-    0.02 kg/s); both perturb P_cr by ~3e-5."""
-    v = load_vehicle("uniform-beam")
-    ei, length = v.segments[0].ei_z, v.length
-    tank = Tank(name="feed", start=0.0, end=1.0, radius=0.5, role="oxidizer", density=1.0, fill=1.0,
-                engines=("tail",), damping_ratio=0.0)
-    engine = Engine(name="tail", station=length, thrust_vac=load * ei / length**2, isp_vac=1e10, exit_area=0.0,
-                    mass=1.0, mixture_ratio=1.0, cutoff_time=10.0)
-    return rep(v, tanks=(tank,), engines=(engine,), damping=NO_DAMPING)
+# the vehicle, the published value and the independent finite-element reference: tests/problems.py
 
 
 def beal_growth(load: float, n_modes: int) -> float:
@@ -631,11 +573,11 @@ def test_beal_convergence():
 
 
 # ------------------------------------------------------------------------------------------------ 8 divergence
-def test_divergent_run_returns_failure_and_partial_history():
+def test_divergent_run_returns_failure_and_partial_history(default_rigid):
     """The default vehicle flies open loop (no attitude control; statically unstable, centre of pressure ahead of
     the CG): its attitude error diverges. With a stop condition |att_err.z| > 0.2 rad the simulation ends early with
     a clear failure status and the history up to the failure time, identical to an unstopped run up to there."""
-    model = build_model(load_vehicle("default"), "rigid")
+    model = default_rigid
     t0, t_final = 30.0, 60.0
     res = simulate(model, t_final, t0=t0, dt=0.1, stop={"att_err.z": 0.2})
     assert not res.ok
@@ -805,8 +747,7 @@ def test_rigid_aerodynamic_instability_root():
     root (docs/theory.md) the linear model reproduces within 1e-6 (the static approximation sqrt(M_alpha/I) is
     3.6 % off; measured 1.5e-10). Mass properties from analog_mass_properties, strips from aero_strips, density
     from us76."""
-    v0 = load_vehicle("default")
-    v = rep(v0, flight=rep(v0.flight, gravity=False, wind=Wind()))
+    v = windless(load_vehicle("default"), gravity=False)
     t, speed, altitude = 60.0, 400.0, 10_000.0
     mp, _, _ = analog_mass_properties(v, t)
     model = build_model(v, "rigid", times=[t])

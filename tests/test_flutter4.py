@@ -43,6 +43,8 @@ from rocketflex.models.flutter4 import (
     time_response,
 )
 
+from problems import windless
+
 BETA_L = (4.730040744862704, 7.853204624095838)
 
 
@@ -79,14 +81,10 @@ def synthetic_result(synthetic):
 
 
 @pytest.fixture(scope="module")
-def default_vehicle():
-    from rocketflex.vehicle.io import load_vehicle
-    from rocketflex.vehicle.schema import Wind
-
-    v = load_vehicle("default")
-    # no wind: the reduced model is linearised at the nominal (windless) trajectory; the full-model check below
-    # uses the same condition
-    return dataclasses.replace(v, flight=dataclasses.replace(v.flight, wind=Wind()))
+def default_vehicle(default_vehicle):
+    # tests/conftest.py's default vehicle without wind, under its name in this file: the reduced model is
+    # linearised at the nominal (windless) trajectory; the full-model check below uses the same condition
+    return windless(default_vehicle)
 
 
 @pytest.fixture(scope="module")

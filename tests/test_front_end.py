@@ -31,9 +31,7 @@ from rocketflex.vehicle.mass import MassTable, mass_table
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.fixture(scope="module")
-def vehicle():
-    return load_vehicle()
+# `vehicle` (the default vehicle) and the other shared fixtures: tests/conftest.py
 
 
 def cli_json(capsys, *argv) -> dict:

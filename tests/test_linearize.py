@@ -47,7 +47,9 @@ from rocketflex.slosh.tanks import tank_states
 from rocketflex.structure.build import modes_at
 from rocketflex.vehicle.io import load_vehicle
 from rocketflex.vehicle.mass import MassModel, liquid_height
-from rocketflex.vehicle.schema import G0, Engine, Tank, Wind
+from rocketflex.vehicle.schema import G0, Engine, Tank
+
+from problems import pendulum_vehicle, windless
 
 RIGID_OUTPUTS = ("alpha", "beta", "att_err.", "omega_b.")   # outputs every vehicle has (no sensors needed)
 T_MAXQ = 63.5                                                # time of maximum dynamic pressure, default vehicle
@@ -166,21 +168,8 @@ def nearest(values: np.ndarray, target: complex) -> complex:
     return complex(values[np.argmin(np.abs(values - target))])
 
 
-def no_wind_no_gravity(v):
-    return dc.replace(v, flight=dc.replace(v.flight, gravity=False, wind=Wind()))
-
-
 # ------------------------------------------------------------------------------------------------ fixtures
-@pytest.fixture(scope="module")
-def default_vehicle():
-    return load_vehicle("default")
-
-
-@pytest.fixture(scope="module")
-def default_rigid(default_vehicle):
-    return build_model(default_vehicle, "rigid")
-
-
+# default_vehicle, default_rigid: tests/conftest.py
 @pytest.fixture(scope="module")
 def default_rigid_lm(default_rigid):
     return linearize(default_rigid, operating_point(default_rigid, T_MAXQ))
@@ -271,7 +260,8 @@ def test_rigid_aerodynamic_instability_root_closed_form(default_vehicle):
     Measured 2.7e-11 (exact case: 1e-9 is 37x) and 2.0e-3 (nominal: 1e-2 is 5x, 1.5x over the alpha_ref^2 bound).
     """
     times = [0.0, T_MAXQ, 145.0]     # a modal/mass slice at the test time: no interpolation of the inertia
-    for vehicle, gravity, rtol in ((no_wind_no_gravity(default_vehicle), False, 1e-9), (default_vehicle, True, 1e-2)):
+    exact = windless(default_vehicle, gravity=False)
+    for vehicle, gravity, rtol in ((exact, False, 1e-9), (default_vehicle, True, 1e-2)):
         model = build_model(vehicle, "rigid", times=times)
         op = operating_point(model, T_MAXQ)
         lm = linearize(model, op, outputs=RIGID_OUTPUTS)
@@ -341,8 +331,7 @@ def test_slosh_pendulum_frequency_under_thrust_closed_form():
     """rigid-with-tank, rigid-slosh, undamped analog: the slosh eigenvalue of the free vehicle under thrust is
     i w, w^2 = (a/L) [1 + m_p/M + m_p x_h x_p / I]  (docs/theory-linear.md sec. 4), to 1e-6 - the pendulum
     frequency sqrt(a/L) raised by the body's reaction."""
-    v0 = load_vehicle("rigid-with-tank")
-    v = dc.replace(v0, tanks=(dc.replace(v0.tanks[0], damping_ratio=0.0),))
+    v = pendulum_vehicle()
     t = 5.0
     model = build_model(v, "rigid-slosh", times=[0.0, t, 20.0])
     op = operating_point(model, t)

@@ -143,8 +143,9 @@ def without_booster(v: Vehicle, name: str) -> Vehicle:
 
 
 @pytest.fixture(scope="module")
-def default():
-    return load_vehicle()
+def default(default_vehicle):
+    """tests/conftest.py's default vehicle, under this file's name (the parametrized tests' ids say "default")."""
+    return default_vehicle
 
 
 @pytest.fixture(scope="module")

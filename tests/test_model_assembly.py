@@ -35,17 +35,12 @@ from rocketflex.eom.layout import Layout
 from rocketflex.eom.model import build_model, coupled_model
 from rocketflex.vehicle.io import load_vehicle
 
+from problems import flexible_tank_vehicle
+
 EOM = Path(__file__).resolve().parents[1] / "rocketflex" / "eom"
 
 SMALL = {"bend_y": 1, "bend_z": 1, "torsion": 1, "axial": 1, "booster": 1}
 BEAM = {"bend_y": 2, "bend_z": 2, "torsion": 1, "axial": 1}
-
-
-def _flexible_pendulum():
-    """rigid-with-tank made flexible (as tests/test_eom.py): pendulum slosh on an elastic body."""
-    v = load_vehicle("rigid-with-tank")
-    seg = dataclasses.replace(v.segments[0], ei_y=5e9, ei_z=5e9, gj=2e9, ea=1e10)
-    return dataclasses.replace(v, segments=(seg,))
 
 
 def _beam_with_gravity():
@@ -69,7 +64,8 @@ def cases():
                 lambda: build_model(load_vehicle("beam-with-tank"), "rigid-elastic-slosh", n_modes=BEAM, times=[0.0],
                                     slosh_axial_accel=1000.0)))
     out.append(("pendulum/elastic-slosh",
-                lambda: build_model(_flexible_pendulum(), "rigid-elastic-slosh", n_modes=BEAM, times=[0.0, 5.0])))
+                lambda: build_model(flexible_tank_vehicle(fast_drain=False), "rigid-elastic-slosh", n_modes=BEAM,
+                                    times=[0.0, 5.0])))
     return out
 
 

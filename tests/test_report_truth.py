@@ -14,19 +14,9 @@ import pytest
 from rocketflex.analysis.simulate import ALPHA_GATE_AIRSPEED, GATED_ANGLES, simulate
 from rocketflex.cli import main
 from rocketflex.design.hold import attitude_hold
-from rocketflex.eom.model import build_model
 from rocketflex.structure.build import modes_at, modes_summary
-from rocketflex.vehicle.io import load_vehicle
 
-
-@pytest.fixture(scope="module")
-def vehicle():
-    return load_vehicle()
-
-
-@pytest.fixture(scope="module")
-def rigid(vehicle):
-    return build_model(vehicle, "rigid")
+# `vehicle` (the default vehicle) and `default_rigid` (its rigid model, shared read-only): tests/conftest.py
 
 
 # ------------------------------------------------------------------------------------------------ items 5, 10
@@ -72,7 +62,7 @@ def test_generalized_mass_units_follow_the_normalisation(capsys, vehicle):
 
 
 # ------------------------------------------------------------------------------------------------ item 7
-def test_max_q_is_defined_once_and_the_windy_operating_point_says_so(capsys, rigid, vehicle):
+def test_max_q_is_defined_once_and_the_windy_operating_point_says_so(capsys, default_rigid, vehicle):
     """`NominalTrajectory.max_q` is the no-wind ascent's sample of largest q. `linearize` (default time: that one)
     prints the operating point's conditions, which include the vehicle's wind: its airspeed is |v_nominal - w(h)|
     (the body velocity is the nominal one), so its q is the nominal q times (V_air / V_nominal)^2, and it names
@@ -80,12 +70,12 @@ def test_max_q_is_defined_once_and_the_windy_operating_point_says_so(capsys, rig
     from rocketflex.aero.wind import wind_model
     from rocketflex.analysis.linearize import operating_point
 
-    traj = rigid.trajectory
+    traj = default_rigid.trajectory
     mq = traj.max_q
     i = int(np.argmax(traj.dynamic_pressure))
     assert (mq.time, mq.dynamic_pressure, mq.mach) == (traj.times[i], traj.dynamic_pressure[i], traj.mach[i])
     assert traj.time_of_max_q == mq.time and mq.source == "nominal ascent, no wind"
-    op = operating_point(rigid)
+    op = operating_point(default_rigid)
     assert op.time == mq.time
     v_l = np.array([traj.velocity[i, 0], traj.velocity[i, 1], 0.0])
     v_air = np.linalg.norm(v_l - np.asarray(wind_model(vehicle).velocity(mq.altitude)).ravel())
@@ -102,11 +92,11 @@ def test_max_q_is_defined_once_and_the_windy_operating_point_says_so(capsys, rig
 
 
 # ------------------------------------------------------------------------------------------------ item 9
-def test_exports_and_summary_apply_the_alpha_gate(tmp_path, rigid):
+def test_exports_and_summary_apply_the_alpha_gate(tmp_path, default_rigid):
     """From lift-off through the gate: the in-memory alpha_total is the model's (90 deg on the pad, from the ground
     wind), the CSV and NPZ have NaN exactly where the airspeed is not above the gate, and the summary's max alpha
     is the largest exported value, at a time and airspeed it reports."""
-    res = simulate(rigid, 14.0, dt=0.25, feedback=attitude_hold(rigid))
+    res = simulate(default_rigid, 14.0, dt=0.25, feedback=attitude_hold(default_rigid))
     assert res.ok
     assert res.signal("alpha_total")[0] == pytest.approx(np.pi / 2, abs=1e-6)
     res.write(tmp_path)

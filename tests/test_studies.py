@@ -11,12 +11,8 @@ import json
 import pytest
 
 from rocketflex.studies import STUDIES, add_study_command, run_study
-from rocketflex.vehicle.io import load_vehicle
 
-
-@pytest.fixture(scope="module")
-def vehicle():
-    return load_vehicle("default")
+# `vehicle` (the default vehicle) and the other shared fixtures: tests/conftest.py
 
 
 def _run(name, vehicle, tmp_path, pngs):

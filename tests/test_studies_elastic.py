@@ -19,9 +19,7 @@ from rocketflex.vehicle.io import load_vehicle
 REPO = Path(__file__).resolve().parent.parent
 
 
-@pytest.fixture(scope="module")
-def vehicle():
-    return load_vehicle("default")
+# `vehicle` (the default vehicle) and the other shared fixtures: tests/conftest.py
 
 
 def _study(name):

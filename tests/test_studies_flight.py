@@ -28,9 +28,7 @@ def _study(name):
     return module
 
 
-@pytest.fixture(scope="module")
-def vehicle():
-    return load_vehicle("default")
+# `vehicle` (the default vehicle) and the other shared fixtures: tests/conftest.py
 
 
 def _run(name, vehicle, out, pngs):

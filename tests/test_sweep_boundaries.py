@@ -13,7 +13,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import numpy as np
@@ -25,28 +24,15 @@ from rocketflex.cli import main
 from rocketflex.eom.model import build_model
 from rocketflex.errors import ArgumentError
 from rocketflex.vehicle.io import load_vehicle
-from rocketflex.vehicle.schema import Damping, Engine, Tank
 
-rep = dataclasses.replace
-NO_DAMPING = Damping(0.0, 0.0, 0.0, 0.0, 0.0)
+from problems import beal_vehicle, conservative
+
 BEND_Y_ONLY = {"bend_y": 4, "bend_z": 0, "torsion": 0, "axial": 0}
 # P_cr L^2 / EI of the free-free uniform beam under end follower thrust with 4 bending modes, from the bisection of
 # tests/test_eom.py (test_beal_convergence: 4, 6, 8, 10 modes give 109.954, 109.770, 109.710, 109.690; Beal 1965:
 # 109.9). Quoted to 3 decimals: +-5e-4, i.e. 4.5e-6 relative, plus the bisection's 10/2^16 = 1.5e-4 (1.4e-6).
 BEAL_4_MODES = 109.954
 BEAL_RTOL = 1e-5
-
-
-def follower_beam(load: float):
-    """uniform-beam (EI 2e9 N m^2, 30 m, 1 t/m, no damping) with a fixed tail engine of thrust ``load`` EI/L^2, in
-    vacuum without gravity (the vehicle of tests/test_eom.py's Beal test): follower thrust, no air."""
-    v = load_vehicle("uniform-beam")
-    ei, length = v.segments[0].ei_z, v.length
-    tank = Tank(name="feed", start=0.0, end=1.0, radius=0.5, role="oxidizer", density=1.0, fill=1.0,
-                engines=("tail",), damping_ratio=0.0)
-    engine = Engine(name="tail", station=length, thrust_vac=load * ei / length**2, isp_vac=1e10, exit_area=0.0,
-                    mass=1.0, mixture_ratio=1.0, cutoff_time=10.0)
-    return rep(v, tanks=(tank,), engines=(engine,), damping=NO_DAMPING)
 
 
 def cli(capsys, argv) -> tuple[int, str, str]:
@@ -75,7 +61,7 @@ def test_sweeps_of_a_vehicle_without_tanks():
     speed and q (vacuum), and a stiffness scale s multiplies every elastic frequency by sqrt(s) (no thrust, no
     gravity, no damping here: the modal mass is unchanged), to round-off. A fill sweep is refused in library
     terms."""
-    v = rep(load_vehicle("uniform-beam"), damping=NO_DAMPING)
+    v = conservative(load_vehicle("uniform-beam"))
     assert v.tanks == ()
     model = build_model(v, "rigid-elastic", n_modes={"bend_y": 2, "bend_z": 0, "torsion": 0, "axial": 0})
     seg = v.segments[0]
@@ -148,7 +134,7 @@ def test_vacuum_flutter_over_the_whole_range_is_one_flagged_entry():
     vacuum): one entry, not a boundary, for the one unstable mode (a conjugate pair): kind flutter, a bend_y label,
     flagged unstable_from_start and unstable_throughout, at the frequency of the one unstable root pair of the
     state matrix (the same at every speed, to 1e-9)."""
-    model = build_model(follower_beam(1.2 * BEAL_4_MODES), "rigid-elastic", n_modes=BEND_Y_ONLY)
+    model = build_model(beal_vehicle(1.2 * BEAL_4_MODES), "rigid-elastic", n_modes=BEND_Y_ONLY)
     speeds = np.linspace(1.0, 300.0, 8)
     sw = rf.sweep(model, "speed", speeds, time=0.0)
     entries = sw.boundaries()
@@ -173,7 +159,7 @@ def test_follower_thrust_flutter_is_one_bending_flutter_boundary():
     bend_y.1 and bend_y.2 and no rigid label on any oscillating root. (The boundary was `rigid-instability`,
     labelled `rigid.pitch`, and the two bending modes rigid.pitch: the body velocity, large in these modes under a
     thrust of 830 g but driving nothing in vacuum, dominated the label.)"""
-    model = build_model(follower_beam(100.0), "rigid-elastic", n_modes=BEND_Y_ONLY)
+    model = build_model(beal_vehicle(100.0), "rigid-elastic", n_modes=BEND_Y_ONLY)
     sw = rf.sweep(model, "stiffness_scale", np.linspace(0.5, 1.5, 11), time=0.0)
     fs = sw.flutter
     entries = sw.boundaries()
@@ -200,7 +186,7 @@ def test_follower_thrust_flutter_is_one_bending_flutter_boundary():
 def test_follower_thrust_flutter_once_per_plane():
     """The same beam with its full mode set (both bending planes, torsion, axial): the y and z planes flutter at the
     same stiffness scale, one flutter boundary each (bend_y.* and bend_z.*), and nothing else is reported there."""
-    model = build_model(follower_beam(100.0), "rigid-elastic")
+    model = build_model(beal_vehicle(100.0), "rigid-elastic")
     sw = rf.sweep(model, "stiffness_scale", np.linspace(0.5, 1.5, 11), time=0.0)
     bounds = [b for b in sw.boundaries() if not b["unstable_from_start"]]
     print("\nboundaries:", *bounds, sep="\n  ")

@@ -34,7 +34,6 @@ import pytest
 from rocketflex.aero.atmosphere import us76
 from rocketflex.aero.tables import AxialForceTable
 from rocketflex.guidance.trajectory import RELAX_TIME, nominal_trajectory
-from rocketflex.vehicle.io import load_vehicle
 
 G0 = 9.80665
 
@@ -84,9 +83,7 @@ def vacuum(v, **pitch):
     return dc.replace(v, flight=dc.replace(v.flight, gravity=False, atmosphere=False, pitch_program=pp))
 
 
-@pytest.fixture(scope="module")
-def vehicle():
-    return load_vehicle()
+# `vehicle` (the default vehicle) and the other shared fixtures: tests/conftest.py
 
 
 @pytest.fixture(scope="module")
