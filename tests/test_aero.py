@@ -21,7 +21,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rocketflex import aero
+from rocketflex.aero import tables as aero
 
 D = 3.0  # cylinder diameter [m]
 S_CYL = np.pi * D**2 / 4.0

@@ -19,7 +19,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from rocketflex import atmosphere as atm
+from rocketflex.aero import atmosphere as atm
 
 # 0.1 %: the design requirement on the atmosphere (docs/aero.md). Largest measured deviations from the printed
 # tables, identical here and in docs/aero.md (a deterministic function): T 3.1e-4 at 85 km (the transcription note

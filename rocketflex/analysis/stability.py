@@ -281,120 +281,148 @@ def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = N
     if parameter not in SWEEP_PARAMETERS:
         raise ArgumentError("parameter", parameter, "one of " + ", ".join(SWEEP_PARAMETERS))
     values = np.asarray(values, dtype=float)
+    op, time = _frozen_condition(model, parameter, time, op)
+    pts = _SweepPoints(model, parameter, op, time, closed_loop_gains)
+    pts.solve_grid(values)
+    fo = FirstOrderModel(pts.A_of, pts.state_names)
+    fs = flutter_sweep(fo, values, coordinate_names=pts.state_names, groups=group_of, executor=executor,
+                       progress=progress, speed_label=_label(parameter))
+    # label the tracked modes where the vehicle is nominal (the nominal speed, q, time, fill, or scale 1), not at
+    # the first sweep point, where (e.g. at a tiny stiffness scale) the modes can be unrecognisable mixtures
+    k_ref = int(np.argmin(np.abs(values - _nominal_value(model, parameter, op, time))))
+    labels = pts.labeller(float(values[k_ref]), fs.eigenvalues[k_ref], fs.eigenvectors[k_ref])
+    fs = dataclasses.replace(fs, labels=tuple(labels))
+    return StabilitySweep(parameter, values, time, _holds(model, parameter), fs, closed_loop_gains is not None,
+                          pts.labeller)
+
+
+#: what each sweep holds fixed (``StabilitySweep.holds``)
+HOLDS = {"speed": "altitude, mass, modes, slosh, thrust, trim and attitude of the time point; not re-trimmed",
+         "dynamic_pressure": "as for speed (speed from q = rho V^2/2 at the point's density); not re-trimmed",
+         "time": "nothing: each point is the nominal condition of its time of flight, re-trimmed",
+         "fill": "nothing: each point is the nominal condition of the time at which the largest core tank "
+                 "has that fill fraction (all tanks drain along the nominal burn), re-trimmed",
+         "stiffness_scale": "the whole trimmed operating point; modal stiffness scaled",
+         "slosh_damping_scale": "the whole trimmed operating point; slosh damping ratios scaled"}
+
+
+def _holds(model: CoupledModel, parameter: str) -> str:
+    holds = HOLDS[parameter]
+    if not model.vehicle.flight.atmosphere and parameter in ("speed", "dynamic_pressure"):
+        holds += "; no atmosphere: the roots do not depend on the speed"
+    return holds
+
+
+def _frozen_condition(model: CoupledModel, parameter: str, time, op):
+    """The operating point a sweep holds (given, or trimmed at ``time``, default max q) and its time."""
     if op is None:
         time = model.trajectory.time_of_max_q if time is None else float(time)
-        op = operating_point(model, time)
-    elif parameter in ("time", "fill"):
+        return operating_point(model, time), time
+    if parameter in ("time", "fill"):
         raise VehicleError("op", f"an operating point with parameter {parameter!r}",
                            "a sweep that holds the condition (speed, dynamic_pressure, stiffness_scale, "
                            "slosh_damping_scale)")
-    else:
-        time = op.time
-    outputs = ("alpha", "beta", "att_err.", "omega_b.")
-    fn = linear_function(model, _indices(model, outputs))
-    names = state_labels(model)
-    rho = None
-    if parameter == "dynamic_pressure":
-        rho = max(_output(model, op, "dynamic_pressure") / max(_output(model, op, "airspeed"), 1e-9) ** 2 * 2, 1e-12)
-    holds = {"speed": "altitude, mass, modes, slosh, thrust, trim and attitude of the time point; not re-trimmed",
-             "dynamic_pressure": "as for speed (speed from q = rho V^2/2 at the point's density); not re-trimmed",
-             "time": "nothing: each point is the nominal condition of its time of flight, re-trimmed",
-             "fill": "nothing: each point is the nominal condition of the time at which the largest core tank "
-                     "has that fill fraction (all tanks drain along the nominal burn), re-trimmed",
-             "stiffness_scale": "the whole trimmed operating point; modal stiffness scaled",
-             "slosh_damping_scale": "the whole trimmed operating point; slosh damping ratios scaled"}[parameter]
-    vacuum = not model.vehicle.flight.atmosphere
-    if vacuum and parameter in ("speed", "dynamic_pressure"):
-        holds += "; no atmosphere: the roots do not depend on the speed"
-    K_index = _param_slice(model, "K")
-    zeta_idx = [s for name in model.packer.names if name.endswith(".zeta") for s in [_param_slice(model, name)]]
-    airspeed: dict[float, float] = {}                 # airspeed of each point solved (for the labels)
+    return op, op.time
 
-    def point(value: float):
+
+def _nominal_value(model: CoupledModel, parameter: str, op, time: float) -> float:
+    """The parameter's value at the nominal vehicle (the fill looked up only for a fill sweep: a vehicle without
+    tanks has none)."""
+    if parameter == "speed":
+        return op.conditions["airspeed"]
+    if parameter == "dynamic_pressure":
+        return op.conditions["dynamic_pressure"]
+    if parameter == "time":
+        return time
+    return fill_at(model, time) if parameter == "fill" else 1.0
+
+
+class _SweepPoints:
+    """The linearisation points of a sweep: their state matrices (the grid in bulk, one CasADi map call for all
+    exact Jacobian blocks; the root finder's extra points one at a time) and their labels."""
+
+    OUTPUTS = ("alpha", "beta", "att_err.", "omega_b.")
+
+    def __init__(self, model: CoupledModel, parameter: str, op, time: float, gains):
+        self.model, self.parameter, self.op, self.time, self.gains = model, parameter, op, time, gains
+        self.fn = linear_function(model, _indices(model, self.OUTPUTS))
+        self.names = state_labels(model)
+        self.state_names = self.names + (_hold_states() if gains else ())
+        self.rho = None
+        if parameter == "dynamic_pressure":
+            q, v = _output(model, op, "dynamic_pressure"), max(_output(model, op, "airspeed"), 1e-9)
+            self.rho = max(q / v**2 * 2, 1e-12)
+        self.K_index = _param_slice(model, "K")
+        self.zeta_idx = [_param_slice(model, name) for name in model.packer.names if name.endswith(".zeta")]
+        self.airspeed: dict[float, float] = {}          # airspeed of each point solved (for the labels)
+        self.grid_A: dict[float, np.ndarray] = {}
+        self.vacuum = not model.vehicle.flight.atmosphere
+        # vacuum: v_b drives no other state (module docstring), but its eigenvector entries grow with the speed
+        # and would dominate the tracking (it then swaps the two branches of a coalesced flutter pair) and the
+        # labels; the sweep measures v_b in units of 1/sqrt(eps) instead, the similarity D A D^-1 (the same
+        # roots), so that v_b carries a share of eps of an eigenvector and names a mode only where every other
+        # entry is round-off (a velocity drift)
+        self.w = np.where([n.startswith("v_b.") for n in self.state_names], np.sqrt(np.finfo(float).eps), 1.0)
+
+    def point(self, value: float):
         """(t, x, a, u, p) of the linearisation point of one parameter value."""
-        t, x, u, p = time, op.x, op.u, op.p.copy()
+        model, op, parameter = self.model, self.op, self.parameter
+        t, x, u, p = self.time, op.x, op.u, op.p.copy()
         p_acc = op.p                                  # the data of the accelerations: the held condition's
-        airspeed[value] = float(op.conditions["airspeed"])
+        self.airspeed[value] = float(op.conditions["airspeed"])
         if parameter in ("speed", "dynamic_pressure"):
-            speed = value if parameter == "speed" else np.sqrt(2 * max(value, 0.0) / rho)
+            speed = value if parameter == "speed" else np.sqrt(2 * max(value, 0.0) / self.rho)
             x = op.x.copy()
             nc = len(model.layout.coords)
-            wind = x[nc:nc + 3] - reference_state(model, time, op.conditions["airspeed"])[nc:nc + 3]
+            wind = x[nc:nc + 3] - reference_state(model, self.time, op.conditions["airspeed"])[nc:nc + 3]
             v_air = op.x[nc:nc + 3] - wind
             x[nc:nc + 3] = wind + max(speed, 1e-3) * v_air / np.linalg.norm(v_air)
-            airspeed[value] = float(max(speed, 1e-3))
+            self.airspeed[value] = float(max(speed, 1e-3))
         elif parameter in ("time", "fill"):
             o = operating_point(model, value if parameter == "time" else time_of_fill(model, value))
             t, x, u, p = o.time, o.x, o.u, o.p
             p_acc = p
-            airspeed[value] = float(o.conditions["airspeed"])
+            self.airspeed[value] = float(o.conditions["airspeed"])
         elif parameter == "stiffness_scale":
-            p[K_index] *= value
+            p[self.K_index] *= value
         else:
-            for sl in zeta_idx:
+            for sl in self.zeta_idx:
                 p[sl] *= value
         return t, x, accelerations(model, t, x, u, p_acc), u, p
 
-    def to_A(t: float, blocks) -> np.ndarray:
+    def to_A(self, t: float, blocks) -> np.ndarray:
         A, B, C, D = assemble(blocks)
-        lm = LinearModel(A, B, C, D, names, model.layout.inputs.names, outputs, t)
-        if closed_loop_gains is not None:
-            lm = closed_loop(_full_outputs(lm, model, fn), model, closed_loop_gains)
+        lm = LinearModel(A, B, C, D, self.names, self.model.layout.inputs.names, self.OUTPUTS, t)
+        if self.gains is not None:
+            lm = closed_loop(_full_outputs(lm, self.model, self.fn), self.model, self.gains)
         return lm.A
 
-    # the grid in bulk: every point's exact Jacobian blocks in one CasADi map call; the root finder's extra
-    # points one at a time
-    pts = [point(float(v)) for v in values]
-    cols = [np.stack([np.atleast_1d(np.asarray(pt[i], dtype=float)) for pt in pts], axis=1) for i in range(5)]
-    out = fn.map(len(values))(*cols)
-    grid_A = {}
-    for k, v in enumerate(values):
-        blocks = [np.array(b)[:, k * fn.size2_out(i):(k + 1) * fn.size2_out(i)] for i, b in enumerate(out)]
-        grid_A[float(v)] = to_A(pts[k][0], blocks)
+    def solve_grid(self, values) -> None:
+        """Every grid point's exact Jacobian blocks in one CasADi map call."""
+        fn = self.fn
+        pts = [self.point(float(v)) for v in values]
+        cols = [np.stack([np.atleast_1d(np.asarray(pt[i], dtype=float)) for pt in pts], axis=1) for i in range(5)]
+        out = fn.map(len(values))(*cols)
+        for k, v in enumerate(values):
+            blocks = [np.array(b)[:, k * fn.size2_out(i):(k + 1) * fn.size2_out(i)] for i, b in enumerate(out)]
+            self.grid_A[float(v)] = self.to_A(pts[k][0], blocks)
 
-    state_names = names + (_hold_states() if closed_loop_gains else ())
-    # vacuum: v_b drives no other state (module docstring), but its eigenvector entries grow with the speed and would
-    # dominate the tracking (it then swaps the two branches of a coalesced flutter pair) and the labels; the sweep
-    # measures v_b in units of 1/sqrt(eps) instead, the similarity D A D^-1 (the same roots), so that v_b carries a
-    # share of eps of an eigenvector and names a mode only where every other entry is round-off (a velocity drift)
-    w = np.where([n.startswith("v_b.") for n in state_names], np.sqrt(np.finfo(float).eps), 1.0)
-
-    def A_of(value: float) -> np.ndarray:
-        if float(value) in grid_A:
-            A = grid_A[float(value)]
+    def A_of(self, value: float) -> np.ndarray:
+        if float(value) in self.grid_A:
+            A = self.grid_A[float(value)]
         else:
-            pt = point(float(value))
-            A = to_A(pt[0], [np.array(b) for b in fn(*pt)])
-        return w[:, None] * A / w[None, :] if vacuum else A
+            pt = self.point(float(value))
+            A = self.to_A(pt[0], [np.array(b) for b in self.fn(*pt)])
+        return self.w[:, None] * A / self.w[None, :] if self.vacuum else A
 
-    def labeller(value: float, lam: np.ndarray, vec: np.ndarray) -> list[str]:
+    def labeller(self, value: float, lam: np.ndarray, vec: np.ndarray) -> list[str]:
         # in vacuum the eigenvectors are already in the scaled coordinates (speed 1: no further v_b scaling); the
         # modal coordinates are labelled by the mode they stand for at the point's time of flight
-        t = float(value) if parameter == "time" else time_of_fill(model, value) if parameter == "fill" else time
-        return label_modes(lam, vec, state_names,
-                           1.0 if vacuum else airspeed.get(float(value), op.conditions["airspeed"]),
-                           mode_labels=mode_labels_at(model, t))
-
-    fo = FirstOrderModel(A_of, state_names)
-    fs = flutter_sweep(fo, values, coordinate_names=state_names, groups=group_of, executor=executor,
-                       progress=progress, speed_label=_label(parameter))
-    # label the tracked modes where the vehicle is nominal (the nominal speed, q, time, fill, or scale 1), not at
-    # the first sweep point, where (e.g. at a tiny stiffness scale) the modes can be unrecognisable mixtures; the
-    # nominal fill is looked up only for a fill sweep (a vehicle without tanks has none)
-    if parameter == "speed":
-        nominal = op.conditions["airspeed"]
-    elif parameter == "dynamic_pressure":
-        nominal = op.conditions["dynamic_pressure"]
-    elif parameter == "time":
-        nominal = time
-    elif parameter == "fill":
-        nominal = fill_at(model, time)
-    else:
-        nominal = 1.0
-    k_ref = int(np.argmin(np.abs(values - nominal)))
-    labels = labeller(float(values[k_ref]), fs.eigenvalues[k_ref], fs.eigenvectors[k_ref])
-    fs = dataclasses.replace(fs, labels=tuple(labels))
-    return StabilitySweep(parameter, values, time, holds, fs, closed_loop_gains is not None, labeller)
+        parameter = self.parameter
+        t = float(value) if parameter == "time" else time_of_fill(self.model, value) if parameter == "fill" \
+            else self.time
+        speed = 1.0 if self.vacuum else self.airspeed.get(float(value), self.op.conditions["airspeed"])
+        return label_modes(lam, vec, self.state_names, speed, mode_labels=mode_labels_at(self.model, t))
 
 
 def _largest_core_tank(model) -> int:
