@@ -16,7 +16,7 @@ With the residual R(x, a, u) = 0 solved for the accelerations, exactly, by the i
     dz/dt = A dz + B du,   A = [K_z; -R_a^-1 R_x X_z],   B = [0; -R_a^-1 R_u],
     dy = C dz + D du,      C = Y_x X_z + Y_a da/dz,      D = Y_u + Y_a da/du,
 
-all Jacobians by CasADi AD at the reference accelerations (DESIGN 4: that is where the geometric
+all Jacobians by CasADi AD at the reference accelerations (docs/theory-linear.md section 1: that is where the geometric
 stiffness of the axial load and the slosh restoring force live). The reference drift dz_ref/dt (the
 vehicle accelerates) is dropped: the frozen-time approximation.
 """

@@ -11,7 +11,8 @@ Mass elements (body frame B, origin at station ``s_ref``, x forward: x = s_ref -
 * slosh particles: spring-mass particles at the analog's station, or pendulum bobs hung from its hinge,
   riding on the elastic motion of their tank station (booster tanks: on the booster's rigid motion).
 
-The structure's kinetic energy needs only the inertia invariants of its particles (DESIGN 3.5):
+The structure's kinetic energy needs only the inertia invariants of its particles (docs/eom.md, "Mass
+elements and their kinetic energy"):
 m, S0 = sum m c, Seta = sum m A, P0 = sum m c c^T, C1 = sum m c (x) A, Q = sum m vec(A) vec(A)^T,
 Jr = sum J, Hr = sum J B, Mr = sum B^T J B, computed once per slice here, so evaluating the equations costs a
 function of the number of modes only. The particles themselves are kept for the reference model (tests).

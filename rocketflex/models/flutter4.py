@@ -1,4 +1,4 @@
-r"""Reduced flutter model of a liquid rocket: bending y, bending z, torsion and slosh (DESIGN 4, "flutter4").
+r"""Reduced flutter model of a liquid rocket: bending y, bending z, torsion and slosh (docs/flutter4.md, "flutter4").
 
 A consistent reduction of the seed paper's four-degree-of-freedom model (sec. IV, eqs. 27-35). Taken
 literally those equations have no flutter (their plunges are orthogonal, no generalized force depends on a

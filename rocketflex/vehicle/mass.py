@@ -11,7 +11,8 @@ Mass properties. Parts: beam segments (mass per length on the axis, polar and ro
 point masses, booster dry masses and engines at their radial offsets, and the liquid of each tank as a
 frozen (solid) column settled at the aft end of its equivalent cylinder. This is the "frozen-liquid"
 budget of a mass-properties engineer; the dynamic model replaces each liquid by its slosh analog
-(same mass and centre of mass, smaller pitch inertia, no spin inertia; DESIGN 3.1-3.2).
+(same mass and centre of mass, smaller pitch inertia, no spin inertia; docs/structure.md section 2,
+docs/slosh.md).
 The inertia tensor is about the instantaneous CG, in body axes (x forward, x_b = s_ref - s).
 """
 
