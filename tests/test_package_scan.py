@@ -35,14 +35,13 @@ PARSING_OFFENDERS = {
     "analysis/simulate.py": "SimulationResult.signals/summary: prefix matching of output names",
     "analysis/stability.py": "sweep/boundaries: label.startswith('rigid.'), packer names endswith('.zeta')",
     "design/optimal.py": "slosh/load output selection and state scaling by name prefix",
-    "flutter4.py": "families of coordinate names by split('.')",
+    "models/flutter4.py": "families of coordinate names by split('.')",
     "plots.py": "modes figure: family of 'bend_y.1' by split('.') (moved there from report.py)",
     "report.py": "margins table: label.startswith('slosh')",
 }
 #: files that still import private names of other modules, and which
 PRIVATE_IMPORT_OFFENDERS = {
     "analysis/linearize.py": "_mixing from rocketflex.eom.model (needs a public name there)",
-    "analysis/stability.py": "_select from rocketflex.analysis.linearize (now public: select_outputs)",
     "design/optimal.py": "_mixing from rocketflex.eom.model",
 }
 

@@ -180,7 +180,8 @@ def _margin(lam, target: float, tol: float, delta=0.0):
     return np.abs(lam) * (zeta - target + tol) + delta
 
 
-def _is_real(lam: complex, all_roots: np.ndarray) -> bool:
+def is_real_root(lam: complex, all_roots: np.ndarray) -> bool:
+    """Whether ``lam`` is a real root: its imaginary part within ``_REAL_TOL`` of the largest root's magnitude."""
     scale = max(float(np.max(np.abs(all_roots), initial=0.0)), np.finfo(float).tiny)
     return abs(lam.imag) <= _REAL_TOL * scale
 
@@ -419,7 +420,7 @@ class FlutterSweep:
             a, b = float(self.speeds[k]), float(self.speeds[k + 1])
             ga, gb = float(g[k, j]), float(g[k + 1, j])
             est = a + (b - a) * ga / (ga - gb) if ga != gb else 0.5 * (a + b)
-            kind = "divergence" if _is_real(lam, self.eigenvalues[ku]) else "flutter"
+            kind = "divergence" if is_real_root(lam, self.eigenvalues[ku]) else "flutter"
             out.append(Crossing(j, k, a, b, onset, kind, float(est)))
         return sorted(out, key=lambda c: (c.estimate, c.mode_index))
 
@@ -493,7 +494,7 @@ class FlutterSweep:
         root = brentq(margin_at, a, b, xtol=rtol * max(abs(a), abs(b)), rtol=rtol, maxiter=500)
         _, r_eig, _ = min(refs, key=lambda r: abs(r[0] - root))
         lam = complex(r_eig[j])
-        real = _is_real(lam, r_eig)
+        real = is_real_root(lam, r_eig)
         return Boundary(label=self.labels[j], kind="divergence" if real else "flutter", speed=float(root),
                         frequency_hz=0.0 if real else abs(lam.imag) / (2 * np.pi), mode_index=j, onset=c.onset,
                         eigenvalue=lam, bracket=(a, b))

@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rocketflex.analysis.flutter import FirstOrderModel, FlutterSweep, _is_real, flutter_sweep
+from rocketflex.analysis.flutter import FirstOrderModel, FlutterSweep, flutter_sweep, is_real_root
 from rocketflex.analysis.labels import (  # noqa: F401  (the labels, re-exported for this module's callers)
     RIGID,
     Eigenmode,
@@ -236,7 +236,7 @@ class StabilitySweep:
 def _kind(label: str, lam: complex, roots: np.ndarray) -> str:
     if label.startswith("rigid."):
         return "rigid-instability"
-    return "divergence" if _is_real(complex(lam), roots) else "flutter"
+    return "divergence" if is_real_root(complex(lam), roots) else "flutter"
 
 
 def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = None, closed_loop_gains=None,
@@ -468,9 +468,9 @@ def _label(parameter: str) -> str:
 
 
 def _indices(model, outputs):
-    from rocketflex.analysis.linearize import _select
+    from rocketflex.analysis.linearize import select_outputs
 
-    return _select(model, outputs)
+    return select_outputs(model, outputs)
 
 
 def _output(model, op, name: str) -> float:
