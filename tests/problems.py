@@ -66,6 +66,17 @@ def flexible_tank_vehicle(*, fast_drain: bool = True):
     return rep(v, segments=(seg,), engines=engines)
 
 
+def small_vehicle():
+    """rigid-with-engine made flexible (first bending near 8 Hz; 16 beam elements, 8 strips: cheap), flying in air
+    with gravity, crossflow lift and a 10 m/s side wind (an angle of attack to trim). The Monte Carlo vehicle of
+    tests/test_parallel.py, also swept by tests/test_one_flutter_routine.py; no reference number of its own (the
+    tests compare executors, knobs and routes to the same linear model on it)."""
+    v = load_vehicle("rigid-with-engine")
+    segs = tuple(rep(s, ei_y=2e9, ei_z=2e9, gj=2e9, ea=1e11) for s in v.segments)
+    return rep(v, segments=segs, beam_elements=16, aero=rep(v.aero, cylinder_cn_alpha_per_length=0.05, strips=8),
+               flight=rep(v.flight, atmosphere=True, gravity=True, wind=Wind(speed=(10.0, 10.0))))
+
+
 # ------------------------------------------------------------------------------------------------ Beal
 BEAL_PUBLISHED = 109.9
 """Beal (1965), P_cr L^2 / EI of the free-free uniform beam under end follower thrust (Beal, T. R., "Dynamic
@@ -80,8 +91,8 @@ def beal_vehicle(load: float):
     It loses stability by flutter (coalescence of bending modes 1 and 2) at ``load`` = ``BEAL_PUBLISHED``; the
     independent reference here is ``beal_fe_reference`` (109.689), and tests/test_eom.py's bisection on the
     model gives 109.954, 109.770, 109.710, 109.690 with 4, 6, 8, 10 bending modes (test_beal_convergence).
-    Used by tests/test_eom.py (the critical thrust) and tests/test_sweep_boundaries.py (the stiffness sweep's
-    flutter boundary)."""
+    Used by tests/test_eom.py (the critical thrust), tests/test_sweep_boundaries.py (the stiffness sweep's
+    flutter boundary) and tests/test_one_flutter_routine.py (as test_sweep_boundaries.follower_beam)."""
     v = load_vehicle("uniform-beam")
     ei, length = v.segments[0].ei_z, v.length
     tank = Tank(name="feed", start=0.0, end=1.0, radius=0.5, role="oxidizer", density=1.0, fill=1.0,

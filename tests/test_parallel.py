@@ -37,21 +37,10 @@ from rocketflex.analysis.parallel import SerialExecutor, executor, map_ordered
 from rocketflex.errors import RocketflexError, VehicleError
 from rocketflex.vehicle.io import load_vehicle
 
+from problems import small_vehicle  # also imported from here by tests/test_one_flutter_routine.py
+
 MODES = {"bend_y": 1, "bend_z": 1, "torsion": 0, "axial": 0}
 NOMINAL = {k: (1.0 if "scale" in k else 0.0) for k in KNOBS}
-
-
-def small_vehicle():
-    """rigid-with-engine made flexible (first bending near 8 Hz; 16 beam elements, 8 strips: cheap), flying in air
-    with gravity, crossflow lift and a 10 m/s side wind (an angle of attack to trim)."""
-    from rocketflex.vehicle.schema import Wind
-
-    v = load_vehicle("rigid-with-engine")
-    segs = tuple(dataclasses.replace(s, ei_y=2e9, ei_z=2e9, gj=2e9, ea=1e11) for s in v.segments)
-    return dataclasses.replace(v, segments=segs, beam_elements=16,
-                               aero=dataclasses.replace(v.aero, cylinder_cn_alpha_per_length=0.05, strips=8),
-                               flight=dataclasses.replace(v.flight, atmosphere=True, gravity=True,
-                                                          wind=Wind(speed=(10.0, 10.0))))
 
 
 @pytest.fixture(scope="module")

@@ -27,6 +27,8 @@ from rocketflex.vehicle.io import load_vehicle
 
 from problems import beal_vehicle, conservative
 
+# the name tests/test_one_flutter_routine.py imports (it can import problems.beal_vehicle instead)
+follower_beam = beal_vehicle
 BEND_Y_ONLY = {"bend_y": 4, "bend_z": 0, "torsion": 0, "axial": 0}
 # P_cr L^2 / EI of the free-free uniform beam under end follower thrust with 4 bending modes, from the bisection of
 # tests/test_eom.py (test_beal_convergence: 4, 6, 8, 10 modes give 109.954, 109.770, 109.710, 109.690; Beal 1965:
