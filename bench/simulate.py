@@ -1,14 +1,23 @@
-"""Benchmark: IDAS simulation of the full default model, against real time and against SciPy's BDF.
+"""Benchmark: IDAS simulation of the full default model (rigid-elastic-slosh, attitude hold), issue 14.
 
-Prints (all measured in this process):
-1. wall time / simulated time of the rigid-elastic-slosh default vehicle under the attitude hold, rtol 1e-8
-   (default 100 s of flight from lift-off; ``--t-final`` to change);
-2. the ratio of SciPy ``solve_ivp(method="BDF")`` driving the same CasADi equations (accelerations from a
-   numeric solve of M a = f at each right-hand-side call) to IDAS, over a short window at the same tolerance;
-3. the cost of one residual and one residual Jacobian evaluation against modes per family (2, 4, 8, 16) and
-   against beam elements (50 to 400): the cost must not grow with the nodes (inertia invariants).
+Prints, all measured in this one process (the machine may be shared: every time is the minimum of ``--repeat``
+runs, and the settings are compared by their ratios):
 
-Usage: python bench/simulate.py [--t-final 100] [--window 2]
+1. the model build, and per setting the build of the simulation (compiled Functions loaded from the cache,
+   first integrator built, initial accelerations) separately from the flight;
+2. wall time / simulated time, and CPU time / simulated time, of a flight from ``--t0`` over ``--t-final`` s,
+   for the compiled and the VM backend at rtol 1e-8 and at rtol 1e-6 (with the automatic step cap, and
+   without it to show why), and single integrator options switched off (expand, csparse, one call per horizon);
+3. each setting's largest difference from an rtol 1e-12 reference flight in body rates, quaternion and modal
+   coordinates eta (relative to the largest value of each group in the reference);
+4. the cost of one residual and one residual-Jacobian evaluation, VM against compiled, and (``--scaling``) against
+   modes per family and beam elements.
+
+The first run of the compiled backend compiles the model once (minutes; cached, ``ROCKETFLEX_CACHE``).
+BLAS threads are pinned by rocketflex.runtime (one thread unless ``ROCKETFLEX_BLAS_THREADS`` says otherwise).
+Targets (issue 14): <= 0.08 wall/simulated at rtol 1e-8 and <= 0.05 at rtol 1e-6 (capped).
+
+Usage: python bench/simulate.py [--t-final 20] [--t0 0] [--repeat 3] [--scaling]
 """
 
 from __future__ import annotations
@@ -19,101 +28,151 @@ import time
 
 import casadi as ca
 import numpy as np
-from scipy.integrate import solve_ivp
 
-from rocketflex.analysis.simulate import simulate
+from rocketflex import casadi_tools as ct
+from rocketflex import runtime
+from rocketflex.analysis.simulate import simulate, step_cap
 from rocketflex.control import attitude_hold
 from rocketflex.eom.model import build_model
 from rocketflex.vehicle.io import load_vehicle
 
+GROUPS = {"rates": "omega_b.", "quaternion": "q.", "eta": "eta."}
+
 
 def per_call(fn, args, repeat: int = 50) -> float:
+    """Seconds per call, arguments converted to DM once (no marshalling in the loop), min of 3 batches."""
+    args = [ca.DM(a) for a in args]
     fn(*args)
-    t0 = time.perf_counter()
-    for _ in range(repeat):
-        fn(*args)
-    return (time.perf_counter() - t0) / repeat
+    best = np.inf
+    for _ in range(3):
+        t0 = time.process_time()
+        for _ in range(repeat):
+            fn(*args)
+        best = min(best, (time.process_time() - t0) / repeat)
+    return best
 
 
-def residual_costs(model) -> tuple[float, float]:
-    p = model.parameters_at(0.0)
+def evaluation_costs(model) -> dict[str, float]:
     x = model.initial_state(0.0)
     a = model.accelerations(0.0, x)
-    u = np.zeros(model.n_u)
-    f = model.residual_p
-    t, xs, as_, us, ps = (ca.SX.sym(n, k) for n, k in (("t", 1), ("x", model.n_x), ("a", model.n_a),
-                                                         ("u", model.n_u), ("p", model.packer.size)))
-    r = f(t, xs, as_, us, ps)
-    jac = ca.Function("residual_jacobian", [t, xs, as_, us, ps], [ca.jacobian(r, ca.vertcat(xs, as_))])
-    return per_call(f, (0.0, x, a, u, p)), per_call(jac, (0.0, x, a, u, p), 10)
+    u, p = np.zeros(model.n_u), model.parameters_at(0.0)
+    r = np.array(model.residual_p(0.0, x, a, u, p))
+    jac_vm = ct.frozen_jacobian(model.residual_p, ("p",))
+    res_c = ct.compiled(model.residual_p, jacobian=True, frozen=("p",))
+    return {"residual vm": per_call(model.residual_p, (0.0, x, a, u, p), 100),
+            "residual compiled": per_call(res_c, (0.0, x, a, u, p), 100),
+            "Jacobian vm": per_call(jac_vm, (0.0, x, a, u, p, r), 10),
+            "Jacobian compiled": per_call(res_c.jacobian(), (0.0, x, a, u, p, r), 10)}
+
+
+def flight(model, hold, args, repeat: int, **kw) -> tuple[dict, object]:
+    """Min over ``repeat`` runs of wall, CPU and build time; the last result."""
+    best = {"wall": np.inf, "cpu": np.inf, "build": np.inf}
+    res = None
+    for _ in range(repeat):
+        w0, c0 = time.perf_counter(), time.process_time()
+        res = simulate(model, args.t0 + args.t_final, t0=args.t0, feedback=hold, dt=0.1, **kw)
+        w, c = time.perf_counter() - w0, time.process_time() - c0
+        b = res.info["build_seconds"]
+        best = {"wall": min(best["wall"], w - b), "cpu": min(best["cpu"], c), "build": min(best["build"], b)}
+    return best, res
+
+
+def differences(res, ref) -> dict[str, float]:
+    out = {}
+    for name, prefix in GROUPS.items():
+        cols = [i for i, n in enumerate(ref.state_names) if n.startswith(prefix)]
+        scale = float(np.max(np.abs(ref.states[:, cols])))
+        n = min(len(res.times), len(ref.times))
+        out[name] = float(np.max(np.abs(res.states[:n, cols] - ref.states[:n, cols]))) / scale
+    return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--t-final", type=float, default=100.0)
-    ap.add_argument("--window", type=float, default=2.0)
-    ap.add_argument("--only-scaling", action="store_true", help="skip parts 1 and 2")
+    ap.add_argument("--t-final", type=float, default=20.0, help="simulated seconds (default 20)")
+    ap.add_argument("--t0", type=float, default=0.0, help="start time of the flight [s] (default lift-off)")
+    ap.add_argument("--repeat", type=int, default=3, help="runs per setting, the minimum is reported (default 3)")
+    ap.add_argument("--scaling", action="store_true", help="also the cost against modes and beam elements")
     args = ap.parse_args()
+    runtime.configure()
+    print(f"BLAS threads: {runtime.current_blas_threads()} (rocketflex.runtime), C compiler: {ct.c_compiler()}")
     vehicle = load_vehicle()
     t0 = time.perf_counter()
     model = build_model(vehicle, "rigid-elastic-slosh")
-    print(f"build_model (16+ modal slices, {model.n_x} states, {model.n_a} accelerations): "
-          f"{time.perf_counter() - t0:.2f} s")
+    print(f"build_model: {time.perf_counter() - t0:.2f} s ({model.n_x} states, {model.n_a} accelerations, "
+          f"{model.packer.size} data, residual {model.residual_p.n_instructions():,} instructions)")
+    cap = step_cap(model)
+    print(f"step cap (BDF5 band of the fastest lightly damped mode): {cap * 1e3:.2f} ms")
     hold = attitude_hold(model)
-    if not args.only_scaling:
-        flight_and_scipy(model, hold, args)
-    scaling(vehicle)
-
-
-def flight_and_scipy(model, hold, args) -> None:
-    # 1. IDAS against real time
     t0 = time.perf_counter()
-    res = simulate(model, args.t_final, feedback=hold, dt=0.1, rtol=1e-8, atol=1e-8)
-    wall = time.perf_counter() - t0
-    print(f"IDAS, rtol 1e-8, {res.t_end:.1f} s of flight ({res.status}): wall {wall:.1f} s, "
-          f"wall/simulated = {wall / max(res.t_end, 1e-9):.3f} (target <= 0.01)")
+    simulate(model, args.t0 + 0.1, t0=args.t0, feedback=hold, dt=0.1, backend="compiled")  # compile (once)
+    print(f"compiled backend ready (compiled now or loaded from {ct.cache_dir()}): {time.perf_counter() - t0:.1f} s")
+    for k, v in evaluation_costs(model).items():
+        print(f"  {k:>18}: {v * 1e6:8.1f} us per call")
 
-    # 2. SciPy BDF on the same equations, open loop over a short window
-    nx = model.n_x
-    u0 = np.zeros(model.n_u)
-    xdot = model.xdot_p
-
-    def rhs(t, x):
-        p = model.parameters_at(t)
-        a = model.accelerations(t, x, u0)
-        return np.array(xdot(t, x, a, u0, p)).ravel()
-
-    x0 = model.initial_state(0.0)
-    t0 = time.perf_counter()
-    solve_ivp(rhs, (0.0, args.window), x0, method="BDF", rtol=1e-8, atol=1e-8)
-    scipy_wall = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    simulate(model, args.window, dt=0.1, rtol=1e-8, atol=1e-8)
-    idas_wall = time.perf_counter() - t0
-    print(f"open loop, {args.window:g} s window, rtol 1e-8: SciPy BDF {scipy_wall:.2f} s, IDAS {idas_wall:.2f} s, "
-          f"ratio SciPy/IDAS = {scipy_wall / idas_wall:.2f} ({nx} states)")
-
+    ref = simulate(model, args.t0 + args.t_final, t0=args.t0, feedback=hold, dt=0.1, rtol=1e-12, atol=1e-12,
+                   backend="compiled", max_step=None)
+    print(f"reference: rtol 1e-12, {ref.info['integrator_steps']} steps, {ref.status}")
+    settings = [
+        ("compiled rtol 1e-8", {"backend": "compiled", "rtol": 1e-8, "atol": 1e-8}),
+        ("compiled rtol 1e-6 capped", {"backend": "compiled", "rtol": 1e-6, "atol": 1e-6}),
+        ("compiled rtol 1e-6 uncapped", {"backend": "compiled", "rtol": 1e-6, "atol": 1e-6, "max_step": None}),
+        ("vm rtol 1e-8", {"backend": "vm", "rtol": 1e-8, "atol": 1e-8}),
+        ("vm rtol 1e-6 capped", {"backend": "vm", "rtol": 1e-6, "atol": 1e-6}),
+        ("compiled rtol 1e-8, qr", {"backend": "compiled", "rtol": 1e-8, "atol": 1e-8,
+                                    "integrator_options": {"linear_solver": "qr"}}),
+        ("compiled rtol 1e-8, 2.5 s calls", {"backend": "compiled", "rtol": 1e-8, "atol": 1e-8, "chunk": 25}),
+        ("vm rtol 1e-8, qr", {"backend": "vm", "rtol": 1e-8, "atol": 1e-8,
+                              "integrator_options": {"linear_solver": "qr"}}),
+        ("vm rtol 1e-8, no expand", {"backend": "vm", "rtol": 1e-8, "atol": 1e-8,
+                                     "integrator_options": {"expand": False}}),
+    ]
+    sim = args.t_final
+    print(f"\n{sim:g} s of flight from t = {args.t0:g} s, dt 0.1 s, min of {args.repeat}; times per simulated second "
+          f"(flight without build); differences from the reference relative to each group's largest value")
+    print(f"{'setting':>34} {'wall/sim':>9} {'cpu/sim':>8} {'build s':>8} {'steps':>6} {'calls':>5} "
+          + " ".join(f"{g:>10}" for g in GROUPS))
+    base = None
+    for name, kw in settings:
+        reps = 1 if "no expand" in name else args.repeat      # the unexpanded VM is 10x slower: one run
+        best, res = flight(model, hold, args, reps, **kw)
+        d = differences(res, ref)
+        base = base or best["wall"]
+        print(f"{name:>34} {best['wall'] / sim:9.4f} {best['cpu'] / sim:8.4f} {best['build']:8.2f} "
+              f"{res.info['integrator_steps']:6d} {res.info['integrator_calls']:5d} "
+              + " ".join(f"{d[g]:10.1e}" for g in GROUPS) + ("" if res.ok else f"  {res.status}"), flush=True)
+    print("targets (issue 14): <= 0.08 wall/simulated at rtol 1e-8, <= 0.05 at rtol 1e-6 (capped)")
+    if args.scaling:
+        scaling(vehicle)
 
 
 def scaling(vehicle) -> None:
-    # 3. scaling with modes and with beam elements (two slices each, cost per evaluation)
-    print("\nresidual and Jacobian cost against modes per family (bend_y, bend_z, torsion, axial, booster):")
+    """VM costs only: compiling each of these structures would take minutes."""
+    def costs(m):
+        x = m.initial_state(0.0)
+        a = m.accelerations(0.0, x)
+        u, p = np.zeros(m.n_u), m.parameters_at(0.0)
+        r = np.array(m.residual_p(0.0, x, a, u, p))
+        jac = ct.frozen_jacobian(m.residual_p, ("p",))
+        return per_call(m.residual_p, (0.0, x, a, u, p), 50), per_call(jac, (0.0, x, a, u, p, r), 10)
+
+    print("\nresidual and Jacobian cost (vm) against modes per family:")
     base = None
     for k in (2, 4, 8, 16):
         counts = {"bend_y": k, "bend_z": k, "torsion": max(1, k // 2), "axial": max(1, k // 2), "booster": 2}
         m = build_model(vehicle, "rigid-elastic-slosh", n_modes=counts, times=[0.0, 60.0])
-        r, j = residual_costs(m)
+        r, j = costs(m)
         base = base or r
-        print(f"  {k:2d} bending modes/plane ({m.layout.n_modes:3d} modes): residual {r * 1e3:7.3f} ms "
-              f"(x{r / base:5.2f}), Jacobian {j * 1e3:8.2f} ms")
-    print("\nresidual cost against beam elements (4 bending modes/plane):")
+        print(f"  {k:2d} bending modes/plane ({m.layout.n_modes:3d} modes): residual {r * 1e6:8.1f} us "
+              f"(x{r / base:5.2f}), Jacobian {j * 1e3:7.2f} ms")
+    print("\nagainst beam elements (4 bending modes/plane): the cost must not grow with the nodes")
     base = None
     for n_el in (50, 100, 200, 400):
-        v = dataclasses.replace(vehicle, beam_elements=n_el)
-        m = build_model(v, "rigid-elastic-slosh", times=[0.0, 60.0])
-        r, j = residual_costs(m)
+        m = build_model(dataclasses.replace(vehicle, beam_elements=n_el), "rigid-elastic-slosh", times=[0.0, 60.0])
+        r, j = costs(m)
         base = base or r
-        print(f"  {n_el:4d} elements: residual {r * 1e3:7.3f} ms (x{r / base:5.2f}), Jacobian {j * 1e3:8.2f} ms")
+        print(f"  {n_el:4d} elements: residual {r * 1e6:8.1f} us (x{r / base:5.2f}), Jacobian {j * 1e3:7.2f} ms")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,23 @@
-"""The one place for CasADi plumbing: named Functions, free-symbol checks, smooth helpers, interpolants."""
+"""The one place for CasADi plumbing: named Functions, free-symbol checks, smooth helpers, interpolants, and
+the compiled evaluation path (C code generation with a persistent cache, :func:`compiled`; docs/performance.md).
+"""
 
 from __future__ import annotations
+
+import contextlib
+import functools
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+import weakref
+from collections.abc import Sequence
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -56,14 +73,264 @@ def quat_conj(q):
 def time_interpolant(name: str, times: np.ndarray, values: np.ndarray) -> ca.Function:
     """Piecewise-linear interpolant in time of slice values (n_times, n) -> Function(t) -> (n,), clamped.
 
-    Linear in time between modal time slices (C0 in t, neglecting dPhi/dt; docs/theory.md). Evaluates on SX.
+    Linear in time between modal time slices (C0 in t, neglecting dPhi/dt; docs/theory.md). An MX Function around
+    one interpolant call (evaluates on SX too, as a call node): 3x faster per evaluation than an SX Function,
+    whose 14,485 output instructions on the default vehicle cost more than the interpolation (docs/performance.md).
     """
     times = np.asarray(times, dtype=float)
     values = np.atleast_2d(np.asarray(values, dtype=float))
     if len(times) == 1:
         times = np.array([times[0], times[0] + 1.0])
         values = np.vstack([values, values])
-    t = ca.SX.sym("t")
+    t = ca.MX.sym("t")
     table = ca.interpolant(name + "_table", "linear", [times], values.ravel(order="C"))
     tc = ca.fmin(ca.fmax(t, float(times[0])), float(times[-1]))
     return ca.Function(name, [t], [table(tc)], ["t"], ["value"])
+
+
+# ----------------------------------------------------------------------------------------------------
+# Compiled evaluation: C code generation, a persistent cache of shared libraries, the VM fallback
+# ----------------------------------------------------------------------------------------------------
+#: the evaluation backends: "compiled" (generated C, compiled once per Function structure and cached) or "vm"
+#: (CasADi's virtual machine)
+BACKENDS = ("compiled", "vm")
+#: environment variables: the default backend, and the folder of the compiled-Function cache
+BACKEND_ENV = "ROCKETFLEX_BACKEND"
+CACHE_ENV = "ROCKETFLEX_CACHE"
+#: C compiler flags. Measured on the default vehicle's residual (59,650 instructions) and its Jacobian (418,820),
+#: gcc 12, docs/performance.md: -O1 compiles in 27 s + 169 s of CPU and runs them in 58 and 210 us; -O0 compiles
+#: in 14 s + 102 s (but needs 7.5 GB of memory for the Jacobian) and runs them 3x and 6x slower
+CFLAGS = ("-O1",)
+#: CasADi code-generation options: ``avoid_stack`` keeps the work vector off the stack (the residual's
+#: 60,000-instruction body would overflow it) and makes gcc's register allocation cheap
+CODEGEN_OPTIONS = {"avoid_stack": True, "with_header": False}
+#: version of the cached library layout (part of the cache key: bump to invalidate old entries)
+CACHE_FORMAT = 1
+
+_notes: set[str] = set()
+_keys: dict[int, tuple] = {}            # id(Function) -> (weak reference, cache key)
+_loaded: dict[str, ca.Function] = {}    # cache key -> loaded external Function
+
+
+class CompileError(RuntimeError):
+    """Code generation or compilation of a Function failed (the caller falls back to the VM)."""
+
+
+class BackendWarning(RuntimeWarning):
+    """The compiled backend is unavailable and CasADi's virtual machine is used instead."""
+
+
+def _note_once(text: str) -> None:
+    """Print ``text`` once per process on stderr (a one-line notice, not an error)."""
+    if text not in _notes:
+        _notes.add(text)
+        print(f"rocketflex: {text}", file=sys.stderr, flush=True)
+
+
+def vm_fallback(reason: str) -> None:
+    """Say once per process (a :class:`BackendWarning`) that the compiled backend falls back to the VM."""
+    if reason not in _notes:
+        _notes.add(reason)
+        warnings.warn(f"{reason}: CasADi Functions run in the virtual machine (backend 'vm', several times slower)",
+                      BackendWarning, stacklevel=3)
+
+
+def cache_dir() -> Path:
+    """The compiled-Function cache: ``$ROCKETFLEX_CACHE``, else ``$XDG_CACHE_HOME/rocketflex``, else
+    ``~/.cache/rocketflex``."""
+    if os.environ.get(CACHE_ENV):
+        return Path(os.environ[CACHE_ENV]).expanduser()
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base).expanduser() / "rocketflex"
+
+
+@functools.cache
+def c_compiler() -> tuple[str, str] | None:
+    """(path, version line) of the C compiler (``$CC``, else cc, gcc or clang on the PATH), None if none runs."""
+    names = [os.environ["CC"]] if os.environ.get("CC") else ["cc", "gcc", "clang"]
+    for name in names:
+        path = shutil.which(name)
+        if not path:
+            continue
+        try:
+            out = subprocess.run([path, "--version"], capture_output=True, text=True, timeout=30, check=True)
+        except (OSError, subprocess.SubprocessError):
+            continue
+        return path, (out.stdout.splitlines() or [""])[0].strip()
+    return None
+
+
+def resolve_backend(backend: str | None = None) -> str:
+    """The backend to use: ``backend``, else ``$ROCKETFLEX_BACKEND``, else "compiled"; "compiled" falls back to
+    "vm" (with a one-line notice, once) where no C compiler is available."""
+    name = backend or os.environ.get(BACKEND_ENV) or "compiled"
+    if name not in BACKENDS:
+        from rocketflex.errors import VehicleError
+
+        raise VehicleError("backend", name, "one of " + ", ".join(BACKENDS))
+    if name == "compiled" and c_compiler() is None:
+        vm_fallback("no C compiler found ($CC, cc, gcc, clang)")
+        return "vm"
+    return name
+
+
+def _with_cse(f: ca.Function) -> ca.Function:
+    """``f`` with common subexpressions eliminated (SX Functions; the same values bit for bit: only identical
+    operations on identical operands are merged). The default vehicle's residual: 59,650 -> 51,242 instructions,
+    its Jacobian 418,820 -> 330,071."""
+    if not f.is_a("SXFunction"):
+        return f
+    args = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+    return ca.Function(f.name(), args, f.call(args), list(f.name_in()), list(f.name_out()), {"cse": True})
+
+
+def _prepared(f: ca.Function, jacobian: bool, frozen: Sequence[str]) -> tuple[ca.Function, str]:
+    """(the Function compiled for ``f``, its cache key), once per Function object and options in a process."""
+    options = (jacobian, tuple(frozen))
+    hit = _keys.get(id(f))
+    if hit is not None and hit[0]() is f and options in hit[1]:
+        return hit[1][options]
+    g = _with_cse(f)
+    compiler = c_compiler()
+    gen = ca.CodeGenerator(f.name() + ".c", dict(CODEGEN_OPTIONS))
+    gen.add(g)
+    h = hashlib.sha256(gen.dump().encode())
+    h.update(json.dumps({"jacobian": jacobian, "frozen": list(frozen), "casadi": ca.__version__,
+                         "compiler": compiler[1] if compiler else "", "cflags": CFLAGS,
+                         "codegen": CODEGEN_OPTIONS, "format": CACHE_FORMAT}, sort_keys=True).encode())
+    out = (g, h.hexdigest()[:32])
+    if hit is None or hit[0]() is not f:
+        fid = id(f)
+        hit = (weakref.ref(f, lambda _r: _keys.pop(fid, None)), {})
+        _keys[fid] = hit
+    hit[1][options] = out
+    return out
+
+
+def structure_key(f: ca.Function, *, jacobian: bool = False, frozen: Sequence[str] = ()) -> str:
+    """The cache key of ``f`` compiled: a hash of the C code generated for ``f`` (its instructions, sparsity
+    patterns and constants; the data it takes as inputs are not part of it), the derivative options, CasADi's
+    version, the compiler and its flags. Computed once per Function object in a process.
+
+    Not ``f.serialize()``: that also packs the Function's caches, which change when another Function built on
+    the same expression graph is differentiated (measured on the model's outputs after the residual's
+    Jacobian), so equal structures would get different keys."""
+    return _prepared(f, jacobian, frozen)[1]
+
+
+def frozen_jacobian(f: ca.Function, frozen: Sequence[str] = ()) -> ca.Function:
+    """The Jacobian Function ``jac_<name>`` of an SX Function ``f`` in CasADi's layout (inputs: f's inputs and
+    outputs; outputs: one block per (output, input) pair), with the blocks of the ``frozen`` inputs
+    structurally zero: the derivative at fixed values of those inputs (e.g. the vehicle data p, which the
+    integrator never differentiates; differentiating through it costs 100x the rest, docs/performance.md)."""
+    args = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+    outs = f.call(args)
+    diff = [i for i in range(f.n_in()) if f.name_in(i) not in frozen]
+    jac = ca.jacobian(ca.vertcat(*[ca.vec(o) for o in outs]), ca.vertcat(*[ca.vec(args[i]) for i in diff]))
+    rows = np.cumsum([0] + [o.numel() for o in outs])
+    cols = dict(zip(diff, np.cumsum([0] + [args[i].numel() for i in diff])[:-1], strict=True))
+    blocks, names = [], []
+    for k, o in enumerate(outs):
+        for i in range(f.n_in()):
+            n_in = args[i].numel()
+            if i in cols:
+                blocks.append(jac[int(rows[k]):int(rows[k + 1]), int(cols[i]):int(cols[i]) + n_in])
+            else:
+                blocks.append(ca.SX(o.numel(), n_in))
+            names.append(f"jac_{f.name_out(k)}_{f.name_in(i)}")
+    res = [ca.SX.sym("out_" + f.name_out(k), f.sparsity_out(k)) for k in range(f.n_out())]
+    return ca.Function("jac_" + f.name(), args + res, blocks,
+                       list(f.name_in()) + ["out_" + n for n in f.name_out()], names)
+
+
+def compiled(f: ca.Function, *, jacobian: bool = False, frozen: Sequence[str] = ()) -> ca.Function:
+    """``f`` as generated C (after common-subexpression elimination) in a shared library, loaded with
+    ``casadi.external``: from the persistent cache
+    (:func:`cache_dir`, keyed by :func:`structure_key`), compiled on first use (once per structure; the
+    compiler runs in a temporary folder and the library is moved into place, so concurrent processes are
+    safe and a crash leaves no half-written entry).
+
+    jacobian : also generate ``jac_<name>`` (:func:`frozen_jacobian`), so the library can be differentiated
+        (once: derivatives of the derivative are not available); without it the Function has no derivatives.
+    frozen : inputs declared non-differentiable (``is_diff_in``): their Jacobian blocks are zero.
+
+    Raises :class:`CompileError` if there is no compiler or the compilation fails.
+    """
+    compiler = c_compiler()
+    if compiler is None:
+        raise CompileError("no C compiler found ($CC, cc, gcc, clang)")
+    g, key = _prepared(f, jacobian, frozen)
+    if key in _loaded:
+        return _loaded[key]
+    folder = cache_dir()
+    lib = folder / f"{f.name()}-{key}.so"
+    if not lib.exists():
+        _build(g, lib, compiler[0], jacobian, frozen)
+    opts = {"is_diff_in": [f.name_in(i) not in frozen for i in range(f.n_in())]} if frozen else {}
+    try:
+        ext = ca.external(f.name(), str(lib), opts)
+    except RuntimeError as err:
+        raise CompileError(f"cannot load {lib}: {str(err).strip().splitlines()[-1]}") from None
+    _loaded[key] = ext
+    return ext
+
+
+def _build(f: ca.Function, lib: Path, cc: str, jacobian: bool, frozen: Sequence[str]) -> None:
+    """Generate and compile ``f`` (and its frozen Jacobian) into ``lib``, under a lock on the entry."""
+    try:
+        lib.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise CompileError(f"cannot create the cache folder {lib.parent}: {err}") from None
+    with _locked(lib.with_suffix(".lock")):
+        if lib.exists():                      # another process compiled it while we waited
+            return
+        what = f"{f.name()} ({f.n_instructions():,} instructions{' and its Jacobian' if jacobian else ''})"
+        _note_once(f"compiling {what} to C "
+                   f"once for this model structure; it takes ~{_compile_estimate(f, jacobian)} and is cached "
+                   f"in {lib.parent}")
+        t0 = time.perf_counter()
+        with tempfile.TemporaryDirectory(dir=lib.parent, prefix=".build-") as tmp:
+            src = Path(tmp) / f"{f.name()}.c"
+            gen = ca.CodeGenerator(src.name, dict(CODEGEN_OPTIONS))
+            gen.add(f)
+            if jacobian:
+                gen.add(_with_cse(frozen_jacobian(f, frozen)))
+            text = gen.dump()
+            src.write_text(text)
+            out = Path(tmp) / lib.name
+            cmd = [cc, "-shared", "-fPIC", *CFLAGS, str(src), "-o", str(out), "-lm"]
+            try:
+                run = subprocess.run(cmd, capture_output=True, text=True)
+            except OSError as err:
+                raise CompileError(f"cannot run {cc}: {err}") from None
+            if run.returncode != 0:
+                last = (run.stderr.strip().splitlines() or ["(no message)"])[-1]
+                raise CompileError(f"{cc} failed on {f.name()}: {last}")
+            meta = {"function": f.name(), "instructions": f.n_instructions(), "jacobian": jacobian,
+                    "frozen": list(frozen), "casadi": ca.__version__, "compiler": c_compiler()[1],
+                    "cflags": list(CFLAGS), "compile_seconds": round(time.perf_counter() - t0, 1)}
+            lib.with_suffix(".json").write_text(json.dumps(meta, indent=2))
+            os.replace(out, lib)
+
+
+def _compile_estimate(f: ca.Function, jacobian: bool) -> str:
+    """A rough compile time from the instruction count of ``f``: gcc -O1 took 27 s of CPU for the default
+    vehicle's 59,650-instruction residual and 170 s more for its Jacobian (docs/performance.md)."""
+    seconds = f.n_instructions() * (3.3e-3 if jacobian else 4.5e-4)
+    return f"{seconds / 60:.0f} min" if seconds > 90 else f"{seconds:.0f} s"
+
+
+@contextlib.contextmanager
+def _locked(path: Path):
+    """An exclusive lock on ``path`` (POSIX ``flock``; no lock where it is unavailable)."""
+    try:
+        import fcntl
+    except ImportError:                       # Windows: concurrent compiles are redundant work, not an error
+        yield
+        return
+    with open(path, "a+") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)

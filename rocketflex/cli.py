@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from rocketflex.errors import RocketflexError, VehicleError
+from rocketflex.runtime import configure as configure_runtime
 
 VEHICLE_HELP = "vehicle TOML file or built-in name (default: the built-in default vehicle)"
 
@@ -179,7 +180,7 @@ def cmd_simulate(args) -> int:
     model = build_model(v, args.variant)
     feedback = None if args.open_loop else attitude_hold(model)
     result = simulate(model, t_final, dt=args.dt, feedback=feedback, rtol=args.rtol, atol=args.atol,
-                      progress=not args.json)
+                      progress=not args.json, backend=args.backend)
     if args.out:
         result.write(args.out)
     summary = result.summary()
@@ -425,6 +426,10 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--dt", type=float, default=0.1, help="output time step [s] (default 0.1)")
     sim.add_argument("--rtol", type=float, default=1e-6, help="IDAS relative tolerance (default 1e-6)")
     sim.add_argument("--atol", type=float, default=1e-6, help="IDAS absolute tolerance (default 1e-6)")
+    sim.add_argument("--backend", default=None, choices=("compiled", "vm"),
+                     help="evaluation of the model: compiled (generated C, compiled once per model structure and "
+                     "cached; the default where a C compiler exists) or vm (CasADi's virtual machine); default "
+                     "$ROCKETFLEX_BACKEND, see docs/performance.md")
     variant_help = "rigid, rigid-elastic, rigid-slosh or rigid-elastic-slosh (default)"
     time_help = "time of flight [s] (default: time of maximum dynamic pressure)"
     lin = add("linearize", cmd_linearize, "exact linear model and labelled eigenvalues at a frozen flight time")
@@ -468,6 +473,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        configure_runtime()                # BLAS in one thread (ROCKETFLEX_BLAS_THREADS), rocketflex/runtime.py
         return args.func(args)
     except RocketflexError as err:
         print(f"rocketflex {args.command}: error: {err}", file=sys.stderr)

@@ -549,13 +549,3 @@ def test_keep_computed_and_cover_frequency():
     np.testing.assert_allclose(pool.frequencies_hz("bend_y")[:2], req.frequencies_hz("bend_y"), rtol=1e-9)
     assert pool.frequencies_hz().max() >= 3.0 * req.frequencies_hz().max()
     assert np.all(np.diff(pool.omegas) >= -1e-9 * pool.omegas[1:])
-
-
-def test_limit_blas_threads_restores_setting():
-    from rocketflex.structure.modal import _openblas_controls, limit_blas_threads
-
-    ctl = _openblas_controls()
-    before = [get() for get, _ in ctl]
-    with limit_blas_threads(1):
-        assert all(get() == 1 for get, _ in ctl)
-    assert [get() for get, _ in ctl] == before

@@ -14,18 +14,24 @@ controller states are integrated with the vehicle's.
 
 from __future__ import annotations
 
+import functools
 import json
+import math
+import time
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
+import scipy.linalg
 from tqdm import tqdm
 
+from rocketflex.casadi_tools import CompileError, compiled, resolve_backend, vm_fallback
 from rocketflex.eom.model import CoupledModel
+from rocketflex.runtime import limit_blas_threads
 
-CHUNK_TIME = 2.5         # s of flight per IDAS call by default (at least 50 output intervals)
 #: m/s: the angle-of-attack gate. Below this airspeed the angles of attack are not reported: in the exports
 #: (``history.csv``, ``history.npz``, :meth:`SimulationResult.to_dataframe`) the columns ``GATED_ANGLES`` are NaN
 #: there, and the summary's ``max_abs_alpha_deg`` and ``max_q_alpha_pa_rad`` count only the samples above it. On
@@ -171,7 +177,8 @@ class SimulationResult:
 def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0.0, dt: float = 0.1,
              x0: np.ndarray | None = None, inputs: ca.Function | Callable | None = None,
              feedback=None, rtol: float = 1e-6, atol: float = 1e-6, stop: dict[str, float] | None = None,
-             max_step: float | None = None, progress: bool = False, chunk: int | None = None) -> SimulationResult:
+             max_step: float | str | None = "auto", progress: bool = False, chunk: int | None = None,
+             backend: str | None = None, integrator_options: dict | None = None) -> SimulationResult:
     """Integrate ``model`` from ``t0`` to ``t_final`` on an output grid of step ``dt``.
 
     Parameters
@@ -181,15 +188,178 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
         with a ``law`` attribute (:class:`rocketflex.control.AttitudeHold`); its commands drive the first
         inputs, ``inputs`` (if a Function of t) is added.
     stop : ``{output name: limit}``; the run stops when ``|signal| > limit`` at an output time.
-    chunk : output intervals per IDAS call (the integrator is not restarted inside a chunk); default
-        ``max(50, CHUNK_TIME / dt)``: each restart costs a ramp-up of the step size, so fine output grids
-        get longer chunks (dt = 0.01 s: 250 intervals, 30 % faster than 50).
+    max_step : the largest IDAS step [s]: ``"auto"`` (default) caps it below the BDF5 instability band of the
+        model's fastest elastic mode (:func:`step_cap`; it binds only at loose tolerances), ``None`` no cap.
+    chunk : output intervals per IDAS call; default: :data:`CHUNK_TIME` s of flight. The integrator is not
+        restarted inside a call; between calls the run checks stop conditions, updates the progress bar and
+        can be interrupted (Ctrl-C).
+    backend : ``"compiled"`` (the model's residual as generated C, compiled once per model structure and cached,
+        :func:`rocketflex.casadi_tools.compiled`) or ``"vm"`` (CasADi's virtual machine, the integrator's
+        functions expanded); default ``$ROCKETFLEX_BACKEND`` or compiled where a C compiler exists.
+        docs/performance.md has the measured effect of every setting.
+    integrator_options : IDAS options that replace the defaults of :func:`_integrator_options` (e.g.
+        ``{"linear_solver": "qr"}``, ``{"expand": False}``); for measurements.
+
+    The result's ``info`` says what ran: ``backend``, ``max_step``, ``build_seconds`` (wall time before the first
+    step: compiled Functions loaded, first integrator built, initial accelerations), ``integrator_calls`` and
+    ``integrator_steps``.
     """
     t_final = t_final if t_final is not None else float(model.trajectory.times[-1])
+    with limit_blas_threads():
+        return _simulate(model, t_final, t0, dt, x0, inputs, feedback, rtol, atol, stop or {}, max_step, progress,
+                         chunk, resolve_backend(backend), integrator_options or {})
+
+
+def _simulate(model, t_final, t0, dt, x0, inputs, feedback, rtol, atol, stop, max_step, progress, chunk, backend,
+              extra_options):
+    t_build = time.perf_counter()
     law = getattr(feedback, "law", feedback)
     nx, na, nu = model.n_x, model.n_a, model.n_u
     nc = law.size1_in(1) if law is not None else 0
-    # MX graph: the vehicle data p(t) are interpolated once per evaluation, the physics are SX Functions
+    fns = _Evaluators.of(model, backend)
+    dae, u_fun, alg_fun = _dae(model, fns, inputs, law)
+    cap = step_cap(model) if max_step == "auto" else max_step
+    opts = _integrator_options(fns.backend, rtol, atol, cap) | dict(extra_options)
+    integrators: dict[tuple, ca.Function] = {}
+    chunk_n = max(1, int(round(CHUNK_TIME / dt))) if chunk is None else int(chunk)
+
+    def integrator_for(n_steps: int, step: float) -> ca.Function:
+        key = (n_steps, round(step, 12))
+        if key not in integrators:
+            integrators[key] = ca.integrator("sim", "idas", dae, 0.0, list(step * np.arange(1, n_steps + 1)), opts)
+        return integrators[key]
+
+    grid = np.arange(t0, t_final + 1e-9 * dt, dt)
+    if grid[-1] < t_final - 1e-9:
+        grid = np.append(grid, t_final)
+    x = model.initial_state(t0) if x0 is None else np.asarray(x0, dtype=float).copy()
+    x = np.concatenate([x, np.zeros(nc)]) if len(x) == nx else x
+
+    def held_inputs(tk):
+        if inputs is None or isinstance(inputs, ca.Function):
+            return np.zeros(nu)
+        return np.asarray(inputs(tk), dtype=float).reshape(nu)
+
+    held = held_inputs(t0)
+    a_k = _consistent_accelerations(model, alg_fun, u_fun, t0, x, held)
+    rec = _Recorder(model, fns, u_fun, stop)
+    status = rec.first(t0, x, a_k, held)
+    n_first = min(chunk_n, len(grid) - 1)
+    if status == "ok" and n_first > 0:        # the first integrator is built before the clock of the flight starts
+        integrator_for(n_first, (grid[n_first] - grid[0]) / n_first)
+    build_seconds = time.perf_counter() - t_build
+    bar = tqdm(total=len(grid) - 1, disable=not progress, desc=f"simulate {model.variant}", unit="step")
+    state = {"k": 0, "x": x, "a": a_k, "calls": 0, "steps": 0}
+
+    def advance(n_steps: int) -> str | None:
+        """Integrate n_steps output intervals in one IDAS call and record them; None, "retry" or a failure."""
+        k = state["k"]
+        tk = grid[k]
+        u_seq = np.array([held_inputs(grid[k + i]) for i in range(n_steps)]).T
+        integ = integrator_for(n_steps, (grid[k + n_steps] - tk) / n_steps)
+        state["calls"] += 1
+        try:
+            sol = integ(x0=state["x"], z0=state["a"], p=tk, u=u_seq)
+        except RuntimeError as err:
+            if n_steps > 1:
+                return "retry"
+            return f"failed: integrator error between t = {tk:.3f} s and {grid[k + 1]:.3f} s ({_reason(err)})"
+        state["steps"] += int(integ.stats().get("nsteps", 0))
+        xs_out = np.array(sol["xf"]).reshape(nx + nc, n_steps)
+        zs_out = np.array(sol["zf"]).reshape(na, n_steps)
+        n_rows = rec.size
+        outcome, n_ok = rec.batch(grid[k + 1:k + 1 + n_steps], xs_out, zs_out, u_seq)
+        if outcome is not None and outcome.startswith(STOP_PREFIX) and n_ok < n_steps:
+            # stopped inside the call: integrate again up to the stop time alone, so that the history is the one
+            # of a run that ends there (the last call of a run ends on its final time)
+            rec.truncate(n_rows)
+            return advance(n_ok)
+        if n_ok:
+            state.update(k=k + n_ok, x=xs_out[:, n_ok - 1].copy(), a=zs_out[:, n_ok - 1].copy())
+            bar.update(n_ok)
+        return outcome
+
+    def reached(n_steps: int) -> int:
+        """Output intervals the last (failed) IDAS call of n_steps passed (from its reached time)."""
+        integ = integrator_for(n_steps, (grid[state["k"] + n_steps] - grid[state["k"]]) / n_steps)
+        t_reached = float(integ.stats().get("tcur", 0.0)) + grid[state["k"]]
+        return int(np.searchsorted(grid[state["k"] + 1:state["k"] + n_steps], t_reached - 1e-9 * dt, side="right"))
+
+    while state["k"] < len(grid) - 1 and status == "ok":
+        # one IDAS call per chunk of equal output intervals (no restart inside); if it fails, redo the part it
+        # passed in one call and the rest one interval at a time, so that everything up to the last good output
+        # time is kept
+        k = state["k"]
+        n_chunk = min(chunk_n, len(grid) - 1 - k)
+        while n_chunk > 1 and not np.allclose(np.diff(grid[k:k + n_chunk + 1]), dt, rtol=0, atol=1e-9):
+            n_chunk -= 1
+        outcome = advance(n_chunk)
+        if outcome == "retry":
+            n_ok = reached(n_chunk)
+            outcome = advance(n_ok) if n_ok > 0 else None
+            outcome = None if outcome == "retry" else outcome
+            while outcome is None and state["k"] < k + n_chunk:
+                outcome = advance(1)
+        status = outcome or "ok"
+    bar.close()
+    info = {"backend": fns.backend, "max_step": cap, "build_seconds": build_seconds,
+            "integrator_calls": state["calls"], "integrator_steps": state["steps"]}
+    return rec.result(status, nc, info)
+
+
+#: s of flight per IDAS call by default. A call restarts the integrator (step size and order ramp up again from
+#: a first step of ~1e-6 s): on the default vehicle a restart costs what ~0.1 s of flight costs, so 20 s chunks
+#: cost < 1 % and give the progress bar, the stop conditions and Ctrl-C a chance every ~1 s of wall time
+#: (docs/performance.md).
+CHUNK_TIME = 20.0
+STOP_PREFIX = "failed: stop condition "
+
+
+@dataclass(frozen=True)
+class _Evaluators:
+    """The model Functions the simulation evaluates, for one backend: the residual (in the integrator, with its
+    Jacobian at fixed vehicle data) and the outputs (on the output grid, outside the integrator)."""
+
+    backend: str
+    residual_p: ca.Function
+    outputs_p: ca.Function
+
+    @staticmethod
+    def of(model: CoupledModel, backend: str) -> _Evaluators:
+        if backend == "compiled":
+            try:
+                return _Evaluators("compiled", compiled(model.residual_p, jacobian=True, frozen=("p",)),
+                                   compiled(model.outputs_p))
+            except CompileError as err:
+                vm_fallback(str(err))
+        return _Evaluators("vm", model.residual_p, model.outputs_p)
+
+
+def _integrator_options(backend: str, rtol: float, atol: float, max_step: float | None) -> dict:
+    """IDAS options (docs/performance.md has the measured effect of each).
+
+    * the accelerations are excluded from the error test (``suppress_algebraic``; index-1 DAE: they follow from
+      the states); consistent initial values from IDACalcIC at the start of each call (``calc_ic``: one Newton
+      step on the accelerations given at t0, which are consistent already);
+    * VM: ``expand`` turns the MX graph into one SX graph, so IDAS differentiates the residual only with respect
+      to states and accelerations, never through the vehicle data (Jacobian 26 -> 2 ms);
+    * compiled: the Jacobian comes from the generated code (with the data frozen), and the sparse direct solver
+      ``csparse`` factorises it faster than the default QR.
+    """
+    opts = {"abstol": atol, "reltol": rtol, "calc_ic": True, "max_num_steps": 100000, "suppress_algebraic": True}
+    if backend == "vm":
+        opts["expand"] = True
+    opts["linear_solver"] = "csparse"
+    if max_step:
+        opts["max_step_size"] = float(max_step)
+    return opts
+
+
+def _dae(model: CoupledModel, fns: _Evaluators, inputs, law):
+    """The DAE of the integrator (an MX graph: the vehicle data p(t) interpolated once per evaluation, the physics
+    in ``fns``), the full input u(tau, p, uh, x, a) and the residual with its Jacobian in the accelerations."""
+    nx, na, nu = model.n_x, model.n_a, model.n_u
+    nc = law.size1_in(1) if law is not None else 0
     tau = ca.MX.sym("tau")
     p = ca.MX.sym("p", 1)                   # time offset of the integrator call
     uh = ca.MX.sym("u", nu)                 # held inputs, piecewise constant on the output grid
@@ -213,129 +383,205 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
     ode = model.xdot_p(t, xs[:nx], a, u, data)
     if law is not None:
         ode = ca.vertcat(ode, xc_dot)
-    alg = model.residual_p(t, xs[:nx], a, u, data)
+    alg = fns.residual_p(t, xs[:nx], a, u, data)
     dae = {"x": xs, "z": a, "p": p, "u": uh, "t": tau, "ode": ode, "alg": alg}
-    # the accelerations are excluded from the error test (index-1 DAE: they follow from the states)
-    opts = {"abstol": atol, "reltol": rtol, "calc_ic": True, "max_num_steps": 100000, "suppress_algebraic": True}
-    if max_step:
-        opts["max_step_size"] = max_step
-    integrators: dict[int, ca.Function] = {}
-    chunk_n = max(50, int(round(CHUNK_TIME / dt))) if chunk is None else int(chunk)
-
-    def integrator_for(n_steps: int, step: float) -> ca.Function:
-        key = (n_steps, round(step, 12))
-        if key not in integrators:
-            integrators[key] = ca.integrator("sim", "idas", dae, 0.0, list(step * np.arange(1, n_steps + 1)), opts)
-        return integrators[key]
-
     u_fun = ca.Function("u_full", [tau, p, uh, xs, a], [u])
-    grid = np.arange(t0, t_final + 1e-9 * dt, dt)
-    if grid[-1] < t_final - 1e-9:
-        grid = np.append(grid, t_final)
-    x = model.initial_state(t0) if x0 is None else np.asarray(x0, dtype=float).copy()
-    x = np.concatenate([x, np.zeros(nc)]) if len(x) == nx else x
-    held = np.zeros(nu)
+    alg_fun = None
+    if ca.depends_on(u, a):               # a law on acceleration outputs: the commands depend on a
+        alg0, jac0 = (ca.substitute(e, tau, ca.MX(0)) for e in (alg, ca.jacobian(alg, a)))
+        alg_fun = ca.Function("alg", [p, uh, xs, a], [alg0, jac0])
+        alg_fun = alg_fun.expand() if fns.backend == "vm" else alg_fun
+    return dae, u_fun, alg_fun
 
-    def held_inputs(tk):
-        if inputs is None or isinstance(inputs, ca.Function):
-            return np.zeros(nu)
-        return np.asarray(inputs(tk), dtype=float).reshape(nu)
 
-    def consistent_a(tk, xk, uk):
-        full_u = np.array(u_fun(0.0, tk, uk, xk, np.zeros(na))).ravel()
-        return model.accelerations(tk, xk[:nx], full_u)
+def _consistent_accelerations(model, alg_fun, u_fun, t0, x, held) -> np.ndarray:
+    """The accelerations at t0 with the closed loop's residual zero, computed once: a = M^-1 f (numeric solve,
+    exact when the commands do not depend on a), then, if a law on acceleration outputs makes them depend on a,
+    Newton steps on the full residual until it is at round-off (1e-13 of f)."""
+    nx = model.n_x
+    full_u = np.array(u_fun(0.0, t0, held, x, np.zeros(model.n_a))).ravel()
+    mass, force = (np.array(v) for v in model.mass_matrix(t0, x[:nx], full_u, model.parameters_at(t0)))
+    a = np.linalg.solve(mass, force.ravel())
+    if alg_fun is None:
+        return a
+    scale = max(1.0, float(np.max(np.abs(force))))
+    for _ in range(8):
+        r, jac = (np.array(v) for v in alg_fun(t0, held, x, a))
+        if np.max(np.abs(r)) <= 1e-13 * scale:
+            break
+        a = a - np.linalg.solve(jac, r.ravel())
+    return a
 
-    held = held_inputs(t0)
-    a_k = consistent_a(t0, x, held)
-    rows_x, rows_a, rows_u, rows_y, times = [], [], [], [], []
-    status = "ok"
-    stop = stop or {}
-    stop_idx = {k: model.output_names.index(k) for k in stop}
 
-    def record(tk, xk, ak, uk):
-        full_u = np.array(u_fun(0.0, tk, uk, xk, ak)).ravel()
-        y = np.array(model.outputs(tk, xk[:nx], ak, full_u)).ravel()
-        times.append(tk)
-        rows_x.append(xk.copy())
-        rows_a.append(np.asarray(ak).ravel().copy())
-        rows_u.append(full_u)
-        rows_y.append(y)
-        return y
+class _Recorder:
+    """The recorded history: one row per output time (inputs and outputs of a batch in one mapped evaluation)."""
 
-    batch_fns: dict[int, tuple[ca.Function, ca.Function]] = {}
+    def __init__(self, model, fns: _Evaluators, u_fun, stop):
+        self.model, self.fns, self.u_fun, self.stop = model, fns, u_fun, stop
+        self.stop_idx = {k: model.output_names.index(k) for k in stop}
+        self.rows: dict[str, list] = {"t": [], "x": [], "a": [], "u": [], "y": []}
+        self.maps: dict[int, tuple[ca.Function, ca.Function]] = {}
 
-    def record_batch(ts, xs_, as_, us_):
-        """Inputs and outputs of n output times in one mapped evaluation each (columns are times)."""
+    def _outputs(self, n: int) -> tuple[ca.Function, ca.Function]:
+        if n not in self.maps:
+            m = self.model
+            t, x, a, u = ca.MX.sym("t"), ca.MX.sym("x", m.n_x), ca.MX.sym("a", m.n_a), ca.MX.sym("u", m.n_u)
+            data = m.params(t) if not m.options.reference else ca.DM(m.parameters_at(0.0))
+            y = ca.Function("outputs", [t, x, a, u], [self.fns.outputs_p(t, x, a, u, data)])
+            self.maps[n] = (self.u_fun.map(n), y.map(n))
+        return self.maps[n]
+
+    def _hit(self, y, tk) -> str | None:
+        hit = [name for name, idx in self.stop_idx.items() if abs(y[idx]) > self.stop[name]]
+        return f"{STOP_PREFIX}|{hit[0]}| > {self.stop[hit[0]]:g} at t = {tk:.3f} s" if hit else None
+
+    @property
+    def size(self) -> int:
+        return len(self.rows["t"])
+
+    def truncate(self, n: int) -> None:
+        for v in self.rows.values():
+            del v[n:]
+
+    def _append(self, tk, xk, ak, uk, yk) -> None:
+        for name, v in zip("txauy", (tk, xk, ak, uk, yk), strict=True):
+            self.rows[name].append(v)
+
+    def first(self, tk, xk, ak, uk) -> str:
+        """Record the initial time; the status ("ok" or the stop condition it violates)."""
+        full_u, ys = self._eval(np.array([tk]), xk[:, None], np.asarray(ak)[:, None], uk[:, None])
+        self._append(tk, xk.copy(), np.asarray(ak).ravel().copy(), full_u[:, 0], ys[:, 0])
+        return self._hit(ys[:, 0], tk) or "ok"
+
+    def _eval(self, ts, xs_, as_, us_):
         n = len(ts)
-        if n not in batch_fns:
-            batch_fns[n] = (u_fun.map(n), model.outputs.map(n))
-        u_map, y_map = batch_fns[n]
+        u_map, y_map = self._outputs(n)
         t_row = np.asarray(ts, dtype=float).reshape(1, n)
         full_u = np.array(u_map(0.0, t_row, us_, xs_, as_))
-        ys = np.array(y_map(t_row, xs_[:nx], as_, full_u))
+        ys = np.array(y_map(t_row, xs_[:self.model.n_x], as_, full_u))
         return full_u, ys
 
-    y0_out = record(t0, x, a_k, held)
-    hit0 = [name for name, idx in stop_idx.items() if abs(y0_out[idx]) > stop[name]]
-    if hit0:
-        status = f"failed: stop condition |{hit0[0]}| > {stop[hit0[0]]:g} at t = {t0:.3f} s"
-    bar = tqdm(total=len(grid) - 1, disable=not progress, desc=f"simulate {model.variant}", unit="step")
-    state = {"k": 0, "x": x, "a": a_k}
-
-    def advance(n_steps: int) -> str | None:
-        """Integrate n_steps output intervals in one IDAS call and record them; None, "retry" or a failure."""
-        k = state["k"]
-        tk = grid[k]
-        u_seq = np.array([held_inputs(grid[k + i]) for i in range(n_steps)]).T
-        try:
-            sol = integrator_for(n_steps, (grid[k + n_steps] - tk) / n_steps)(x0=state["x"], z0=state["a"], p=tk,
-                                                                                u=u_seq)
-        except RuntimeError as err:
-            if n_steps > 1:
-                return "retry"
-            return f"failed: integrator error between t = {tk:.3f} s and {grid[k + 1]:.3f} s ({_reason(err)})"
-        xs_out = np.array(sol["xf"]).reshape(nx + nc, n_steps)
-        zs_out = np.array(sol["zf"]).reshape(na, n_steps)
+    def batch(self, ts, xs_out, zs_out, u_seq) -> tuple[str | None, int]:
+        """Record the finite columns up to the first non-finite one or stop condition; (outcome, n recorded)."""
+        n_steps = len(ts)
         finite = np.all(np.isfinite(xs_out), axis=0)
         n_ok = n_steps if finite.all() else int(np.argmin(finite))
-        ts = grid[k + 1:k + 1 + n_ok]
-        if n_ok:
-            full_u, ys = record_batch(ts, xs_out[:, :n_ok], zs_out[:, :n_ok], u_seq[:, :n_ok])
+        if not n_ok:
+            return f"failed: non-finite state at t = {ts[0]:.3f} s", 0
+        full_u, ys = self._eval(ts[:n_ok], xs_out[:, :n_ok], zs_out[:, :n_ok], u_seq[:, :n_ok])
         for i in range(n_ok):
-            y_i = ys[:, i]
-            times.append(ts[i])
-            rows_x.append(xs_out[:, i].copy())
-            rows_a.append(zs_out[:, i].copy())
-            rows_u.append(full_u[:, i].copy())
-            rows_y.append(y_i.copy())
-            state.update(k=k + i + 1, x=xs_out[:, i].copy(), a=zs_out[:, i].copy())
-            bar.update(1)
-            hit = [name for name, idx in stop_idx.items() if abs(y_i[idx]) > stop[name]]
+            self._append(ts[i], xs_out[:, i].copy(), zs_out[:, i].copy(), full_u[:, i].copy(), ys[:, i].copy())
+            hit = self._hit(ys[:, i], ts[i])
             if hit:
-                return f"failed: stop condition |{hit[0]}| > {stop[hit[0]]:g} at t = {ts[i]:.3f} s"
+                return hit, i + 1
         if n_ok < n_steps:
-            return f"failed: non-finite state at t = {grid[k + n_ok + 1]:.3f} s"
+            return f"failed: non-finite state at t = {ts[n_ok]:.3f} s", n_ok
+        return None, n_ok
+
+    def result(self, status: str, nc: int, info: dict) -> SimulationResult:
+        m, r = self.model, self.rows
+        return SimulationResult(np.array(r["t"]), np.array(r["x"]), np.array(r["a"]), np.array(r["u"]),
+                                np.array(r["y"]), m.layout.states.names + tuple(f"controller.{i}" for i in range(nc)),
+                                m.layout.accelerations.names, m.layout.inputs.names, m.output_names,
+                                m.output_units, status, m.variant, info)
+
+
+# ------------------------------------------------------------------------------------------------ step cap
+#: the BDF order whose instability band the step cap avoids (IDAS's highest order)
+BDF_ORDER = 5
+#: damping ratio floor of the band: below it the band's lower edge goes to zero (an undamped oscillator is weakly
+#: unstable under BDF3-5 at any step: the method's own truncation error, which the error test controls)
+BAND_ZETA_FLOOR = 1e-3
+
+
+@functools.lru_cache(maxsize=256)
+def bdf_instability_band(zeta: float, order: int = BDF_ORDER) -> tuple[float, float] | None:
+    """The range (lo, hi) of h*omega where the fixed-step BDF of ``order`` is unstable for a mode of natural
+    frequency omega and damping ratio ``zeta`` (eigenvalue lambda = omega (-zeta + i sqrt(1 - zeta^2))): some
+    root xi of the characteristic polynomial rho(xi) - h lambda sigma(xi) has |xi| > 1. None if there is none.
+
+    BDF5 at zeta = 0.5 %: (0.752, 9.35), as quoted in issue 14 for the default vehicle's torsion.2 mode.
+    """
+    zeta = max(float(zeta), BAND_ZETA_FLOOR)
+    if zeta >= 1.0:
+        return None
+    coeffs = np.zeros(order + 1, dtype=complex)   # sum_j (1/j) nabla^j y_{n+1} = h f_{n+1}, in powers of xi
+    for j in range(1, order + 1):
+        for i in range(j + 1):
+            coeffs[i] += (-1) ** i * math.comb(j, i) / j
+    direction = complex(-zeta, math.sqrt(1.0 - zeta * zeta))
+
+    def growth(s: float) -> float:
+        c = coeffs.copy()
+        c[0] -= s * direction
+        return float(np.max(np.abs(np.roots(c)))) - 1.0
+
+    s = np.geomspace(1e-3, 1e3, 2001)
+    g = np.array([growth(v) for v in s])
+    bad = np.flatnonzero(g > 0)
+    if not len(bad):
         return None
 
-    while state["k"] < len(grid) - 1 and status == "ok":
-        # one IDAS call per chunk of equal output intervals (no restart inside); if it fails, redo the chunk
-        # one interval at a time so that everything up to the last good output time is kept
-        k = state["k"]
-        n_chunk = min(chunk_n, len(grid) - 1 - k)
-        while n_chunk > 1 and not np.allclose(np.diff(grid[k:k + n_chunk + 1]), dt, rtol=0, atol=1e-9):
-            n_chunk -= 1
-        outcome = advance(n_chunk)
-        if outcome == "retry":
-            for _ in range(n_chunk):
-                outcome = advance(1)
-                if outcome is not None:
-                    break
-        status = outcome or "ok"
-    bar.close()
-    return SimulationResult(np.array(times), np.array(rows_x), np.array(rows_a), np.array(rows_u), np.array(rows_y),
-                            model.layout.states.names + tuple(f"controller.{i}" for i in range(nc)),
-                            model.layout.accelerations.names, model.layout.inputs.names, model.output_names,
-                            model.output_units, status, model.variant)
+    def edge(lo: float, hi: float, unstable_hi: bool) -> float:
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            if (growth(mid) > 0) == unstable_hi:
+                hi = mid
+            else:
+                lo = mid
+        return 0.5 * (lo + hi)
+
+    i0, i1 = bad[0], bad[-1]
+    lo = edge(s[i0 - 1], s[i0], True) if i0 > 0 else s[0]
+    hi = edge(s[i1], s[i1 + 1], False) if i1 + 1 < len(s) else s[-1]
+    return lo, hi
+
+
+def modal_frequencies(model: CoupledModel) -> tuple[np.ndarray, np.ndarray]:
+    """(omega [rad/s], zeta) of the elastic modes at every slice time: the generalized eigenproblem of the modal
+    stiffness K and the elastic block of the model's own mass matrix M = dR/da (at the nominal state of that time,
+    the other coordinates held), damping ratios from the modal damping Dm on those eigenvectors. In vacuo,
+    without the geometric stiffness of the axial load. Empty for the rigid variants. Computed once per model."""
+    hit = _MODAL_CACHE.get(model)
+    if hit is not None:
+        return hit
+    rows = model.layout.sl("eta_dot")
+    omegas, zetas = [], []
+    if rows.stop > rows.start:
+        for t, sl in zip(model.times, model.slices, strict=True):
+            x = model.initial_state(float(t))
+            mass = np.array(model.mass_matrix(float(t), x, np.zeros(model.n_u), model.parameters_at(float(t)))[0])
+            m_ee = mass[rows, rows]
+            k, d = np.diag(np.asarray(sl.arrays["K"], dtype=float)), np.diag(np.asarray(sl.arrays["Dm"], dtype=float))
+            w2, phi = scipy.linalg.eigh(k, 0.5 * (m_ee + m_ee.T))        # phi^T M phi = I
+            w = np.sqrt(np.maximum(w2, 0.0))
+            omegas.append(w)
+            zetas.append(np.einsum("ik,ij,jk->k", phi, d, phi) / np.maximum(2.0 * w, 1e-300))
+    out = (np.concatenate(omegas), np.concatenate(zetas)) if omegas else (np.zeros(0), np.zeros(0))
+    _MODAL_CACHE[model] = out
+    return out
+
+
+_MODAL_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def step_cap(model: CoupledModel, order: int = BDF_ORDER) -> float | None:
+    """The largest step [s] that keeps every elastic mode of ``model`` below its BDF instability band: min over
+    the modes and the slices of lo(zeta) / omega (:func:`bdf_instability_band`, :func:`modal_frequencies`). None
+    without elastic modes.
+
+    At tight tolerances the error test keeps the steps below this anyway; at loose ones (rtol 1e-6) the step
+    would grow into the band of the fastest mode (default vehicle at lift-off: torsion.2, 28.5 Hz, zeta 0.5 %:
+    band 0.752 < h omega < 9.35, 4.2 ms; late in the burn the fastest mode is 33.3 Hz, zeta 1 %: cap 3.6 ms), where
+    BDF5 is unstable and the error test fights the growth with rejected steps and order changes: uncapped rtol 1e-6
+    is slower than 1e-8 (docs/performance.md)."""
+    omega, zeta = modal_frequencies(model)
+    caps = []
+    for w, z in zip(omega, zeta, strict=True):
+        band = bdf_instability_band(round(float(z), 6), order) if w > 0 else None
+        if band is not None:
+            caps.append(band[0] / w)
+    return float(min(caps)) if caps else None
 
 
 def _reason(err: Exception) -> str:

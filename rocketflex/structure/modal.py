@@ -39,18 +39,16 @@ See ``docs/structure.md`` for the full theory note.
 
 from __future__ import annotations
 
-import contextlib
 import csv
-import ctypes
-import functools
 import math
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
+
+from rocketflex.runtime import limit_blas_threads
 
 __all__ = [
     "DOF_NAMES",
@@ -83,57 +81,6 @@ CSV_COLUMNS: tuple[str, ...] = (
     *DOF_NAMES,
 )
 _CSV_OPTIONAL: tuple[str, ...] = ("family_index", "body")
-
-
-_OPENBLAS_API = (
-    ("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
-    ("scipy_openblas_get_num_threads", "scipy_openblas_set_num_threads"),
-    ("openblas_get_num_threads64_", "openblas_set_num_threads64_"),
-    ("openblas_get_num_threads", "openblas_set_num_threads"),
-)
-
-
-@functools.cache
-def _openblas_controls() -> tuple:
-    """(get, set) thread-count functions of the OpenBLAS libraries loaded in this process (Linux only)."""
-    try:
-        with open("/proc/self/maps", encoding="utf-8") as fh:
-            paths = sorted({ln.split()[-1] for ln in fh if "openblas" in ln.lower() and ".so" in ln})
-    except OSError:
-        return ()
-    out = []
-    for path in paths:
-        if not os.path.isfile(path):
-            continue
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for get, put in _OPENBLAS_API:
-            if hasattr(lib, get) and hasattr(lib, put):
-                out.append((getattr(lib, get), getattr(lib, put)))
-                break
-    return tuple(out)
-
-
-@contextlib.contextmanager
-def limit_blas_threads(n: int | None):
-    """Temporarily set the number of OpenBLAS threads (``None``: leave unchanged).
-
-    The eigen solver makes many small, skinny BLAS calls, for which OpenBLAS threading is slower than one
-    thread and degrades badly when another process occupies a core (measured 2-8x on the 2-core machine).
-    The setting is process-wide and restored on exit; it is a no-op where the libraries cannot be found.
-    """
-    ctl = _openblas_controls() if n is not None else ()
-    old = []
-    try:
-        for get, put in ctl:
-            old.append((put, int(get())))
-            put(int(n))
-        yield
-    finally:
-        for put, v in old:
-            put(v)
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:

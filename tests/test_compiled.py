@@ -1,0 +1,205 @@
+"""The compiled evaluation path (rocketflex.casadi_tools.compiled) and the integrator settings of simulate.
+
+* the generated C evaluates the rigid model's residual, its Jacobian and the outputs as the virtual machine does:
+  the same instructions in the same order, compiled without reassociation (gcc -O1, no -ffast-math), so to a few
+  units in the last place; the data vector p is an input of the library, not baked into it (two data vectors);
+* a closed-loop flight agrees between the backends to round-off amplified by the integrator's step decisions;
+* the cache: a second request (also from an unpickled model, as in a worker process) loads the library without
+  compiling, keyed by the structure; no compiler: one warning and the VM;
+* the step cap: BDF5's instability band for a lightly damped mode as quoted in issue 14, BDF1-2 A-stable;
+* no integrator restart inside a horizon of up to CHUNK_TIME.
+
+The small model is the rigid variant (2,642 residual instructions, compiled with its Jacobian in ~10 s): the C
+path is generic, the full model takes minutes to compile (docs/performance.md) and is measured by
+bench/simulate.py instead.
+"""
+
+from __future__ import annotations
+
+import pickle
+import warnings
+
+import numpy as np
+import pytest
+
+from rocketflex import casadi_tools as ct
+from rocketflex.analysis.simulate import (
+    CHUNK_TIME,
+    bdf_instability_band,
+    modal_frequencies,
+    simulate,
+    step_cap,
+)
+from rocketflex.control import attitude_hold
+from rocketflex.eom.model import build_model
+from rocketflex.vehicle.io import load_vehicle
+
+needs_cc = pytest.mark.skipif(ct.c_compiler() is None, reason="no C compiler")
+
+
+@pytest.fixture(scope="module")
+def rigid():
+    return build_model(load_vehicle("default"), "rigid")
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    """A private compiled-Function cache for this module (the user's cache is left alone)."""
+    folder = tmp_path_factory.mktemp("rocketflex-cache")
+    mp = pytest.MonkeyPatch()
+    mp.setenv(ct.CACHE_ENV, str(folder))
+    yield folder
+    mp.undo()
+
+
+def _state(model, t, seed):
+    rng = np.random.default_rng(seed)
+    x = model.initial_state(t) + 1e-2 * rng.standard_normal(model.n_x)
+    return x, rng.standard_normal(model.n_a), 1e-2 * rng.standard_normal(model.n_u)
+
+
+@needs_cc
+def test_compiled_functions_equal_the_vm_to_round_off(rigid, cache):
+    """Residual, its Jacobian in (t, x, a, u) and the outputs, at two flight times (two data vectors p): the
+    compiled library against the VM within 4 ulp of the largest entry (measured: identical), and the residual's
+    Jacobian block in p structurally zero (frozen: the integrator never differentiates through the data)."""
+    res_c = ct.compiled(rigid.residual_p, jacobian=True, frozen=("p",))
+    out_c = ct.compiled(rigid.outputs_p)
+    jac_vm = ct.frozen_jacobian(rigid.residual_p, ("p",))
+    jac_c = res_c.jacobian()
+    assert not res_c.is_diff_in(4) and res_c.is_diff_in(1)
+    assert jac_c.nnz_out(4) == 0 and jac_vm.nnz_out(4) == 0
+    eps = np.finfo(float).eps
+    for t, seed in ((10.0, 1), (70.0, 2)):
+        x, a, u = _state(rigid, t, seed)
+        p = rigid.parameters_at(t)
+        pairs = [(res_c(t, x, a, u, p), rigid.residual_p(t, x, a, u, p)),
+                 (out_c(t, x, a, u, p), rigid.outputs_p(t, x, a, u, p))]
+        r = rigid.residual_p(t, x, a, u, p)
+        pairs += list(zip(jac_c(t, x, a, u, p, r), jac_vm(t, x, a, u, p, r), strict=True))
+        for got, want in pairs:
+            got, want = np.array(got), np.array(want)
+            np.testing.assert_allclose(got, want, rtol=0, atol=4 * eps * max(1.0, float(np.max(np.abs(want)))))
+    # p is an input: the two flight times' data give different residuals from the same library
+    x, a, u = _state(rigid, 10.0, 1)
+    assert not np.allclose(np.array(res_c(10.0, x, a, u, rigid.parameters_at(10.0))),
+                           np.array(res_c(10.0, x, a, u, rigid.parameters_at(70.0))))
+
+
+@needs_cc
+def test_backends_fly_the_same_trajectory(rigid, cache):
+    """5 s of closed-loop flight at max q, rtol 1e-10: the compiled and VM runs agree to 1e-9 relative in rates,
+    quaternion and velocity. Not bitwise: the VM integrator evaluates the expanded SX graph (another operation
+    order than the C of residual_p), and IDAS's Newton iterates and step choices carry that round-off; the bound
+    is 10 rtol (the integration error is ~rtol; measured: see the printout)."""
+    hold = attitude_hold(rigid)
+    runs = {b: simulate(rigid, 65.0, t0=60.0, dt=0.05, feedback=hold, rtol=1e-10, atol=1e-10, backend=b)
+            for b in ("compiled", "vm")}
+    assert runs["compiled"].info["backend"] == "compiled" and runs["vm"].info["backend"] == "vm"
+    a, b = runs["compiled"], runs["vm"]
+    assert a.ok and b.ok and a.times.shape == b.times.shape
+    for prefix in ("omega_b", "q.", "v_b"):
+        cols = [i for i, n in enumerate(a.state_names) if n.startswith(prefix)]
+        assert cols, prefix
+        scale = np.max(np.abs(b.states[:, cols]))
+        diff = np.max(np.abs(a.states[:, cols] - b.states[:, cols])) / scale
+        print(f"\n{prefix}: max difference {diff:.1e} of max |value| {scale:.3g}")
+        assert diff < 1e-9
+    scale = np.maximum(np.max(np.abs(b.outputs), axis=0), 1e-300)
+    assert np.max(np.abs(a.outputs - b.outputs) / scale) < 1e-9
+
+
+@needs_cc
+def test_cache_is_keyed_by_structure_and_survives_pickling(rigid, cache, monkeypatch):
+    """The library is compiled once: a second request in the same process returns it, and the model sent through
+    pickle (a worker process) finds the same cache entry without compiling; the key does not change with the
+    differentiation of another Function on the same graph (the serialized form would)."""
+    ct.compiled(rigid.residual_p, jacobian=True, frozen=("p",))
+    key = ct.structure_key(rigid.residual_p, jacobian=True, frozen=("p",))
+    assert (cache / f"residual_p-{key}.so").is_file()
+    clone = pickle.loads(pickle.dumps(rigid))
+    ct.frozen_jacobian(clone.outputs_p, ("p",))          # touches the clone's graph
+    monkeypatch.setattr(ct, "_loaded", {})
+    monkeypatch.setattr(ct, "_keys", {})
+
+    def no_compile(*args, **kwargs):
+        raise AssertionError("compiled again")
+
+    monkeypatch.setattr(ct, "_build", no_compile)
+    assert ct.structure_key(clone.residual_p, jacobian=True, frozen=("p",)) == key
+    f = ct.compiled(clone.residual_p, jacobian=True, frozen=("p",))
+    x, a, u = _state(rigid, 30.0, 3)
+    p = rigid.parameters_at(30.0)
+    np.testing.assert_array_equal(np.array(f(30.0, x, a, u, p)), np.array(rigid.residual_p(30.0, x, a, u, p)))
+    # a different derivative request is a different library
+    assert ct.structure_key(clone.residual_p) != key
+
+
+def test_no_compiler_falls_back_to_the_vm_with_one_warning(monkeypatch):
+    monkeypatch.setattr(ct, "c_compiler", lambda: None)
+    monkeypatch.setattr(ct, "_notes", set())
+    with pytest.warns(ct.BackendWarning, match="no C compiler"):
+        assert ct.resolve_backend("compiled") == "vm"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert ct.resolve_backend("compiled") == "vm"       # once per process
+    assert ct.resolve_backend("vm") == "vm"
+    with pytest.raises(ct.CompileError, match="no C compiler"):
+        ct.compiled(ct.function("f", {"x": ct.ca.SX.sym("x")}, {"y": ct.ca.SX.sym("x") * 0}))
+
+
+def test_unknown_backend_is_one_line_error():
+    from rocketflex.errors import VehicleError
+
+    with pytest.raises(VehicleError, match=r"backend = 'fast': expected one of compiled, vm"):
+        ct.resolve_backend("fast")
+
+
+def test_cache_folder_follows_the_environment(monkeypatch, tmp_path):
+    monkeypatch.setenv(ct.CACHE_ENV, str(tmp_path / "rf"))
+    assert ct.cache_dir() == tmp_path / "rf"
+    monkeypatch.delenv(ct.CACHE_ENV)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert ct.cache_dir() == tmp_path / "xdg" / "rocketflex"
+
+
+# ------------------------------------------------------------------------------------------------ step cap
+def test_bdf5_instability_band_matches_issue_14():
+    """BDF5 on a mode of damping ratio 0.5 % is unstable for 0.75 < h omega < 9.35 (issue 14, quoted to two
+    and three digits); BDF1 and BDF2 are A-stable (no band); the band shrinks with damping."""
+    lo, hi = bdf_instability_band(0.005, 5)
+    assert lo == pytest.approx(0.75, abs=0.005) and hi == pytest.approx(9.35, abs=0.005)
+    assert bdf_instability_band(0.005, 1) is None and bdf_instability_band(0.005, 2) is None
+    lo2, hi2 = bdf_instability_band(0.05, 5)
+    assert lo2 > lo and hi2 < hi
+    # at the band's edges the largest root of the characteristic polynomial crosses the unit circle
+    d = complex(-0.005, np.sqrt(1 - 0.005**2))
+    coeffs = [137 / 60, -5, 5, -10 / 3, 5 / 4, -1 / 5]           # BDF5: sum_j nabla^j / j, in powers of xi
+    for s, unstable in ((0.99 * lo, False), (1.01 * lo, True), (0.99 * hi, True), (1.01 * hi, False)):
+        c = np.array(coeffs, dtype=complex)
+        c[0] -= s * d
+        assert (np.max(np.abs(np.roots(c))) > 1) == unstable
+
+
+def test_step_cap_is_below_the_band_of_every_mode():
+    """The cap of a model with two modes per bending family: below the band lo(zeta)/omega of every mode over the
+    slices, on the edge of one; the rigid variant has none."""
+    model = build_model(load_vehicle("default"), "rigid-elastic",
+                        n_modes={"bend_y": 2, "bend_z": 2, "torsion": 1, "axial": 1, "booster": 1}, times=[0.0, 60.0])
+    omega, zeta = modal_frequencies(model)
+    assert len(omega) == 2 * model.layout.n_modes and np.all(omega > 0) and np.all(zeta > 0)
+    cap = step_cap(model)
+    bands = [bdf_instability_band(round(z, 6)) for z in zeta]
+    lo = np.array([b[0] if b else np.inf for b in bands])
+    assert np.isfinite(lo).any()
+    assert np.all(cap * omega <= lo * (1 + 1e-12)) and np.any(np.isclose(cap * omega, lo, rtol=1e-12))
+    assert step_cap(build_model(load_vehicle("default"), "rigid")) is None
+
+
+def test_one_integrator_call_per_horizon(rigid):
+    """A horizon of CHUNK_TIME is integrated in one IDAS call (no restart), a longer one in ceil(T / CHUNK_TIME)."""
+    hold = attitude_hold(rigid)
+    one = simulate(rigid, 60.0 + CHUNK_TIME, t0=60.0, dt=0.1, feedback=hold)
+    assert one.ok and one.info["integrator_calls"] == 1
+    two = simulate(rigid, 60.0 + 1.5 * CHUNK_TIME, t0=60.0, dt=0.1, feedback=hold)
+    assert two.ok and two.info["integrator_calls"] == 2
