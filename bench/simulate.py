@@ -65,17 +65,13 @@ def evaluation_costs(model) -> dict[str, float]:
             "Jacobian compiled": per_call(res_c.jacobian(), (0.0, x, a, u, p, r), 10)}
 
 
-def flight(model, hold, args, repeat: int, **kw) -> tuple[dict, object]:
-    """Min over ``repeat`` runs of wall, CPU and build time; the last result."""
-    best = {"wall": np.inf, "cpu": np.inf, "build": np.inf}
-    res = None
-    for _ in range(repeat):
-        w0, c0 = time.perf_counter(), time.process_time()
-        res = simulate(model, args.t0 + args.t_final, t0=args.t0, feedback=hold, dt=0.1, **kw)
-        w, c = time.perf_counter() - w0, time.process_time() - c0
-        b = res.info["build_seconds"]
-        best = {"wall": min(best["wall"], w - b), "cpu": min(best["cpu"], c), "build": min(best["build"], b)}
-    return best, res
+def flight(model, hold, args, **kw) -> tuple[dict, object]:
+    """Wall time of the flight (without the build), its CPU time and the build's wall time; the result."""
+    w0, c0 = time.perf_counter(), time.process_time()
+    res = simulate(model, args.t0 + args.t_final, t0=args.t0, feedback=hold, dt=0.1, **kw)
+    w, c = time.perf_counter() - w0, time.process_time() - c0
+    return {"wall": w - res.info["build_seconds"], "cpu": c - res.info["build_cpu_seconds"],
+            "build": res.info["build_seconds"]}, res
 
 
 def differences(res, ref) -> dict[str, float]:
@@ -102,8 +98,9 @@ def main() -> None:
     model = build_model(vehicle, "rigid-elastic-slosh")
     print(f"build_model: {time.perf_counter() - t0:.2f} s ({model.n_x} states, {model.n_a} accelerations, "
           f"{model.packer.size} data, residual {model.residual_p.n_instructions():,} instructions)")
-    cap = step_cap(model)
-    print(f"step cap (BDF5 band of the fastest lightly damped mode): {cap * 1e3:.2f} ms")
+    cap = step_cap(model, (args.t0, args.t0 + args.t_final))
+    print(f"step cap (BDF5 band of the fastest mode over the flight): {cap * 1e3:.2f} ms "
+          f"(whole burn: {step_cap(model) * 1e3:.2f} ms)")
     hold = attitude_hold(model)
     t0 = time.perf_counter()
     simulate(model, args.t0 + 0.1, t0=args.t0, feedback=hold, dt=0.1, backend="compiled")  # compile (once)
@@ -115,6 +112,9 @@ def main() -> None:
                    backend="compiled", max_step=None)
     print(f"reference: rtol 1e-12, {ref.info['integrator_steps']} steps, {ref.status}")
     settings = [
+        ("vm, before issue 14: no expand, qr, 5 s calls", {"backend": "vm", "rtol": 1e-8, "atol": 1e-8, "chunk": 50,
+                                                           "max_step": None, "integrator_options": {
+                                                               "expand": False, "linear_solver": "qr"}}),
         ("compiled rtol 1e-8", {"backend": "compiled", "rtol": 1e-8, "atol": 1e-8}),
         ("compiled rtol 1e-6 capped", {"backend": "compiled", "rtol": 1e-6, "atol": 1e-6}),
         ("compiled rtol 1e-6 uncapped", {"backend": "compiled", "rtol": 1e-6, "atol": 1e-6, "max_step": None}),
@@ -123,23 +123,30 @@ def main() -> None:
         ("compiled rtol 1e-8, qr", {"backend": "compiled", "rtol": 1e-8, "atol": 1e-8,
                                     "integrator_options": {"linear_solver": "qr"}}),
         ("compiled rtol 1e-8, 2.5 s calls", {"backend": "compiled", "rtol": 1e-8, "atol": 1e-8, "chunk": 25}),
-        ("vm rtol 1e-8, qr", {"backend": "vm", "rtol": 1e-8, "atol": 1e-8,
-                              "integrator_options": {"linear_solver": "qr"}}),
+        ("vm rtol 1e-8, csparse", {"backend": "vm", "rtol": 1e-8, "atol": 1e-8,
+                                   "integrator_options": {"linear_solver": "csparse"}}),
         ("vm rtol 1e-8, no expand", {"backend": "vm", "rtol": 1e-8, "atol": 1e-8,
                                      "integrator_options": {"expand": False}}),
     ]
     sim = args.t_final
-    print(f"\n{sim:g} s of flight from t = {args.t0:g} s, dt 0.1 s, min of {args.repeat}; times per simulated second "
-          f"(flight without build); differences from the reference relative to each group's largest value")
-    print(f"{'setting':>34} {'wall/sim':>9} {'cpu/sim':>8} {'build s':>8} {'steps':>6} {'calls':>5} "
+    print(f"\n{sim:g} s of flight from t = {args.t0:g} s, dt 0.1 s, min of {args.repeat} interleaved runs; times per "
+          f"simulated second (flight without build); speed against the first row; differences from the reference "
+          f"relative to each group's largest value")
+    print(f"{'setting':>46} {'wall/sim':>9} {'cpu/sim':>8} {'build s':>8} {'speed':>7} {'steps':>6} {'calls':>5} "
           + " ".join(f"{g:>10}" for g in GROUPS))
-    base = None
-    for name, kw in settings:
-        reps = 1 if "no expand" in name else args.repeat      # the unexpanded VM is 10x slower: one run
-        best, res = flight(model, hold, args, reps, **kw)
+    best: dict[str, dict] = {}
+    results = {}
+    for rep in range(args.repeat):          # interleaved, so that a change of the machine's load hits all settings
+        for name, kw in settings:
+            if rep and "expand" in name:        # the unexpanded VM is slow: one run
+                continue
+            times, results[name] = flight(model, hold, args, **kw)
+            best[name] = {k: min(v, best.get(name, {}).get(k, np.inf)) for k, v in times.items()}
+    base = best[settings[0][0]]["wall"]
+    for name, _ in settings:
+        b, res = best[name], results[name]
         d = differences(res, ref)
-        base = base or best["wall"]
-        print(f"{name:>34} {best['wall'] / sim:9.4f} {best['cpu'] / sim:8.4f} {best['build']:8.2f} "
+        print(f"{name:>46} {b['wall'] / sim:9.4f} {b['cpu'] / sim:8.4f} {b['build']:8.2f} {base / b['wall']:6.1f}x "
               f"{res.info['integrator_steps']:6d} {res.info['integrator_calls']:5d} "
               + " ".join(f"{d[g]:10.1e}" for g in GROUPS) + ("" if res.ok else f"  {res.status}"), flush=True)
     print("targets (issue 14): <= 0.08 wall/simulated at rtol 1e-8, <= 0.05 at rtol 1e-6 (capped)")

@@ -286,8 +286,8 @@ def _build(f: ca.Function, lib: Path, cc: str, jacobian: bool, frozen: Sequence[
             return
         what = f"{f.name()} ({f.n_instructions():,} instructions{' and its Jacobian' if jacobian else ''})"
         _note_once(f"compiling {what} to C "
-                   f"once for this model structure; it takes ~{_compile_estimate(f, jacobian)} and is cached "
-                   f"in {lib.parent}")
+                   f"once for this model structure; it takes ~{_compile_estimate(f, jacobian)} of CPU and is "
+                   f"cached in {lib.parent} (backend 'vm', e.g. ROCKETFLEX_BACKEND=vm, skips it)")
         t0 = time.perf_counter()
         with tempfile.TemporaryDirectory(dir=lib.parent, prefix=".build-") as tmp:
             src = Path(tmp) / f"{f.name()}.c"

@@ -2,9 +2,11 @@
 
 The DAE is semi-explicit index 1: differential states x = (coordinates, speeds[, controller states]),
 algebraic variables a = accelerations, with dx/dt = xdot(t, x, a, u) and 0 = R(t, x, a, u). IDAS integrates
-one output interval at a time (one integrator object, time shifted by a parameter), so that a failure or a
-stop condition ends the run with everything computed up to that output time. Consistent initial
-accelerations come from a numeric solve of M(x) a = f (never a symbolic inverse).
+:data:`CHUNK_TIME` of output intervals per call without a restart (one integrator object per call length, time
+shifted by a parameter); a failure or a stop condition ends the run with everything computed up to that output
+time. Consistent initial accelerations come from a numeric solve of M(x) a = f (never a symbolic inverse), once.
+The model is evaluated compiled or in CasADi's VM (``backend``); the settings and their measured effect are in
+docs/performance.md.
 
 Inputs: ``None`` (zero commands, no gust), a CasADi Function ``u(t)`` (continuous, inside the DAE), a Python
 callable ``u(t)`` (held constant over each output interval), or a feedback law (a CasADi Function
@@ -189,7 +191,8 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
         inputs, ``inputs`` (if a Function of t) is added.
     stop : ``{output name: limit}``; the run stops when ``|signal| > limit`` at an output time.
     max_step : the largest IDAS step [s]: ``"auto"`` (default) caps it below the BDF5 instability band of the
-        model's fastest elastic mode (:func:`step_cap`; it binds only at loose tolerances), ``None`` no cap.
+        model's fastest elastic mode over the flown time (:func:`step_cap`; it binds only at loose tolerances),
+        ``None`` no cap.
     chunk : output intervals per IDAS call; default: :data:`CHUNK_TIME` s of flight. The integrator is not
         restarted inside a call; between calls the run checks stop conditions, updates the progress bar and
         can be interrupted (Ctrl-C).
@@ -200,9 +203,9 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
     integrator_options : IDAS options that replace the defaults of :func:`_integrator_options` (e.g.
         ``{"linear_solver": "qr"}``, ``{"expand": False}``); for measurements.
 
-    The result's ``info`` says what ran: ``backend``, ``max_step``, ``build_seconds`` (wall time before the first
-    step: compiled Functions loaded, first integrator built, initial accelerations), ``integrator_calls`` and
-    ``integrator_steps``.
+    The result's ``info`` says what ran: ``backend``, ``max_step``, ``build_seconds`` and ``build_cpu_seconds``
+    (wall and CPU time before the first step: compiled Functions loaded, first integrator built, initial
+    accelerations), ``integrator_calls`` and ``integrator_steps``.
     """
     t_final = t_final if t_final is not None else float(model.trajectory.times[-1])
     with limit_blas_threads():
@@ -212,13 +215,13 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
 
 def _simulate(model, t_final, t0, dt, x0, inputs, feedback, rtol, atol, stop, max_step, progress, chunk, backend,
               extra_options):
-    t_build = time.perf_counter()
+    t_build, c_build = time.perf_counter(), time.process_time()
     law = getattr(feedback, "law", feedback)
     nx, na, nu = model.n_x, model.n_a, model.n_u
     nc = law.size1_in(1) if law is not None else 0
     fns = _Evaluators.of(model, backend)
     dae, u_fun, alg_fun = _dae(model, fns, inputs, law)
-    cap = step_cap(model) if max_step == "auto" else max_step
+    cap = step_cap(model, (t0, t_final)) if max_step == "auto" else max_step
     opts = _integrator_options(fns.backend, rtol, atol, cap) | dict(extra_options)
     integrators: dict[tuple, ca.Function] = {}
     chunk_n = max(1, int(round(CHUNK_TIME / dt))) if chunk is None else int(chunk)
@@ -247,7 +250,7 @@ def _simulate(model, t_final, t0, dt, x0, inputs, feedback, rtol, atol, stop, ma
     n_first = min(chunk_n, len(grid) - 1)
     if status == "ok" and n_first > 0:        # the first integrator is built before the clock of the flight starts
         integrator_for(n_first, (grid[n_first] - grid[0]) / n_first)
-    build_seconds = time.perf_counter() - t_build
+    build_seconds, build_cpu = time.perf_counter() - t_build, time.process_time() - c_build
     bar = tqdm(total=len(grid) - 1, disable=not progress, desc=f"simulate {model.variant}", unit="step")
     state = {"k": 0, "x": x, "a": a_k, "calls": 0, "steps": 0}
 
@@ -302,15 +305,15 @@ def _simulate(model, t_final, t0, dt, x0, inputs, feedback, rtol, atol, stop, ma
                 outcome = advance(1)
         status = outcome or "ok"
     bar.close()
-    info = {"backend": fns.backend, "max_step": cap, "build_seconds": build_seconds,
+    info = {"backend": fns.backend, "max_step": cap, "build_seconds": build_seconds, "build_cpu_seconds": build_cpu,
             "integrator_calls": state["calls"], "integrator_steps": state["steps"]}
     return rec.result(status, nc, info)
 
 
 #: s of flight per IDAS call by default. A call restarts the integrator (step size and order ramp up again from
-#: a first step of ~1e-6 s): on the default vehicle a restart costs what ~0.1 s of flight costs, so 20 s chunks
-#: cost < 1 % and give the progress bar, the stop conditions and Ctrl-C a chance every ~1 s of wall time
-#: (docs/performance.md).
+#: a first step of ~1e-6 s): on the default vehicle a restart costs what ~0.5 s of flight costs (measured: 8
+#: calls instead of 1 over 20 s, +16 %), so 20 s calls cost ~2 % and give the progress bar, the stop conditions
+#: and Ctrl-C a chance every ~1.2 s of wall time (docs/performance.md).
 CHUNK_TIME = 20.0
 STOP_PREFIX = "failed: stop condition "
 
@@ -344,12 +347,14 @@ def _integrator_options(backend: str, rtol: float, atol: float, max_step: float 
     * VM: ``expand`` turns the MX graph into one SX graph, so IDAS differentiates the residual only with respect
       to states and accelerations, never through the vehicle data (Jacobian 26 -> 2 ms);
     * compiled: the Jacobian comes from the generated code (with the data frozen), and the sparse direct solver
-      ``csparse`` factorises it faster than the default QR.
+      ``csparse`` factorises it faster than the default QR (27 % per simulated second); on the VM QR is ~10 %
+      faster than csparse and stays.
     """
     opts = {"abstol": atol, "reltol": rtol, "calc_ic": True, "max_num_steps": 100000, "suppress_algebraic": True}
     if backend == "vm":
         opts["expand"] = True
-    opts["linear_solver"] = "csparse"
+    else:
+        opts["linear_solver"] = "csparse"
     if max_step:
         opts["max_step_size"] = float(max_step)
     return opts
@@ -537,27 +542,29 @@ def bdf_instability_band(zeta: float, order: int = BDF_ORDER) -> tuple[float, fl
     return lo, hi
 
 
-def modal_frequencies(model: CoupledModel) -> tuple[np.ndarray, np.ndarray]:
-    """(omega [rad/s], zeta) of the elastic modes at every slice time: the generalized eigenproblem of the modal
-    stiffness K and the elastic block of the model's own mass matrix M = dR/da (at the nominal state of that time,
-    the other coordinates held), damping ratios from the modal damping Dm on those eigenvectors. In vacuo,
-    without the geometric stiffness of the axial load. Empty for the rigid variants. Computed once per model."""
+def modal_frequencies(model: CoupledModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(slice times, omega [rad/s], zeta), omega and zeta (n_slices, n_modes): the elastic modes at every slice
+    time, from the generalized eigenproblem of the modal stiffness K and the elastic block of the model's own mass
+    matrix M = dR/da (at the nominal state of that time, the other coordinates held), damping ratios from the
+    modal damping Dm on those eigenvectors. In vacuo, without the geometric stiffness of the axial load. No modes
+    (zero columns) for the rigid variants. Computed once per model."""
     hit = _MODAL_CACHE.get(model)
     if hit is not None:
         return hit
     rows = model.layout.sl("eta_dot")
-    omegas, zetas = [], []
-    if rows.stop > rows.start:
-        for t, sl in zip(model.times, model.slices, strict=True):
-            x = model.initial_state(float(t))
-            mass = np.array(model.mass_matrix(float(t), x, np.zeros(model.n_u), model.parameters_at(float(t)))[0])
-            m_ee = mass[rows, rows]
-            k, d = np.diag(np.asarray(sl.arrays["K"], dtype=float)), np.diag(np.asarray(sl.arrays["Dm"], dtype=float))
-            w2, phi = scipy.linalg.eigh(k, 0.5 * (m_ee + m_ee.T))        # phi^T M phi = I
-            w = np.sqrt(np.maximum(w2, 0.0))
-            omegas.append(w)
-            zetas.append(np.einsum("ik,ij,jk->k", phi, d, phi) / np.maximum(2.0 * w, 1e-300))
-    out = (np.concatenate(omegas), np.concatenate(zetas)) if omegas else (np.zeros(0), np.zeros(0))
+    n = rows.stop - rows.start
+    omegas, zetas = np.zeros((len(model.times), n)), np.zeros((len(model.times), n))
+    for k, (t, sl) in enumerate(zip(model.times, model.slices, strict=True)):
+        if not n:
+            break
+        x = model.initial_state(float(t))
+        mass = np.array(model.mass_matrix(float(t), x, np.zeros(model.n_u), model.parameters_at(float(t)))[0])
+        m_ee = mass[rows, rows]
+        stiff, damp = (np.diag(np.asarray(sl.arrays[key], dtype=float)) for key in ("K", "Dm"))
+        w2, phi = scipy.linalg.eigh(stiff, 0.5 * (m_ee + m_ee.T))        # phi^T M phi = I
+        omegas[k] = np.sqrt(np.maximum(w2, 0.0))
+        zetas[k] = np.einsum("ik,ij,jk->k", phi, damp, phi) / np.maximum(2.0 * omegas[k], 1e-300)
+    out = (np.asarray(model.times, dtype=float), omegas, zetas)
     _MODAL_CACHE[model] = out
     return out
 
@@ -565,22 +572,27 @@ def modal_frequencies(model: CoupledModel) -> tuple[np.ndarray, np.ndarray]:
 _MODAL_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def step_cap(model: CoupledModel, order: int = BDF_ORDER) -> float | None:
-    """The largest step [s] that keeps every elastic mode of ``model`` below its BDF instability band: min over
-    the modes and the slices of lo(zeta) / omega (:func:`bdf_instability_band`, :func:`modal_frequencies`). None
-    without elastic modes.
+def step_cap(model: CoupledModel, span: tuple[float, float] | None = None, order: int = BDF_ORDER) -> float | None:
+    """The largest step [s] that keeps every elastic mode of ``model`` below its BDF instability band over the
+    time ``span`` (default: the whole flight): min over the modes and the slices of lo(zeta) / omega
+    (:func:`bdf_instability_band`, :func:`modal_frequencies`), the slices taken from the last one at or before the
+    start to the first one at or after the end (the data are linear in time between them). None without elastic
+    modes.
 
     At tight tolerances the error test keeps the steps below this anyway; at loose ones (rtol 1e-6) the step
     would grow into the band of the fastest mode (default vehicle at lift-off: torsion.2, 28.5 Hz, zeta 0.5 %:
-    band 0.752 < h omega < 9.35, 4.2 ms; late in the burn the fastest mode is 33.3 Hz, zeta 1 %: cap 3.6 ms), where
+    band 0.752 < h omega < 9.35, 4.2 ms; late in the burn the fastest mode is 33.3 Hz, zeta 1 %: 3.6 ms), where
     BDF5 is unstable and the error test fights the growth with rejected steps and order changes: uncapped rtol 1e-6
-    is slower than 1e-8 (docs/performance.md)."""
-    omega, zeta = modal_frequencies(model)
-    caps = []
-    for w, z in zip(omega, zeta, strict=True):
-        band = bdf_instability_band(round(float(z), 6), order) if w > 0 else None
-        if band is not None:
-            caps.append(band[0] / w)
+    is slower than capped (docs/performance.md)."""
+    times, omega, zeta = modal_frequencies(model)
+    if not omega.size:
+        return None
+    first, last = 0, len(times) - 1
+    if span is not None:
+        first = max(0, int(np.searchsorted(times, span[0], side="right")) - 1)
+        last = min(len(times) - 1, int(np.searchsorted(times, span[1], side="left")))
+    caps = [band[0] / w for w, z in zip(omega[first:last + 1].ravel(), zeta[first:last + 1].ravel(), strict=True)
+            if w > 0 and (band := bdf_instability_band(round(float(z), 6), order)) is not None]
     return float(min(caps)) if caps else None
 
 
