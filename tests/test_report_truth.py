@@ -78,7 +78,7 @@ def test_max_q_is_defined_once_and_the_windy_operating_point_says_so(capsys, rig
     (the body velocity is the nominal one), so its q is the nominal q times (V_air / V_nominal)^2, and it names
     both sources."""
     from rocketflex.analysis.linearize import operating_point
-    from rocketflex.eom.model import _wind_model
+    from rocketflex.eom.context import _wind_model
 
     traj = rigid.trajectory
     mq = traj.max_q
