@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from rocketflex.dispersion import (
+from rocketflex.analysis.dispersion import (
     LIN_OUTPUTS,
     Dispersion,
     Setup,
@@ -29,7 +29,7 @@ from rocketflex.dispersion import (
     evaluate_sample,
     prepared,
 )
-from rocketflex.parallel import executor, map_ordered
+from rocketflex.analysis.parallel import executor, map_ordered
 from rocketflex.vehicle.io import load_vehicle
 
 
@@ -76,7 +76,7 @@ def main() -> None:
     parts = {"trim + linearisation": [], "loop margins": [], "closed-loop eigenvalues": [], "flutter search": []}
     for s in samples:
         t0 = time.perf_counter()
-        lm, dispersed = dispersed_linear_model(setup, s)
+        lm, _ = dispersed_linear_model(setup, s)
         t1 = time.perf_counter()
         modes = eigenmodes(lm)
         loop_margins(lm, pr.gains, modes=modes)
@@ -84,7 +84,7 @@ def main() -> None:
         eigenmodes(closed_loop(lm, pr.model, pr.gains))
         t3 = time.perf_counter()
         if args.flutter_speeds > 1:
-            _flutter_speed(setup, pr, lm, dispersed)
+            _flutter_speed(setup, pr, lm)
         t4 = time.perf_counter()
         for key, dt in zip(parts, (t1 - t0, t2 - t1, t3 - t2, t4 - t3), strict=True):
             parts[key].append(dt)

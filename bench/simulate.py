@@ -32,7 +32,7 @@ import numpy as np
 from rocketflex import casadi_tools as ct
 from rocketflex import runtime
 from rocketflex.analysis.simulate import simulate, step_cap
-from rocketflex.control import attitude_hold
+from rocketflex.design.hold import attitude_hold
 from rocketflex.eom.model import build_model
 from rocketflex.vehicle.io import load_vehicle
 

@@ -12,7 +12,7 @@ docs/performance.md). So the command line and the analyses run the BLAS in **one
 
 The control is through the OpenBLAS libraries loaded in the process (numpy's and scipy's, found in
 ``/proc/self/maps``; Linux only, a no-op elsewhere or for another BLAS, whose pools the thread variables of
-:data:`rocketflex.parallel.THREAD_VARIABLES` size before it loads).
+:data:`rocketflex.analysis.parallel.THREAD_VARIABLES` size before it loads).
 """
 
 from __future__ import annotations

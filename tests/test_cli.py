@@ -3,6 +3,11 @@
 The JSON layouts are contracts with scripts outside the test suite (``docs/cli.md``): the key sets are
 checked exactly, and the values are cross-checked against the library (``MassModel``, ``modes_at``,
 ``tank_states`` and ``nominal_trajectory``), so a command that prints well-formed but wrong numbers fails.
+
+Tolerances: rel 1e-12 compares a printed value with the library's: JSON floats round-trip exactly (``repr``), and
+the two sides run the same arithmetic (measured difference 0); the allowance covers a reordered sum of the 34
+mass parts or 10 tanks, <= 33 u = 3.7e-15 (Higham's bound), 270x. rel 1e-9 on derived quantities (omega^2 = a/L,
+analog mass balance, frequencies through modes_at) sits 1e6x above the measured <= 4e-16.
 """
 
 from __future__ import annotations
@@ -18,8 +23,8 @@ import numpy as np
 import pytest
 
 from rocketflex.cli import main
+from rocketflex.guidance.trajectory import nominal_trajectory
 from rocketflex.structure.build import modes_at
-from rocketflex.trajectory import nominal_trajectory
 from rocketflex.vehicle.io import load_vehicle
 from rocketflex.vehicle.mass import MassModel
 
@@ -214,7 +219,7 @@ def test_time_outside_the_flight_is_a_one_line_error(capsys, argv):
 
 
 @pytest.mark.parametrize("argv, prog", [(("modes", "--time", "abc"), "rocketflex modes"),
-                                        (("check",), "rocketflex check"), (("slosh", "--frobnicate"), "rocketflex")])
+                                        (("sweep",), "rocketflex sweep"), (("slosh", "--frobnicate"), "rocketflex")])
 def test_bad_arguments_are_one_line_errors(capsys, argv, prog):
     """argparse's own errors (bad option value, missing argument) are one line too, without the usage block."""
     with pytest.raises(SystemExit) as exc:
@@ -240,3 +245,13 @@ def test_package_surface_resolves_every_public_name():
             assert obj is getattr(importlib.import_module(module), name)
     with pytest.raises(AttributeError, match="no_such_name"):
         _ = rf.no_such_name
+
+
+def test_version_flag(capsys):
+    """``rocketflex --version`` prints the installed package version (rocketflex.__version__)."""
+    import rocketflex
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"rocketflex {rocketflex.__version__}"

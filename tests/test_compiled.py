@@ -30,7 +30,7 @@ from rocketflex.analysis.simulate import (
     simulate,
     step_cap,
 )
-from rocketflex.control import attitude_hold
+from rocketflex.design.hold import attitude_hold
 from rocketflex.eom.model import build_model
 from rocketflex.vehicle.io import load_vehicle
 
@@ -146,11 +146,16 @@ def test_no_compiler_falls_back_to_the_vm_with_one_warning(monkeypatch):
         ct.compiled(ct.function("f", {"x": ct.ca.SX.sym("x")}, {"y": ct.ca.SX.sym("x") * 0}))
 
 
-def test_unknown_backend_is_one_line_error():
+def test_unknown_backend_is_one_line_error(capsys):
+    from rocketflex import cli
     from rocketflex.errors import VehicleError
 
     with pytest.raises(VehicleError, match=r"backend = 'fast': expected one of compiled, vm"):
         ct.resolve_backend("fast")
+    assert cli.BACKENDS == ct.BACKENDS
+    assert cli.main(["simulate", "--backend", "fast"]) == 2
+    assert capsys.readouterr().err.strip() == ("rocketflex simulate: error: --backend = 'fast': expected one of "
+                                               "compiled, vm")
 
 
 def test_cache_folder_follows_the_environment(monkeypatch, tmp_path):

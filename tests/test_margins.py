@@ -105,7 +105,7 @@ def test_third_order_gain_margin_and_delay(k):
 
 @pytest.mark.parametrize("mu_a, mu_c, wc_design", [(1.2, 2.5, 1.5), (0.3, 4.0, 2.0)])
 def test_rigid_vehicle_aero_gain_margin_closed_form(mu_a, mu_c, wc_design):
-    K = (wc_design**2 + mu_a) / mu_c                 # the shipped attitude-hold design (rocketflex.control)
+    K = (wc_design**2 + mu_a) / mu_c                 # the shipped attitude-hold design (rocketflex.design.hold)
     Td = 2 * 0.7 * wc_design / mu_c / K
     m = loop_margins(rigid_lm(mu_c, mu_a), pd(K, Td), w_min=1e-5)
     assert m.rigid["aero_gain_margin_db"] == pytest.approx(20 * np.log10(K * mu_c / mu_a), abs=1e-6)
@@ -164,6 +164,7 @@ def test_filters_and_blending():
     N = notch(f, depth=20.0, width=0.3)
     w0 = 2 * np.pi * f
     assert abs(N(1j * w0)) == pytest.approx(0.1, rel=1e-9)
+    # derived: |N(jw)| - 1 = 2 (zeta_z^2 - zeta_p^2) (w0/w)^2 = -2.81e-7 at w = 1e4 rad/s (measured -2.81e-7): 3.6x
     assert abs(N(0.0)) == pytest.approx(1.0) and abs(N(1j * 1e4)) == pytest.approx(1.0, rel=1e-6)
     LP = lowpass(f, 0.5)
     assert abs(LP(0.0)) == pytest.approx(1.0) and abs(LP(1j * w0)) == pytest.approx(1.0, rel=1e-9)  # 1/(2 zeta)
@@ -200,7 +201,7 @@ def test_scalar_lqr_closed_form(a, b, q, r):
 def vehicle_lm():
     from rocketflex import load_vehicle
     from rocketflex.analysis.linearize import linearize
-    from rocketflex.control import attitude_hold
+    from rocketflex.design.hold import attitude_hold
     from rocketflex.eom.model import build_model
 
     model = build_model(load_vehicle(), "rigid-elastic-slosh")

@@ -12,10 +12,10 @@ import pandas as pd
 import pytest
 
 from rocketflex.analysis.simulate import ALPHA_GATE_AIRSPEED, GATED_ANGLES, simulate
-from rocketflex.cli import main, modes_summary
-from rocketflex.control import attitude_hold
+from rocketflex.cli import main
+from rocketflex.design.hold import attitude_hold
 from rocketflex.eom.model import build_model
-from rocketflex.structure.build import modes_at
+from rocketflex.structure.build import modes_at, modes_summary
 from rocketflex.vehicle.io import load_vehicle
 
 
@@ -42,7 +42,7 @@ def test_modes_json_names_its_mass_model(capsys, vehicle):
     ref = {s: [m for m in modes_at(vehicle, t, slosh=s).modes if m.family == "bend_y"][0].omega / (2 * np.pi)
            for s in (True, False)}
     assert f_removed == pytest.approx(ref[True], rel=1e-12)
-    frozen = modes_summary(vehicle, t, slosh=False)
+    frozen = modes_summary(vehicle, t, slosh=False).to_dict()
     assert frozen["mass_model"] == "liquid-frozen"
     assert frozen["families"]["bend_y"][0]["frequency_hz"] == pytest.approx(ref[False], rel=1e-12)
     # the issue's numbers: 2.796 Hz with the slosh masses out, 2.678 Hz frozen (more mass: lower frequency)
@@ -77,8 +77,8 @@ def test_max_q_is_defined_once_and_the_windy_operating_point_says_so(capsys, rig
     prints the operating point's conditions, which include the vehicle's wind: its airspeed is |v_nominal - w(h)|
     (the body velocity is the nominal one), so its q is the nominal q times (V_air / V_nominal)^2, and it names
     both sources."""
+    from rocketflex.aero.wind import wind_model
     from rocketflex.analysis.linearize import operating_point
-    from rocketflex.eom.context import _wind_model
 
     traj = rigid.trajectory
     mq = traj.max_q
@@ -88,7 +88,7 @@ def test_max_q_is_defined_once_and_the_windy_operating_point_says_so(capsys, rig
     op = operating_point(rigid)
     assert op.time == mq.time
     v_l = np.array([traj.velocity[i, 0], traj.velocity[i, 1], 0.0])
-    v_air = np.linalg.norm(v_l - np.asarray(_wind_model(vehicle).velocity(mq.altitude)).ravel())
+    v_air = np.linalg.norm(v_l - np.asarray(wind_model(vehicle).velocity(mq.altitude)).ravel())
     # the CG's rotation term (pitch rate x CG offset, ~3 mm/s) is the only other part of the airspeed
     assert op.conditions["airspeed"] == pytest.approx(v_air, rel=1e-6)
     # the model's CasADi atmosphere matches us76() to 4.4e-5 in density at 11 km (measured): 1e-4

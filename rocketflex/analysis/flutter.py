@@ -12,12 +12,17 @@ the root of the continuous margin function::
     g(V) = |lambda(V)| (zeta(V) - zeta_t + tol)         (= -Re lambda + |lambda| tol   for zeta_t = 0)
 
 found by ``scipy.optimize.brentq`` (bracketing, so it copes with the square-root onset of an undamped
-coalescence as well as with a transversal crossing). Inside the root finder every trial speed is solved
-anew and its roots are re-tracked (:func:`~rocketflex.analysis.eigen.track`) from the nearest already
-solved point on the unstable side of the bracket, so the same mode is followed even where two modes
-coalesce inside the bracket. ``kind`` is ``"flutter"`` if the crossing root is complex and ``"divergence"``
-if it is real (a real root passing through ``s = 0``, i.e. ``det K(V) = 0``); ``onset`` tells whether the
-mode becomes unstable (True) or recovers (False) with increasing speed.
+coalescence as well as with a transversal crossing). A root counts as unstable only where its real part exceeds
+its numerical resolution ``delta`` (:func:`resolution`: the first-order error ``n eps |A|_1 kappa`` of a
+backward-stable eigen solve, ``kappa`` the root's condition number): the nearly defective zero roots of a free
+rigid body (``|Re lambda| ~ 1e-12``) are neutral. A boundary is located on ``g`` (the axis crossing), or on
+``g + delta`` where the root at the stable end of the bracket is already beyond the axis within its resolution.
+Inside the root finder every trial speed is solved anew and its roots are re-tracked
+(:func:`~rocketflex.analysis.eigen.track`) from the nearest already solved point on the unstable side of the
+bracket, so the same mode is followed even where two modes coalesce inside the bracket. ``kind`` is
+``"flutter"`` if the crossing root is complex and ``"divergence"`` if it is real (a real root passing through
+``s = 0``, i.e. ``det K(V) = 0``); ``onset`` tells whether the mode becomes unstable (True) or recovers (False)
+with increasing speed.
 
 A model is three callables ``M(V), C(V), K(V)`` returning ``(n, n)`` arrays: Python callables, or
 ``casadi.Function`` objects of one scalar input (evaluated and converted with ``np.array``).
@@ -32,11 +37,12 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
+from scipy.linalg import eig
 from scipy.optimize import brentq
 from tqdm import tqdm
 
 from rocketflex.analysis.eigen import (
-    eig_first_order,
+    first_order,
     label_eigenvectors,
     modal_properties,
     normalize_eigenvectors,
@@ -45,7 +51,7 @@ from rocketflex.analysis.eigen import (
 from rocketflex.errors import AnalysisError
 
 __all__ = ["FlutterModel", "FirstOrderModel", "FlutterSweep", "Boundary", "Crossing", "DenseCheck", "as_flutter_model",
-           "flutter_sweep", "dense_check"]
+           "flutter_sweep", "dense_check", "resolution"]
 
 _REAL_TOL = 1e-8  # |Im lambda| <= _REAL_TOL * max|lambda| counts as a real root at a boundary
 
@@ -125,20 +131,57 @@ def as_flutter_model(model) -> FlutterModel:
                     "or an object with attributes M, C, K")
 
 
-def _solve_point(model, n_q: int | None, speed: float) -> tuple[np.ndarray, np.ndarray]:
+def _solve_point(model, n_q: int | None, speed: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Roots, normalized eigenvectors and the resolution of each root (:func:`resolution`) at one speed."""
     if isinstance(model, FirstOrderModel):
-        return model.solve(speed)
-    M, C, K = model.matrices(speed)
-    return eig_first_order(M, C, K, n_q)
+        A, rows = _evaluate(model.A, speed, "A"), None
+    else:
+        A = first_order(*model.matrices(speed))
+        rows = A.shape[0] // 2 if n_q is None else n_q
+    lam, left, right = eig(A, left=True, right=True)
+    return lam.astype(complex), normalize_eigenvectors(right, rows), resolution(A, lam, left, right)
 
 
-def _margin(lam, target: float, tol: float):
-    """``|lambda| (zeta - target + tol)``: negative exactly when the root is unstable."""
+def resolution(A, eigenvalues, left, right) -> np.ndarray:
+    """Numerical resolution of each root of ``A``: ``n eps |A|_1 kappa_j``, at most ``max |lambda|``.
+
+    A backward-stable eigen solve returns the exact roots of ``A + E`` with ``|E| <= c(n) eps |A|`` (``c(n) = n`` is
+    taken), and to first order a root moves by at most ``kappa_j |E|``, ``kappa_j = |y_j| |x_j| / |y_j^H x_j|`` its
+    condition number (``y_j``, ``x_j``: its left and right eigenvectors, columns of ``left`` and ``right``). A
+    nearly defective root (a Jordan block of the free rigid body: ``kappa`` ~ 1e9 to 1e17) has a resolution far
+    above its computed real part; a root whose resolution exceeds the spectral radius is not resolved at all
+    (capped there). The norm is that of ``A`` itself, not of ``A`` balanced as LAPACK balances it: for a nearly
+    reducible matrix (a vehicle in vacuum) the balancing scales some entries by 2^55 and more, and the balanced
+    bound, rigorous but attained by no actual error, exceeds the real part of roots that agree across a sweep to
+    1e-13 (measured on Beal's follower-thrust beam).
+    """
+    A = np.asarray(A)
+    lam = np.asarray(eigenvalues)
+    rho = float(np.max(np.abs(lam), initial=0.0))
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        s = np.abs(np.sum(np.conj(left) * right, axis=0))
+        kappa = np.linalg.norm(left, axis=0) * np.linalg.norm(right, axis=0) / s
+        delta = A.shape[0] * np.finfo(float).eps * np.linalg.norm(A, 1) * kappa
+    return np.minimum(np.nan_to_num(delta, nan=np.inf), rho)
+
+
+def _carry(values: np.ndarray, raw_vectors: np.ndarray, tracked_vectors: np.ndarray) -> np.ndarray:
+    """``values`` (one per raw root) in the column order that :func:`track` gave the raw eigenvectors."""
+    index: dict[bytes, list[int]] = {}
+    for i in range(raw_vectors.shape[1]):
+        index.setdefault(raw_vectors[:, i].tobytes(), []).append(i)
+    return np.array([values[index[tracked_vectors[:, j].tobytes()].pop(0)] for j in range(tracked_vectors.shape[1])])
+
+
+def _margin(lam, target: float, tol: float, delta=0.0):
+    """``|lambda| (zeta - target + tol) + delta``: negative exactly when the root is unstable (beyond its
+    resolution ``delta``)."""
     _, zeta = modal_properties(lam)
-    return np.abs(lam) * (zeta - target + tol)
+    return np.abs(lam) * (zeta - target + tol) + delta
 
 
-def _is_real(lam: complex, all_roots: np.ndarray) -> bool:
+def is_real_root(lam: complex, all_roots: np.ndarray) -> bool:
+    """Whether ``lam`` is a real root: its imaginary part within ``_REAL_TOL`` of the largest root's magnitude."""
     scale = max(float(np.max(np.abs(all_roots), initial=0.0)), np.finfo(float).tiny)
     return abs(lam.imag) <= _REAL_TOL * scale
 
@@ -154,7 +197,7 @@ class Boundary:
     kind : str
         ``"flutter"`` (complex crossing root) or ``"divergence"`` (real root through ``s = 0``).
     speed : float
-        Boundary speed (root of the margin function).
+        Boundary speed (root of the margin function), in the sweep parameter's unit (m/s for a speed).
     frequency_hz : float
         ``|Im lambda| / 2 pi`` of the crossing root (0 for divergence).
     mode_index : int
@@ -179,7 +222,23 @@ class Boundary:
 
 @dataclass(frozen=True)
 class Crossing:
-    """A change of stability class of one tracked mode between grid points ``index`` and ``index + 1``."""
+    """A change of stability class of one tracked mode between grid points ``index`` and ``index + 1``.
+
+    Attributes
+    ----------
+    mode_index : int
+        Column of the tracked mode in :attr:`FlutterSweep.eigenvalues`.
+    index : int
+        Grid point below the crossing.
+    lower, upper : float
+        Grid speeds ``speeds[index]`` and ``speeds[index + 1]`` (sweep parameter unit).
+    onset : bool
+        True if the mode becomes unstable with increasing speed, False if it recovers.
+    kind : str
+        ``"flutter"`` (complex root) or ``"divergence"`` (real root).
+    estimate : float
+        Linear interpolation of the margin function's zero between the two grid points.
+    """
 
     mode_index: int
     index: int
@@ -197,6 +256,7 @@ class FlutterSweep:
     Attributes
     ----------
     speeds : ndarray, shape (N,)
+        The sweep parameter's values (speeds [m/s] for a flutter sweep; unit in ``speed_label``).
     eigenvalues : ndarray, shape (N, 2n), complex
         Column ``j`` follows one mode across the sweep (conjugates are tracked too).
     eigenvectors : ndarray, shape (N, 2n, 2n), complex
@@ -206,8 +266,20 @@ class FlutterSweep:
     labels : tuple of str
         Label of each column from its eigenvector at the first speed.
     coordinate_names : tuple of str
+        Name of each state coordinate (row of the eigenvectors).
     n_q : int
         Number of leading displacement coordinates used for labels.
+    model : FlutterModel
+        The model solved at each speed (also by the root finder's extra points).
+    tol : float
+        Default damping-ratio tolerance below the target for a root to count as unstable [-].
+    ambiguity : float
+        Correlation margin below which two assignments of the tracking count as ambiguous
+        (:func:`rocketflex.analysis.eigen.track`).
+    speed_label, frequency_label : str
+        Axis labels with units, for plots and tables.
+    resolution : ndarray, shape (N, 2n)
+        Numerical resolution of each root (:func:`resolution`); a root is unstable only beyond it.
     """
 
     speeds: np.ndarray
@@ -222,6 +294,46 @@ class FlutterSweep:
     ambiguity: float = 0.1
     speed_label: str = "speed [m/s]"
     frequency_label: str = "frequency [Hz]"
+    resolution: np.ndarray | None = field(default=None, repr=False)
+
+    def __post_init__(self):
+        if self.resolution is None:
+            self.resolution = np.zeros(self.eigenvalues.shape)
+
+    def margins(self, target_damping: float = 0.0, tol: float | None = None) -> np.ndarray:
+        """Margin ``g`` of every tracked root, shape (N, 2n): negative exactly where the root is unstable.
+
+        Parameters
+        ----------
+        target_damping : float
+            Damping ratio that defines the boundary [-] (0: neutral stability).
+        tol : float, optional
+            Damping-ratio tolerance below the target (default :attr:`tol`).
+
+        Returns
+        -------
+        ndarray, shape (N, 2n)
+            ``|lambda| (zeta - target + tol) + resolution`` [1/s].
+        """
+        tol = self.tol if tol is None else tol
+        return _margin(self.eigenvalues, target_damping, tol, self.resolution)
+
+    def unstable(self, target_damping: float = 0.0, tol: float | None = None) -> np.ndarray:
+        """Whether each tracked root is unstable (damping ratio below the target, beyond its resolution).
+
+        Parameters
+        ----------
+        target_damping : float
+            Damping ratio that defines the boundary [-].
+        tol : float, optional
+            Damping-ratio tolerance below the target (default :attr:`tol`).
+
+        Returns
+        -------
+        ndarray of bool, shape (N, 2n)
+            ``margins(target_damping, tol) < 0``.
+        """
+        return self.margins(target_damping, tol) < 0
 
     @property
     def frequencies_hz(self) -> np.ndarray:
@@ -250,8 +362,11 @@ class FlutterSweep:
     def to_dataframe(self):
         """Long table: one row per speed and tracked column.
 
-        Columns: ``speed, mode, label, distinct, eig_real, eig_imag, frequency_hz, damping_ratio,
-        correlation``.
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``speed`` (sweep unit), ``mode``, ``label``, ``distinct``, ``eig_real``, ``eig_imag``
+            [1/s], ``frequency_hz`` [Hz], ``damping_ratio`` [-], ``correlation`` [-].
         """
         import pandas as pd
 
@@ -276,9 +391,20 @@ class FlutterSweep:
         """Grid intervals where a tracked mode changes stability class (no refinement).
 
         Conjugate duplicates (the partner of a complex crossing root in the same interval) are dropped.
+
+        Parameters
+        ----------
+        target_damping : float
+            Damping ratio that defines the boundary [-].
+        tol : float, optional
+            Damping-ratio tolerance below the target (default :attr:`tol`).
+
+        Returns
+        -------
+        list of Crossing
+            Sorted by estimated speed, then column.
         """
-        tol = self.tol if tol is None else tol
-        g = _margin(self.eigenvalues, target_damping, tol)
+        g = self.margins(target_damping, tol)
         unstable = g < 0
         raw = []
         for k, j in zip(*np.nonzero(unstable[1:] != unstable[:-1]), strict=True):
@@ -294,12 +420,12 @@ class FlutterSweep:
             a, b = float(self.speeds[k]), float(self.speeds[k + 1])
             ga, gb = float(g[k, j]), float(g[k + 1, j])
             est = a + (b - a) * ga / (ga - gb) if ga != gb else 0.5 * (a + b)
-            kind = "divergence" if _is_real(lam, self.eigenvalues[ku]) else "flutter"
+            kind = "divergence" if is_real_root(lam, self.eigenvalues[ku]) else "flutter"
             out.append(Crossing(j, k, a, b, onset, kind, float(est)))
         return sorted(out, key=lambda c: (c.estimate, c.mode_index))
 
-    def boundaries(self, target_damping: float = 0.0, *, tol: float | None = None,
-                   rtol: float = 1e-12) -> list[Boundary]:
+    def boundaries(self, target_damping: float = 0.0, *, tol: float | None = None, rtol: float = 1e-12,
+                   select: Callable[[Crossing], bool] | None = None) -> list[Boundary]:
         """Stability boundaries located by a bracketing root finder between the grid points.
 
         Parameters
@@ -311,6 +437,9 @@ class FlutterSweep:
             :attr:`tol`); it keeps round-off on undamped roots (``|Re lambda| ~ 1e-16``) from counting.
         rtol : float, optional
             Relative tolerance of the boundary speed (``brentq`` ``xtol = rtol max(|a|, |b|)``).
+        select : callable, optional
+            ``select(crossing) -> bool``: the crossings (:meth:`crossings`) to locate; the others are neither
+            located nor returned (default: all).
 
         Returns
         -------
@@ -320,12 +449,20 @@ class FlutterSweep:
         # a crossing counts only where the number of unstable roots (counted without tracking) changes between
         # its grid points: this rejects tracking artefacts (two real roots swapped between grid points make a
         # jump of the tracked margin that brentq would converge onto)
-        unstable = np.sum(_margin(self.eigenvalues, target_damping, tol) < 0, axis=1)
-        out = []
+        unstable = np.sum(self.unstable(target_damping, tol), axis=1)
+        out: list[Boundary] = []
         for c in self.crossings(target_damping, tol):
-            if unstable[c.index] == unstable[c.index + 1]:
+            if unstable[c.index] == unstable[c.index + 1] or (select is not None and not select(c)):
                 continue
-            out.append(self._locate(c, target_damping, tol, rtol))
+            b = self._locate(c, target_damping, tol, rtol)
+            # the conjugate partner of a complex crossing root crosses at the same speed: one boundary (the
+            # partners of crossings in the same grid interval are already dropped by crossings())
+            if b.kind == "flutter" and any(
+                    o.kind == "flutter" and o.onset == b.onset
+                    and abs(o.speed - b.speed) <= 1e3 * rtol * max(abs(x) for x in b.bracket)
+                    and abs(o.eigenvalue - np.conj(b.eigenvalue)) <= 1e-6 * abs(b.eigenvalue) for o in out):
+                continue
+            out.append(b)
         return sorted(out, key=lambda b: (b.speed, b.mode_index))
 
     def _locate(self, c: Crossing, target: float, tol: float, rtol: float) -> Boundary:
@@ -333,16 +470,22 @@ class FlutterSweep:
         a, b = c.lower, c.upper
         ku = k + 1 if c.onset else k
         refs = [(float(self.speeds[ku]), self.eigenvalues[ku], self.eigenvectors[ku])]
-        ends = {a: float(_margin(self.eigenvalues[k, j], target, tol)),
-                b: float(_margin(self.eigenvalues[k + 1, j], target, tol))}
+        # the boundary is where the root crosses (the margin without its resolution) if that margin changes sign
+        # across the bracket; if the root at the stable end is already beyond the axis, within its resolution, it
+        # is where the root leaves its resolution (the margin with it)
+        ks = k if c.onset else k + 1
+        with_delta = bool(_margin(self.eigenvalues[ks, j], target, tol) < 0)
+        g = _margin(self.eigenvalues[k:k + 2, j], target, tol, self.resolution[k:k + 2, j] if with_delta else 0.0)
+        ends = {a: float(g[0]), b: float(g[1])}
 
         def margin_at(speed: float) -> float:
             if speed in ends:
                 return ends[speed]
-            lam_all, vec_all = _solve_point(self.model, self.n_q, speed)
+            lam_all, vec_all, res = _solve_point(self.model, self.n_q, speed)
             _, r_eig, r_vec = min(refs, key=lambda r: abs(r[0] - speed))
             E, W, _ = track([r_eig, lam_all], [r_vec, vec_all], sort_first=False, ambiguity=self.ambiguity)
-            value = float(_margin(E[1, j], target, tol))
+            delta = _carry(res, vec_all, W[1])[j] if with_delta else 0.0
+            value = float(_margin(E[1, j], target, tol, delta))
             if value < 0:
                 refs.append((speed, E[1], W[1]))
             return value
@@ -351,7 +494,7 @@ class FlutterSweep:
         root = brentq(margin_at, a, b, xtol=rtol * max(abs(a), abs(b)), rtol=rtol, maxiter=500)
         _, r_eig, _ = min(refs, key=lambda r: abs(r[0] - root))
         lam = complex(r_eig[j])
-        real = _is_real(lam, r_eig)
+        real = is_real_root(lam, r_eig)
         return Boundary(label=self.labels[j], kind="divergence" if real else "flutter", speed=float(root),
                         frequency_hz=0.0 if real else abs(lam.imag) / (2 * np.pi), mode_index=j, onset=c.onset,
                         eigenvalue=lam, bracket=(a, b))
@@ -401,6 +544,7 @@ def flutter_sweep(model, speeds, n_q: int | None = None, *, coordinate_names: Se
     results = list(tqdm(results, total=V.size, disable=not progress, desc="flutter sweep", unit="point"))
     eigs = [r[0] for r in results]
     vecs = [r[1] for r in results]
+    res = [r[2] for r in results]
     n = eigs[0].size if isinstance(fm, FirstOrderModel) else eigs[0].size // 2
     n_q = n if n_q is None else int(n_q)
     if not 1 <= n_q <= n:
@@ -411,9 +555,10 @@ def flutter_sweep(model, speeds, n_q: int | None = None, *, coordinate_names: Se
         raise ValueError(f"{len(names)} coordinate names: expected n = {n} or n_q = {n_q}")
     E, W, corr = track(eigs, vecs, params=V, ambiguity=ambiguity)
     labels = tuple(label_eigenvectors(W[0], names[:n_q], groups, n_q))
+    res = np.array([_carry(r, v, w) for r, v, w in zip(res, vecs, W, strict=True)])
     return FlutterSweep(speeds=V, eigenvalues=E, eigenvectors=W, correlation=corr, labels=labels,
                         coordinate_names=names, n_q=n_q, model=fm, tol=tol, ambiguity=ambiguity,
-                        speed_label=speed_label, frequency_label=frequency_label)
+                        speed_label=speed_label, frequency_label=frequency_label, resolution=res)
 
 
 @dataclass(frozen=True)

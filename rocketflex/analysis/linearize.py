@@ -1,7 +1,8 @@
 """Frozen-time operating points, trim, exact linearisation and state-space export.
 
 Operating point. At a time of flight T the reference state is the nominal trajectory's (altitude,
-velocity, attitude, pitch rate) with the mass properties, modes and slosh parameters of T. Trim solves,
+velocity, attitude, pitch rate) with the mass properties, modes and slosh parameters of T (the vehicle data
+vector ``model.parameters_at(T)``, or a given one: ``p=``, e.g. a dispersed vehicle's). Trim solves,
 with Newton's method and the exact Jacobian, for the gimbal commands (pitch, yaw, roll) and the static modal
 and slosh deflections that make the angular, modal and slosh accelerations vanish; the translational
 acceleration is left free (an ascending rocket is not in equilibrium). Without gimballed engines the angular
@@ -15,7 +16,7 @@ With the residual R(x, a, u) = 0 solved for the accelerations, exactly, by the i
     dz/dt = A dz + B du,   A = [K_z; -R_a^-1 R_x X_z],   B = [0; -R_a^-1 R_u],
     dy = C dz + D du,      C = Y_x X_z + Y_a da/dz,      D = Y_u + Y_a da/du,
 
-all Jacobians by CasADi AD at the reference accelerations (DESIGN 4: that is where the geometric
+all Jacobians by CasADi AD at the reference accelerations (docs/theory-linear.md section 1: that is where the geometric
 stiffness of the axial load and the slosh restoring force live). The reference drift dz_ref/dt (the
 vehicle accelerates) is dropped: the frozen-time approximation.
 """
@@ -28,16 +29,37 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from rocketflex.analysis.labels import mode_labels_at
 from rocketflex.casadi_tools import quat_multiply
+from rocketflex.eom import layout as lay
 from rocketflex.eom.model import CoupledModel, _mixing
-from rocketflex.errors import AnalysisError, VehicleError
+from rocketflex.errors import AnalysisError, ArgumentError, VehicleError
 
 DEFAULT_OUTPUTS = ("alpha", "beta", "q_alpha", "q_beta", "att_err.", "omega_b.", "sensor.", "load.My.", "load.Mz.")
 
 
 @dataclass
 class OperatingPoint:
-    """A frozen flight condition: full state, accelerations, inputs and vehicle data at time ``time``."""
+    """A frozen flight condition: full state, accelerations, inputs and vehicle data at time ``time``.
+
+    Attributes
+    ----------
+    time : float
+        Time of flight [s].
+    x : ndarray
+        Full state (the model's layout order: coordinates, then speeds).
+    a : ndarray
+        Accelerations at the point (time derivatives of the speeds).
+    u : ndarray
+        Inputs (trim gimbal commands [rad] when trimmed).
+    p : ndarray
+        Vehicle data vector p(time) (:meth:`CoupledModel.parameters_at`).
+    conditions : dict of str to float
+        ``altitude`` [m], ``airspeed`` [m/s], ``mach`` [-], ``dynamic_pressure`` [Pa], ``axial_accel``
+        [m/s^2], ``alpha``, ``beta`` [rad], ``mass`` [kg].
+    trimmed : bool
+        Whether the point was trimmed.
+    """
 
     time: float
     x: np.ndarray
@@ -61,24 +83,66 @@ def reference_state(model: CoupledModel, time: float, speed: float | None = None
 
 
 def operating_point(model: CoupledModel, time: float | None = None, *, speed: float | None = None,
-                    trim: bool = True, x: np.ndarray | None = None, tol: float = 1e-10) -> OperatingPoint:
-    """Operating point at ``time`` (default: time of maximum dynamic pressure), trimmed by default."""
+                    trim: bool = True, x: np.ndarray | None = None, tol: float = 1e-10,
+                    p: np.ndarray | None = None) -> OperatingPoint:
+    """Operating point at ``time`` (default: time of maximum dynamic pressure), trimmed by default.
+
+    Parameters
+    ----------
+    model : CoupledModel
+        The equations of motion.
+    time : float, optional
+        Time of flight [s] in ``[0, end of the trajectory]``; default :attr:`NominalTrajectory.time_of_max_q`.
+    speed : float, optional
+        Air-relative speed [m/s] to scale the reference velocity to (direction kept); default the nominal.
+    trim : bool
+        Trim the gimbal commands and the static modal and slosh deflections (module docstring).
+    x : ndarray, optional
+        Reference state to start from instead of the nominal one.
+    tol : float
+        Newton tolerance of the trim on the residual (forces and moments), relative to the vehicle's mass
+        in kg (:class:`TrimSolver`).
+    p : ndarray, optional
+        The vehicle data vector to use instead of the nominal ``model.parameters_at(time)`` (e.g. a dispersed
+        one, :mod:`rocketflex.analysis.dispersion`); the trim, accelerations and conditions are those at ``p``.
+
+    Returns
+    -------
+    OperatingPoint
+        State, accelerations, inputs, vehicle data and flight conditions at ``time``.
+
+    Raises
+    ------
+    ArgumentError
+        If ``time`` is outside the trajectory.
+    AnalysisError
+        If the trim fails (no convergence, or a gimbal angle beyond its limit).
+    """
     time = model.trajectory.time_of_max_q if time is None else float(time)
     t_end = float(model.trajectory.times[-1])
     if not 0.0 <= time <= t_end:
-        raise VehicleError("time", time, f"a time of flight in [0, {t_end:g}] s")
+        raise ArgumentError("time", time, f"a time of flight in [0, {t_end:g}] s")
     x = reference_state(model, time, speed) if x is None else np.asarray(x, dtype=float).copy()
     u = np.zeros(model.n_u)
-    p = model.parameters_at(time)
+    p = model.parameters_at(time) if p is None else np.array(p, dtype=float).ravel()
+    if p.size != model.packer.size:
+        raise VehicleError("p", f"{p.size} values", f"a data vector of the model's {model.packer.size}")
     if trim:
         x, a, u = _trim(model, time, x, u, p, tol)
     else:
-        a = model.accelerations(time, x, u)
+        a = accelerations(model, time, x, u, p)
     y = np.array(model.outputs_p(time, x, a, u, p)).ravel()
     names = model.output_names
     cond = {k: float(y[names.index(k)]) for k in ("altitude", "airspeed", "mach", "dynamic_pressure",
-                                                   "axial_accel", "alpha", "beta", "mass")}
+                                                   "axial_accel", "alpha", "beta", "mass", "cg_station")}
     return OperatingPoint(time, x, a, u, p, cond, trim)
+
+
+def accelerations(model: CoupledModel, time: float, x: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """The accelerations at the data ``p``: M(x) a = f(x, u, t) solved numerically (``model.accelerations`` at the
+    nominal data)."""
+    M, f = model.mass_matrix(time, x, u, p)
+    return np.linalg.solve(np.array(M), np.array(f).ravel())
 
 
 class TrimSolver:
@@ -88,8 +152,8 @@ class TrimSolver:
 
     The vehicle data p (and ``n_extra`` further parameters of a custom ``residual(t, x, a, u, p, e)``, e.g. an
     aerodynamic blend factor) are parameters of one rootfinder, so one solver serves many data vectors
-    (:mod:`rocketflex.dispersion`); ``p_scale`` (a data vector) sets the absolute tolerance from the structure's
-    mass (the residual rows are forces and moments).
+    (:mod:`rocketflex.analysis.dispersion`); ``p_scale`` (a data vector) sets the absolute tolerance from the
+    structure's mass (the residual rows are forces and moments).
     """
 
     def __init__(self, model: CoupledModel, time: float, x0: np.ndarray, u0: np.ndarray, p_scale: np.ndarray, *,
@@ -161,19 +225,67 @@ class TrimSolver:
         return xs, us
 
 
+#: trim solvers of each model by (time, start state, start inputs, tolerance), a few (they live as long as the model)
+_TRIM_CACHE: weakref.WeakKeyDictionary[CoupledModel, dict] = weakref.WeakKeyDictionary()
+TRIM_CACHE_SIZE = 4
+
+
+def trim_solver(model: CoupledModel, time: float, x0: np.ndarray, u0: np.ndarray, tol: float = 1e-10) -> TrimSolver:
+    """The :class:`TrimSolver` of ``operating_point`` from ``(x0, u0)`` at ``time``, its tolerance scaled by the
+    nominal data at ``time``; built once per model and key (building it costs as much as many solves, so the data
+    vectors of a Monte Carlo share one), the most recently used few kept."""
+    key = (float(time), np.asarray(x0, dtype=float).tobytes(), np.asarray(u0, dtype=float).tobytes(), float(tol))
+    cache = _TRIM_CACHE.setdefault(model, {})
+    solver = cache.pop(key, None)
+    if solver is None:
+        solver = TrimSolver(model, time, np.array(x0, dtype=float), np.array(u0, dtype=float),
+                            model.parameters_at(time), tol=tol)
+    cache[key] = solver                       # most recently used last
+    while len(cache) > TRIM_CACHE_SIZE:
+        cache.pop(next(iter(cache)))
+    return solver
+
+
 def _trim(model: CoupledModel, time: float, x0: np.ndarray, u0: np.ndarray, p: np.ndarray, tol: float):
-    xs, us = TrimSolver(model, time, x0, u0, p, tol=tol)(p, accel_guess=model.accelerations(time, x0, u0))
-    return xs, model.accelerations(time, xs, us), us
+    xs, us = trim_solver(model, time, x0, u0, tol)(p, accel_guess=accelerations(model, time, x0, u0, p))
+    return xs, accelerations(model, time, xs, us, p), us
 
 
 def control_name(name: str) -> str:
     """The python-control signal name of a rocketflex signal ('.' is reserved there)."""
-    return name.replace(".", "_")
+    return lay.python_control_name(name)
 
 
 @dataclass
 class LinearModel:
-    """dz/dt = A z + B u, y = C z + D u with named signals, at one operating point."""
+    """dz/dt = A z + B u, y = C z + D u with named signals, at one operating point.
+
+    The perturbation state ``z`` is ``(phi, eta, sigma, delta, v, omega, eta_dot, sigma_dot, delta_dot)``
+    (module docstring); SI units, angles in rad.
+
+    Attributes
+    ----------
+    A : (n_z, n_z) ndarray
+        State matrix [1/s].
+    B : (n_z, n_u) ndarray
+        Input matrix.
+    C : (n_y, n_z) ndarray
+        Output matrix.
+    D : (n_y, n_u) ndarray
+        Feedthrough matrix.
+    states, inputs, outputs : tuple of str
+        Signal names of ``z``, ``u`` and ``y``.
+    time : float
+        Time of flight of the operating point [s].
+    op : OperatingPoint or None
+        The operating point (None for a model read by :meth:`load`).
+    second_order : dict or None
+        With ``linearize(..., second_order=True)``: ``M``, ``C``, ``K`` of ``M a + C z_speeds + K z_coords``
+        (the residual's Jacobians), ``coordinates`` and ``speeds`` names.
+    mode_labels : dict or None
+        ``{coordinate label: label at this time}`` of the modal coordinates whose mode has changed family or
+        rank (:func:`rocketflex.analysis.labels.mode_labels_at`); None or {}: the coordinates' own names.
+    """
 
     A: np.ndarray
     B: np.ndarray
@@ -185,12 +297,20 @@ class LinearModel:
     time: float
     op: OperatingPoint | None = None
     second_order: dict | None = None
+    #: labels of the modal coordinates at this time where the mode they stand for has changed family or rank
+    #: (:func:`rocketflex.analysis.labels.mode_labels_at`); None or {}: the coordinates' own names
+    mode_labels: dict | None = None
 
     def to_statespace(self):
         """python-control ``StateSpace`` with the signal names.
 
         python-control reserves '.' for subsystem paths, so every '.' of a rocketflex name becomes '_' there
         (``omega_b.z`` -> ``omega_b_z``, ``eta.bend_y.1`` -> ``eta_bend_y_1``); :func:`control_name` maps a name.
+
+        Returns
+        -------
+        control.StateSpace
+            ``(A, B, C, D)`` with the state, input and output names, named ``rocketflex_t<time>``.
         """
         import control
 
@@ -200,7 +320,19 @@ class LinearModel:
                           name=control_name(f"rocketflex_t{self.time:g}"))
 
     def save(self, path) -> None:
-        """Write ``.mat`` (scipy.io, loadable by MATLAB) or ``.npz`` at full precision."""
+        """Write ``.mat`` (scipy.io, loadable by MATLAB) or ``.npz`` at full precision.
+
+        Parameters
+        ----------
+        path : str or Path
+            File name ending in ``.mat`` or ``.npz``; holds ``A``, ``B``, ``C``, ``D``, ``time`` [s] and the
+            ``states``, ``inputs``, ``outputs`` names.
+
+        Raises
+        ------
+        ArgumentError
+            For another file extension.
+        """
         path = str(path)
         data = {"A": self.A, "B": self.B, "C": self.C, "D": self.D, "time": np.array(self.time),
                 "states": np.array(self.states, dtype=object), "inputs": np.array(self.inputs, dtype=object),
@@ -213,10 +345,22 @@ class LinearModel:
             np.savez(path, **{k: (np.array(v, dtype=str) if k in ("states", "inputs", "outputs") else v)
                               for k, v in data.items()})
         else:
-            raise VehicleError("--out", path, "a file name ending in .mat or .npz")
+            raise ArgumentError("path", path, "a file name ending in .mat or .npz")
 
     @classmethod
     def load(cls, path) -> LinearModel:
+        """Read a model written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or Path
+            A ``.mat`` file, or else an ``.npz`` file.
+
+        Returns
+        -------
+        LinearModel
+            Matrices, names and time; without ``op`` and ``second_order``.
+        """
         path = str(path)
         if path.endswith(".mat"):
             import scipy.io
@@ -235,25 +379,54 @@ class LinearModel:
 
 
 def state_labels(model: CoupledModel) -> tuple[str, ...]:
-    L = model.layout
-    coords = ("phi.x", "phi.y", "phi.z") + L.coords.names[7:]
-    return coords + L.speeds.names
+    """State names of the linear models (attitude error phi, the other coordinates, the speeds)."""
+    return model.layout.linear_states.names
 
 
 def linearize(model: CoupledModel, op: OperatingPoint | float | None = None, *, outputs=DEFAULT_OUTPUTS,
-              second_order: bool = False) -> LinearModel:
-    """Exact linear model at an operating point (or a time of flight, trimmed)."""
+              second_order: bool = False, p: np.ndarray | None = None) -> LinearModel:
+    """Exact linear model at an operating point (or a time of flight, trimmed).
+
+    Parameters
+    ----------
+    model : CoupledModel
+        The equations of motion.
+    op : OperatingPoint, float or None, optional
+        The operating point, or a time of flight [s] to trim at (:func:`operating_point`); None: max q.
+    outputs : sequence of str
+        Output names, or prefixes ending in ``.`` (``"sensor."``), of the rows of ``C`` and ``D``.
+    second_order : bool
+        Also keep the second-order matrices ``M``, ``C``, ``K`` (:attr:`LinearModel.second_order`).
+    p : ndarray, optional
+        Vehicle data vector for the trim when ``op`` is a time (see :func:`operating_point`); an operating
+        point carries its own data.
+
+    Returns
+    -------
+    LinearModel
+        ``(A, B, C, D)`` by CasADi AD with the accelerations eliminated numerically (SI units, angles in rad).
+
+    Raises
+    ------
+    VehicleError
+        For an output name or prefix the model does not have.
+    ArgumentError
+        For ``p`` given with an operating point.
+    """
     if not isinstance(op, OperatingPoint):
-        op = operating_point(model, op)
-    f = linear_function(model, _select(model, outputs))
+        op = operating_point(model, op, p=p)
+    elif p is not None:
+        raise ArgumentError("p", "a data vector", "none with an operating point (it carries its own, op.p)")
+    f = linear_function(model, select_outputs(model, outputs))
     blocks = [np.array(b) for b in f(op.time, op.x, op.a, op.u, op.p)]
     A, B, C, D = assemble(blocks)
     so = None
     if second_order:
         so = {"M": blocks[0], "C": blocks[9], "K": blocks[10], "coordinates": state_labels(model)[:blocks[10].shape[1]],
               "speeds": model.layout.speeds.names}
-    names = tuple(model.output_names[i] for i in _select(model, outputs))
-    return LinearModel(A, B, C, D, state_labels(model), model.layout.inputs.names, names, op.time, op, so)
+    names = tuple(model.output_names[i] for i in select_outputs(model, outputs))
+    return LinearModel(A, B, C, D, state_labels(model), model.layout.inputs.names, names, op.time, op, so,
+                       mode_labels_at(model, op.time))
 
 
 def assemble(blocks):
@@ -266,16 +439,19 @@ def assemble(blocks):
     return A, B, Yz + Ya @ dadz, Yu + Ya @ dadu
 
 
-def _select(model: CoupledModel, outputs) -> list[int]:
-    """Output indices of names and prefixes (``"sensor."``); prefixes of the default list may match nothing."""
+def select_outputs(model: CoupledModel, outputs) -> list[int]:
+    """Output indices of names and prefixes (``"sensor."``, :func:`rocketflex.eom.layout.matches`); prefixes of
+    the default list may match nothing."""
     idx = []
     for pat in outputs:
-        hits = [i for i, n in enumerate(model.output_names) if n == pat or (pat.endswith(".") and n.startswith(pat))]
-        if not hits and (outputs is not DEFAULT_OUTPUTS or not pat.endswith(".")):
+        hits = lay.select(model.output_names, [pat])
+        if not hits and (outputs is not DEFAULT_OUTPUTS or not lay.is_prefix_pattern(pat)):
             raise VehicleError("outputs", pat, "an output name or prefix of the model")
         idx += [i for i in hits if i not in idx]
     return idx
 
+
+_select = select_outputs          # the former private name (rocketflex.analysis.stability still imports it)
 
 #: the linearisation Functions of each model, by output selection (they live as long as the model)
 _LINEAR_CACHE: weakref.WeakKeyDictionary[CoupledModel, dict] = weakref.WeakKeyDictionary()

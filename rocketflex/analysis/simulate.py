@@ -10,7 +10,7 @@ docs/performance.md.
 
 Inputs: ``None`` (zero commands, no gust), a CasADi Function ``u(t)`` (continuous, inside the DAE), a Python
 callable ``u(t)`` (held constant over each output interval), or a feedback law (a CasADi Function
-``(t, xc, y) -> (xc_dot, u)`` on the model outputs, e.g. :func:`rocketflex.control.attitude_hold`), whose
+``(t, xc, y) -> (xc_dot, u)`` on the model outputs, e.g. :func:`rocketflex.design.hold.attitude_hold`), whose
 controller states are integrated with the vehicle's.
 """
 
@@ -48,7 +48,35 @@ GATED_ANGLES = ("alpha", "beta", "alpha_total")
 
 @dataclass
 class SimulationResult:
-    """Time histories with named signals (states, accelerations, inputs, outputs)."""
+    """Time histories with named signals (states, accelerations, inputs, outputs).
+
+    Every array has one row per output time; SI units (the outputs' units in ``output_units``).
+
+    Attributes
+    ----------
+    times : (n,) ndarray
+        Output times [s].
+    states : (n, n_x + n_c) ndarray
+        States (coordinates, speeds, then any controller states ``controller.<i>``).
+    accelerations : (n, n_a) ndarray
+        Accelerations (time derivatives of the speeds).
+    inputs : (n, n_u) ndarray
+        Inputs applied (commands and gust), feedback commands included.
+    outputs : (n, n_y) ndarray
+        Output signals (angles of attack not gated; :meth:`gated_outputs` gates them).
+    state_names, acceleration_names, input_names, output_names : tuple of str
+        Name of each column of the arrays above.
+    output_units : tuple of str
+        Unit of each output.
+    status : str
+        ``"ok"``, or ``"failed: ..."`` with the reason and time (stop condition, integrator error, non-finite
+        state); the arrays hold everything up to the last good output time.
+    variant : str
+        The model's variant.
+    info : dict
+        What ran (from :func:`simulate`): ``backend``, ``max_step``, ``build_seconds``, ``build_cpu_seconds``,
+        ``integrator_calls``, ``integrator_steps``.
+    """
 
     times: np.ndarray
     states: np.ndarray
@@ -66,13 +94,32 @@ class SimulationResult:
 
     @property
     def ok(self) -> bool:
+        """Whether the run reached ``t_final`` (``status == "ok"``)."""
         return self.status == "ok"
 
     @property
     def t_end(self) -> float:
+        """The last output time [s] (``t_final`` for a run that is :attr:`ok`)."""
         return float(self.times[-1])
 
     def signal(self, name: str) -> np.ndarray:
+        """The time history of one named signal.
+
+        Parameters
+        ----------
+        name : str
+            An output, state, acceleration or input name (looked up in that order).
+
+        Returns
+        -------
+        (n,) ndarray
+            The signal at :attr:`times`, in its unit (outputs: :attr:`output_units`); not gated.
+
+        Raises
+        ------
+        KeyError
+            If no signal has that name.
+        """
         for names, data in ((self.output_names, self.outputs), (self.state_names, self.states),
                             (self.acceleration_names, self.accelerations), (self.input_names, self.inputs)):
             if name in names:
@@ -80,6 +127,18 @@ class SimulationResult:
         raise KeyError(f"no signal named {name!r}")
 
     def signals(self, prefix: str) -> dict[str, np.ndarray]:
+        """Every state and output whose name starts with ``prefix``.
+
+        Parameters
+        ----------
+        prefix : str
+            Start of the names (``"slosh."``, ``"load.My."``).
+
+        Returns
+        -------
+        dict of str to ndarray
+            Name -> time history at :attr:`times` (states first, then outputs; a name in both once).
+        """
         out = {}
         for names, data in ((self.state_names, self.states), (self.output_names, self.outputs)):
             for i, n in enumerate(names):
@@ -93,7 +152,14 @@ class SimulationResult:
         return self.signal("airspeed") > ALPHA_GATE_AIRSPEED
 
     def gated_outputs(self) -> np.ndarray:
-        """The outputs as exported: the :data:`GATED_ANGLES` columns NaN at or below the angle-of-attack gate."""
+        """The outputs as exported: the :data:`GATED_ANGLES` columns NaN at or below the angle-of-attack gate.
+
+        Returns
+        -------
+        (n, n_y) ndarray
+            A copy of :attr:`outputs` with ``alpha``, ``beta``, ``alpha_total`` [rad] NaN where the airspeed is
+            at most :data:`ALPHA_GATE_AIRSPEED` [m/s].
+        """
         out = np.array(self.outputs, dtype=float, copy=True)
         if "airspeed" not in self.output_names:
             return out
@@ -104,7 +170,13 @@ class SimulationResult:
         return out
 
     def to_dataframe(self):
-        """Every named signal, one column each, as exported (angles of attack gated, see ``gated_outputs``)."""
+        """Every named signal, one column each, as exported (angles of attack gated, see ``gated_outputs``).
+
+        Returns
+        -------
+        pandas.DataFrame
+            Column ``time`` [s], then states, accelerations, inputs and gated outputs by name (a name once).
+        """
         import pandas as pd
 
         cols = {"time": self.times}
@@ -116,9 +188,23 @@ class SimulationResult:
         return pd.DataFrame(cols)
 
     def to_csv(self, path) -> None:
+        """Write :meth:`to_dataframe` as CSV (``NaN`` for the gated samples).
+
+        Parameters
+        ----------
+        path : str or Path
+            The CSV file to write.
+        """
         self.to_dataframe().to_csv(path, index=False, na_rep="NaN")
 
     def to_npz(self, path) -> None:
+        """Write the arrays, names, units, status and the gate airspeed as a NumPy ``.npz`` archive.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file to write (outputs gated as :meth:`gated_outputs`).
+        """
         np.savez(path, times=self.times, states=self.states, accelerations=self.accelerations, inputs=self.inputs,
                  outputs=self.gated_outputs(), state_names=np.array(self.state_names),
                  acceleration_names=np.array(self.acceleration_names), input_names=np.array(self.input_names),
@@ -126,8 +212,19 @@ class SimulationResult:
                  status=np.array(self.status), alpha_gate_airspeed_mps=np.array(ALPHA_GATE_AIRSPEED))
 
     def summary(self) -> dict:
-        """The key numbers (the CLI's JSON). The angle-of-attack numbers count only the samples above the
-        gate (:data:`ALPHA_GATE_AIRSPEED`); with no sample above it they are None (JSON null)."""
+        """The key numbers (the CLI's JSON).
+
+        The angle-of-attack numbers count only the samples above the gate (:data:`ALPHA_GATE_AIRSPEED`); with
+        no sample above it they are None (JSON null).
+
+        Returns
+        -------
+        dict
+            ``variant``, ``t_final`` [s], ``status``, ``max_abs_alpha_deg`` [deg], ``max_q_alpha_pa_rad``
+            [Pa rad], ``max_bending_deflection_m`` [m], ``max_bending_moment_nm`` [N m],
+            ``max_slosh_displacement_m`` [m], ``max_quat_norm_error`` [-], ``alpha_gate_airspeed_mps`` [m/s],
+            ``time_of_max_alpha_s`` [s], ``airspeed_at_max_alpha_mps`` [m/s].
+        """
         def peak(prefix: str) -> float:
             cols = [i for i, n in enumerate(self.output_names) if n.startswith(prefix)]
             return float(np.max(np.abs(self.outputs[:, cols]))) if cols else 0.0
@@ -167,7 +264,18 @@ class SimulationResult:
                 "airspeed_at_max_alpha_mps": alpha_stats["airspeed_at_max_alpha_mps"]}
 
     def write(self, folder) -> Path:
-        """Write ``history.csv``, ``history.npz`` and ``summary.json`` into ``folder``."""
+        """Write ``history.csv``, ``history.npz`` and ``summary.json`` into ``folder``.
+
+        Parameters
+        ----------
+        folder : str or Path
+            Output folder (created if missing).
+
+        Returns
+        -------
+        Path
+            The folder.
+        """
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         self.to_csv(folder / "history.csv")
@@ -185,27 +293,52 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
 
     Parameters
     ----------
-    x0 : initial state (default: the nominal trajectory's state at t0, no elastic or slosh motion).
-    inputs : see module docstring. feedback : a feedback law ``(t, xc, y) -> (xc_dot, u)`` or an object
-        with a ``law`` attribute (:class:`rocketflex.control.AttitudeHold`); its commands drive the first
-        inputs, ``inputs`` (if a Function of t) is added.
-    stop : ``{output name: limit}``; the run stops when ``|signal| > limit`` at an output time.
-    max_step : the largest IDAS step [s]: ``"auto"`` (default) caps it below the BDF5 instability band of the
-        model's fastest elastic mode over the flown time (:func:`step_cap`; it binds only at loose tolerances),
-        ``None`` no cap.
-    chunk : output intervals per IDAS call; default: :data:`CHUNK_TIME` s of flight. The integrator is not
-        restarted inside a call; between calls the run checks stop conditions, updates the progress bar and
-        can be interrupted (Ctrl-C).
-    backend : ``"compiled"`` (the model's residual as generated C, compiled once per model structure and cached,
-        :func:`rocketflex.casadi_tools.compiled`) or ``"vm"`` (CasADi's virtual machine, the integrator's
-        functions expanded); default ``$ROCKETFLEX_BACKEND`` or compiled where a C compiler exists.
-        docs/performance.md has the measured effect of every setting.
-    integrator_options : IDAS options that replace the defaults of :func:`_integrator_options` (e.g.
-        ``{"linear_solver": "qr"}``, ``{"expand": False}``); for measurements.
+    model : CoupledModel
+        The equations of motion.
+    t_final : float, optional
+        End time [s]; default the end of the model's trajectory.
+    t0 : float
+        Start time [s].
+    dt : float
+        Output interval [s] (``t_final`` is added when it is not on the grid).
+    x0 : ndarray, optional
+        Initial state (default: the nominal trajectory's state at t0, no elastic or slosh motion); may
+        include the controller states after the model's.
+    inputs : casadi.Function, callable or None, optional
+        None (zero commands, no gust), a CasADi Function ``u(t)`` (continuous, inside the DAE) or a Python
+        callable ``u(t)`` (held constant over each output interval); see the module docstring.
+    feedback : casadi.Function or object, optional
+        A feedback law ``(t, xc, y) -> (xc_dot, u)`` or an object with a ``law`` attribute
+        (:class:`rocketflex.design.hold.AttitudeHold`); its commands drive the first inputs, ``inputs`` (if a
+        Function of t) is added.
+    rtol, atol : float
+        IDAS relative and absolute tolerances.
+    stop : dict of str to float, optional
+        ``{output name: limit}``; the run stops when ``|signal| > limit`` at an output time.
+    max_step : float, "auto" or None
+        Largest IDAS step [s]. ``"auto"`` (default) caps it below the BDF5 instability band of the model's fastest
+        elastic mode over the flown time (:func:`step_cap`; it binds only at loose tolerances); None: no cap.
+    progress : bool
+        Show a progress bar.
+    chunk : int, optional
+        Output intervals per IDAS call; default :data:`CHUNK_TIME` s of flight. The integrator is not restarted
+        inside a call; between calls the run checks the stop conditions, updates the progress bar and can be
+        interrupted (Ctrl-C).
+    backend : {"compiled", "vm"}, optional
+        ``"compiled"``: the model's residual and outputs as generated C, compiled once per model structure and
+        cached (:func:`rocketflex.casadi_tools.compiled`); ``"vm"``: CasADi's virtual machine, the integrator's
+        functions expanded. Default ``$ROCKETFLEX_BACKEND``, else compiled where a C compiler exists.
+    integrator_options : dict, optional
+        IDAS options that replace the defaults (e.g. ``{"linear_solver": "qr"}``, ``{"expand": False}``); for
+        measurements. docs/performance.md has the measured effect of every setting.
 
-    The result's ``info`` says what ran: ``backend``, ``max_step``, ``build_seconds`` and ``build_cpu_seconds``
-    (wall and CPU time before the first step: compiled Functions loaded, first integrator built, initial
-    accelerations), ``integrator_calls`` and ``integrator_steps``.
+    Returns
+    -------
+    SimulationResult
+        Named time histories to the end time or the first failure (``status`` says which); its ``info`` says
+        what ran: ``backend``, ``max_step``, ``build_seconds`` and ``build_cpu_seconds`` (wall and CPU time before
+        the first step: compiled Functions loaded, first integrator built, initial accelerations),
+        ``integrator_calls`` and ``integrator_steps``.
     """
     t_final = t_final if t_final is not None else float(model.trajectory.times[-1])
     with limit_blas_threads():
@@ -214,100 +347,116 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
 
 
 def _simulate(model, t_final, t0, dt, x0, inputs, feedback, rtol, atol, stop, max_step, progress, chunk, backend,
-              extra_options):
+              extra_options) -> SimulationResult:
     t_build, c_build = time.perf_counter(), time.process_time()
-    law = getattr(feedback, "law", feedback)
-    nx, na, nu = model.n_x, model.n_a, model.n_u
-    nc = law.size1_in(1) if law is not None else 0
-    fns = _Evaluators.of(model, backend)
-    dae, u_fun, alg_fun = _dae(model, fns, inputs, law)
+    run = _Run(model, t_final, t0, dt, x0, inputs, feedback, stop, chunk, backend)
     cap = step_cap(model, (t0, t_final)) if max_step == "auto" else max_step
-    opts = _integrator_options(fns.backend, rtol, atol, cap) | dict(extra_options)
-    integrators: dict[tuple, ca.Function] = {}
-    chunk_n = max(1, int(round(CHUNK_TIME / dt))) if chunk is None else int(chunk)
+    run.opts = _integrator_options(run.fns.backend, rtol, atol, cap) | dict(extra_options)
+    status = run.start()
+    build = {"build_seconds": time.perf_counter() - t_build, "build_cpu_seconds": time.process_time() - c_build}
+    with tqdm(total=len(run.grid) - 1, disable=not progress, desc=f"simulate {model.variant}", unit="step") as bar:
+        run.bar = bar
+        while run.k < len(run.grid) - 1 and status == "ok":
+            status = run.next_call() or "ok"
+    info = {"backend": run.fns.backend, "max_step": cap, **build, "integrator_calls": run.calls,
+            "integrator_steps": run.steps}
+    return run.rec.result(status, run.nc, info)
 
-    def integrator_for(n_steps: int, step: float) -> ca.Function:
+
+class _Run:
+    """The state of one simulation: the output grid, the integrators by call length, the current output index
+    ``k`` with its state and accelerations, and the recorded history."""
+
+    def __init__(self, model, t_final, t0, dt, x0, inputs, feedback, stop, chunk, backend):
+        self.model, self.inputs, self.dt = model, inputs, dt
+        law = getattr(feedback, "law", feedback)
+        self.nc = law.size1_in(1) if law is not None else 0
+        self.fns = _Evaluators.of(model, backend)
+        self.dae, self.u_fun, self.alg_fun = _dae(model, self.fns, inputs, law)
+        self.chunk_n = max(1, int(round(CHUNK_TIME / dt))) if chunk is None else int(chunk)
+        grid = np.arange(t0, t_final + 1e-9 * dt, dt)
+        self.grid = np.append(grid, t_final) if grid[-1] < t_final - 1e-9 else grid
+        x = model.initial_state(t0) if x0 is None else np.asarray(x0, dtype=float).copy()
+        self.x = np.concatenate([x, np.zeros(self.nc)]) if len(x) == model.n_x else x
+        self.rec = _Recorder(model, self.fns, self.u_fun, stop, feedback)
+        self.integrators: dict[tuple, ca.Function] = {}
+        self.opts: dict = {}
+        self.k, self.calls, self.steps, self.bar = 0, 0, 0, None
+
+    def held_inputs(self, tk: float) -> np.ndarray:
+        if self.inputs is None or isinstance(self.inputs, ca.Function):
+            return np.zeros(self.model.n_u)
+        return np.asarray(self.inputs(tk), dtype=float).reshape(self.model.n_u)
+
+    def integrator(self, n_steps: int) -> ca.Function:
+        """The IDAS integrator over the n_steps output intervals from the current index (built once per length)."""
+        step = (self.grid[self.k + n_steps] - self.grid[self.k]) / n_steps
         key = (n_steps, round(step, 12))
-        if key not in integrators:
-            integrators[key] = ca.integrator("sim", "idas", dae, 0.0, list(step * np.arange(1, n_steps + 1)), opts)
-        return integrators[key]
+        if key not in self.integrators:
+            self.integrators[key] = ca.integrator("sim", "idas", self.dae, 0.0,
+                                                  list(step * np.arange(1, n_steps + 1)), self.opts)
+        return self.integrators[key]
 
-    grid = np.arange(t0, t_final + 1e-9 * dt, dt)
-    if grid[-1] < t_final - 1e-9:
-        grid = np.append(grid, t_final)
-    x = model.initial_state(t0) if x0 is None else np.asarray(x0, dtype=float).copy()
-    x = np.concatenate([x, np.zeros(nc)]) if len(x) == nx else x
+    def start(self) -> str:
+        """Consistent accelerations at t0 (once), the first record and the first integrator; the status."""
+        t0 = self.grid[0]
+        held = self.held_inputs(t0)
+        self.a = _consistent_accelerations(self.model, self.alg_fun, self.u_fun, t0, self.x, held)
+        status = self.rec.first(t0, self.x, self.a, held)
+        if status == "ok" and len(self.grid) > 1:     # built before the clock of the flight starts
+            self.integrator(min(self.chunk_n, len(self.grid) - 1))
+        return status
 
-    def held_inputs(tk):
-        if inputs is None or isinstance(inputs, ca.Function):
-            return np.zeros(nu)
-        return np.asarray(inputs(tk), dtype=float).reshape(nu)
+    def next_call(self) -> str | None:
+        """One IDAS call over a chunk of equal output intervals (no restart inside); if it fails, the part it passed
+        again in one call and the rest one interval at a time, so that everything up to the last good output time
+        is kept. None or the failure."""
+        k = self.k
+        n_chunk = min(self.chunk_n, len(self.grid) - 1 - k)
+        while n_chunk > 1 and not np.allclose(np.diff(self.grid[k:k + n_chunk + 1]), self.dt, rtol=0, atol=1e-9):
+            n_chunk -= 1
+        outcome = self.advance(n_chunk)
+        if outcome == "retry":
+            n_ok = self.reached(n_chunk)
+            outcome = self.advance(n_ok) if n_ok > 0 else None
+            outcome = None if outcome == "retry" else outcome
+            while outcome is None and self.k < k + n_chunk:
+                outcome = self.advance(1)
+        return outcome
 
-    held = held_inputs(t0)
-    a_k = _consistent_accelerations(model, alg_fun, u_fun, t0, x, held)
-    rec = _Recorder(model, fns, u_fun, stop)
-    status = rec.first(t0, x, a_k, held)
-    n_first = min(chunk_n, len(grid) - 1)
-    if status == "ok" and n_first > 0:        # the first integrator is built before the clock of the flight starts
-        integrator_for(n_first, (grid[n_first] - grid[0]) / n_first)
-    build_seconds, build_cpu = time.perf_counter() - t_build, time.process_time() - c_build
-    bar = tqdm(total=len(grid) - 1, disable=not progress, desc=f"simulate {model.variant}", unit="step")
-    state = {"k": 0, "x": x, "a": a_k, "calls": 0, "steps": 0}
-
-    def advance(n_steps: int) -> str | None:
+    def advance(self, n_steps: int) -> str | None:
         """Integrate n_steps output intervals in one IDAS call and record them; None, "retry" or a failure."""
-        k = state["k"]
-        tk = grid[k]
-        u_seq = np.array([held_inputs(grid[k + i]) for i in range(n_steps)]).T
-        integ = integrator_for(n_steps, (grid[k + n_steps] - tk) / n_steps)
-        state["calls"] += 1
+        k, tk = self.k, self.grid[self.k]
+        u_seq = np.array([self.held_inputs(self.grid[k + i]) for i in range(n_steps)]).T
+        integ = self.integrator(n_steps)
+        self.calls += 1
         try:
-            sol = integ(x0=state["x"], z0=state["a"], p=tk, u=u_seq)
+            sol = integ(x0=self.x, z0=self.a, p=tk, u=u_seq)
         except RuntimeError as err:
             if n_steps > 1:
                 return "retry"
-            return f"failed: integrator error between t = {tk:.3f} s and {grid[k + 1]:.3f} s ({_reason(err)})"
-        state["steps"] += int(integ.stats().get("nsteps", 0))
-        xs_out = np.array(sol["xf"]).reshape(nx + nc, n_steps)
-        zs_out = np.array(sol["zf"]).reshape(na, n_steps)
-        n_rows = rec.size
-        outcome, n_ok = rec.batch(grid[k + 1:k + 1 + n_steps], xs_out, zs_out, u_seq)
+            return f"failed: integrator error between t = {tk:.3f} s and {self.grid[k + 1]:.3f} s ({_reason(err)})"
+        self.steps += int(integ.stats().get("nsteps", 0))
+        xs_out = np.array(sol["xf"]).reshape(self.model.n_x + self.nc, n_steps)
+        zs_out = np.array(sol["zf"]).reshape(self.model.n_a, n_steps)
+        n_rows = self.rec.size
+        outcome, n_ok = self.rec.batch(self.grid[k + 1:k + 1 + n_steps], xs_out, zs_out, u_seq)
         if outcome is not None and outcome.startswith(STOP_PREFIX) and n_ok < n_steps:
             # stopped inside the call: integrate again up to the stop time alone, so that the history is the one
             # of a run that ends there (the last call of a run ends on its final time)
-            rec.truncate(n_rows)
-            return advance(n_ok)
+            self.rec.truncate(n_rows)
+            return self.advance(n_ok)
         if n_ok:
-            state.update(k=k + n_ok, x=xs_out[:, n_ok - 1].copy(), a=zs_out[:, n_ok - 1].copy())
-            bar.update(n_ok)
+            self.k, self.x, self.a = k + n_ok, xs_out[:, n_ok - 1].copy(), zs_out[:, n_ok - 1].copy()
+            if self.bar is not None:
+                self.bar.update(n_ok)
         return outcome
 
-    def reached(n_steps: int) -> int:
-        """Output intervals the last (failed) IDAS call of n_steps passed (from its reached time)."""
-        integ = integrator_for(n_steps, (grid[state["k"] + n_steps] - grid[state["k"]]) / n_steps)
-        t_reached = float(integ.stats().get("tcur", 0.0)) + grid[state["k"]]
-        return int(np.searchsorted(grid[state["k"] + 1:state["k"] + n_steps], t_reached - 1e-9 * dt, side="right"))
-
-    while state["k"] < len(grid) - 1 and status == "ok":
-        # one IDAS call per chunk of equal output intervals (no restart inside); if it fails, redo the part it
-        # passed in one call and the rest one interval at a time, so that everything up to the last good output
-        # time is kept
-        k = state["k"]
-        n_chunk = min(chunk_n, len(grid) - 1 - k)
-        while n_chunk > 1 and not np.allclose(np.diff(grid[k:k + n_chunk + 1]), dt, rtol=0, atol=1e-9):
-            n_chunk -= 1
-        outcome = advance(n_chunk)
-        if outcome == "retry":
-            n_ok = reached(n_chunk)
-            outcome = advance(n_ok) if n_ok > 0 else None
-            outcome = None if outcome == "retry" else outcome
-            while outcome is None and state["k"] < k + n_chunk:
-                outcome = advance(1)
-        status = outcome or "ok"
-    bar.close()
-    info = {"backend": fns.backend, "max_step": cap, "build_seconds": build_seconds, "build_cpu_seconds": build_cpu,
-            "integrator_calls": state["calls"], "integrator_steps": state["steps"]}
-    return rec.result(status, nc, info)
+    def reached(self, n_steps: int) -> int:
+        """Output intervals the last (failed) IDAS call of n_steps passed (from the time IDAS had reached)."""
+        t_reached = float(self.integrator(n_steps).stats().get("tcur", 0.0)) + self.grid[self.k]
+        passed = self.grid[self.k + 1:self.k + n_steps]
+        return int(np.searchsorted(passed, t_reached - 1e-9 * self.dt, side="right"))
 
 
 #: s of flight per IDAS call by default. A call restarts the integrator (step size and order ramp up again from
@@ -421,8 +570,8 @@ def _consistent_accelerations(model, alg_fun, u_fun, t0, x, held) -> np.ndarray:
 class _Recorder:
     """The recorded history: one row per output time (inputs and outputs of a batch in one mapped evaluation)."""
 
-    def __init__(self, model, fns: _Evaluators, u_fun, stop):
-        self.model, self.fns, self.u_fun, self.stop = model, fns, u_fun, stop
+    def __init__(self, model, fns: _Evaluators, u_fun, stop, feedback):
+        self.model, self.fns, self.u_fun, self.stop, self.feedback = model, fns, u_fun, stop, feedback
         self.stop_idx = {k: model.output_names.index(k) for k in stop}
         self.rows: dict[str, list] = {"t": [], "x": [], "a": [], "u": [], "y": []}
         self.maps: dict[int, tuple[ca.Function, ca.Function]] = {}
@@ -486,7 +635,7 @@ class _Recorder:
     def result(self, status: str, nc: int, info: dict) -> SimulationResult:
         m, r = self.model, self.rows
         return SimulationResult(np.array(r["t"]), np.array(r["x"]), np.array(r["a"]), np.array(r["u"]),
-                                np.array(r["y"]), m.layout.states.names + tuple(f"controller.{i}" for i in range(nc)),
+                                np.array(r["y"]), m.layout.states.names + _law_states(self.feedback, nc),
                                 m.layout.accelerations.names, m.layout.inputs.names, m.output_names,
                                 m.output_units, status, m.variant, info)
 
@@ -600,3 +749,11 @@ def _reason(err: Exception) -> str:
     text = str(err).strip().splitlines()
     msg = next((ln for ln in reversed(text) if "IDA" in ln or "flag" in ln.lower()), text[-1] if text else "")
     return msg.strip()[:200]
+
+
+def _law_states(feedback, n: int) -> tuple[str, ...]:
+    """Names of the feedback law's states: its own (``state_names``) or ``controller.<i>``."""
+    from rocketflex.eom.layout import law_state_names
+
+    names = tuple(getattr(feedback, "state_names", None) or ())
+    return names if len(names) == n else law_state_names(n)

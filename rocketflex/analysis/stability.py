@@ -1,11 +1,8 @@
 """Eigenvalue stability of the linearised vehicle: labelled modes, parameter sweeps, boundaries.
 
-Labels. Each eigenvalue is labelled by the group of generalized coordinates carrying the largest share of
-its eigenvector (coordinate and rate together): ``rigid.pitch`` (phi.z, omega_b.z), ``rigid.yaw``,
-``rigid.roll``, ``rigid.axial``/``rigid.plunge_y``/``rigid.plunge_z`` (body velocity), ``bend_y.1``,
-``slosh.core_lox.1.y``, ``actuator.core_1.pitch``, ``control.*``. Degenerate pairs (equal eigenvalues of an
-axisymmetric vehicle, arbitrary mixtures of the two planes) are first rotated so that one member lies in
-the pitch plane (x-y) and the other in the yaw plane (x-z).
+Labels. Each eigenvalue is labelled by :mod:`rocketflex.analysis.labels` (participation factors, repeated
+roots re-based, unique assignment; docs/theory-linear.md section 8): ``rigid.pitch``, ``bend_y.1``,
+``slosh.core_lox.1.y``, ``actuator.core_1.pitch``, ``control.pitch``; the functions are re-exported here.
 
 Sweeps. ``speed`` and ``dynamic_pressure`` sweeps hold the frozen condition of a time of flight fixed:
 altitude (density, speed of sound), mass properties, modes, slosh parameters, thrust, the trim of the
@@ -16,139 +13,113 @@ largest core tank along the nominal draining (the time at which it has that fill
 ``stiffness_scale`` scales every modal stiffness and ``slosh_damping_scale`` every slosh damping ratio at the
 frozen point. The grid points are linearised in bulk (one CasADi ``map`` call for all exact Jacobian blocks,
 batched numeric elimination); the root finder's extra points one at a time. Boundaries are located
-by the bracketing root finder of :mod:`rocketflex.analysis.flutter` on the tracked modes; a real root of a
-``rigid.*`` mode crossing zero is reported as ``rigid-instability`` (the static aerodynamic instability of a
-vehicle whose centre of pressure is ahead of its CG), not as divergence.
+by the bracketing root finder of :mod:`rocketflex.analysis.flutter` on the tracked modes; a root counts as
+unstable only beyond its numerical resolution (so the nearly defective zero roots of the free rigid body are
+neutral). Each boundary is labelled by the eigenvector of its tracked mode at the grid point on the stable side
+of its bracket (where two modes that coalesce into flutter are still distinct), not by the column label of the
+nominal point, which can belong to another physical mode; a complex root crossing is ``flutter``, a real one
+``divergence``, and either is ``rigid-instability`` when that eigenvector is rigid-body dominated (a ``rigid.*``
+label: e.g. the static aerodynamic instability of a vehicle whose centre of pressure is ahead of its CG). A mode
+that is unstable at the first sweep point is reported once (a conjugate pair is one mode) at that point, flagged
+``unstable_from_start`` (and ``unstable_throughout`` if it stays unstable over the whole range), not as a
+boundary.
+
+Vacuum. Without atmosphere no force depends on the body velocity ``v_b``: its columns of the state matrix
+vanish outside its own rows, so ``v_b`` is driven by the other states and drives none of them, and the roots do
+not depend on the flight speed (the ``speed`` and ``dynamic_pressure`` sweeps have no boundary). ``v_b`` then
+does not characterise a mode: the sweep's state matrix (``flutter.model.A``) and eigenvectors measure it in units
+of ``1/sqrt(eps)`` (a similarity, the same roots), so that it neither enters the labels, except where the rest of
+an eigenvector is round-off (a pure velocity drift), nor the tracking; with air it enters the labels as the flow
+angle ``v_b / V``.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from concurrent.futures import Executor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from rocketflex.analysis.eigen import modal_properties, normalize_eigenvectors
-from rocketflex.analysis.flutter import FirstOrderModel, FlutterSweep, flutter_sweep
+from rocketflex.analysis.flutter import FirstOrderModel, FlutterSweep, flutter_sweep, is_real_root
+from rocketflex.analysis.labels import (  # noqa: F401  (the labels, re-exported for this module's callers)
+    RIGID,
+    Eigenmode,
+    eigenmodes,
+    group_of,
+    label_modes,
+    mode_labels_at,
+    plane_of,
+    state_scales,
+)
 from rocketflex.analysis.linearize import (
     LinearModel,
+    OperatingPoint,
+    accelerations,
     assemble,
     linear_function,
     operating_point,
     reference_state,
     state_labels,
 )
+from rocketflex.eom import layout as lay
 from rocketflex.eom.model import CoupledModel
-from rocketflex.errors import VehicleError
+from rocketflex.errors import ArgumentError, VehicleError
 
 SWEEP_PARAMETERS = ("speed", "dynamic_pressure", "time", "fill", "stiffness_scale", "slosh_damping_scale")
-RIGID = {"phi.x": "rigid.roll", "phi.y": "rigid.yaw", "phi.z": "rigid.pitch", "omega_b.x": "rigid.roll",
-         "omega_b.y": "rigid.yaw", "omega_b.z": "rigid.pitch", "v_b.x": "rigid.axial", "v_b.y": "rigid.pitch",
-         "v_b.z": "rigid.yaw"}
-
-
-def group_of(name: str) -> str:
-    """Label group of a state name (coordinate and its rate share a group)."""
-    if name in RIGID:
-        return RIGID[name]
-    head, _, rest = name.partition(".")
-    if head in ("eta", "eta_dot"):
-        return rest
-    if head in ("slosh", "slosh_dot"):
-        return "slosh." + rest
-    if head in ("delta", "delta_dot"):
-        return "actuator." + rest
-    return "control." + rest if head == "controller" else name
-
-
-def plane_of(name: str) -> str | None:
-    g = group_of(name)
-    if g == "rigid.pitch" or g.startswith("bend_y") or g.endswith(".y") or g.endswith(".pitch"):
-        return "y"
-    if g == "rigid.yaw" or g.startswith("bend_z") or g.endswith(".z") or g.endswith(".yaw"):
-        return "z"
-    return None
-
-
-@dataclass(frozen=True)
-class Eigenmode:
-    label: str
-    eigenvalue: complex
-    frequency_hz: float
-    damping_ratio: float
-
-
-def _rotate_degenerate(lam: np.ndarray, vec: np.ndarray, names, rtol: float = 1e-5) -> np.ndarray:
-    wy = np.array([1.0 if plane_of(n) == "y" else 0.0 for n in names])
-    vec = vec.copy()
-    done = set()
-    for i in range(len(lam)):
-        if i in done:
-            continue
-        for j in range(i + 1, len(lam)):
-            if j not in done and abs(lam[i] - lam[j]) <= rtol * max(abs(lam[i]), 1e-12):
-                V = vec[:, [i, j]]
-                H = V.conj().T @ (wy[:, None] * V)
-                _, U = np.linalg.eigh(H)
-                vec[:, [i, j]] = V @ U[:, ::-1]           # first: largest pitch-plane share
-                done |= {i, j}
-                break
-    return normalize_eigenvectors(vec)
-
-
-def state_scales(names, speed: float) -> np.ndarray:
-    """Weights that make the eigenvector entries comparable: body velocities per unit airspeed (angles)."""
-    return np.array([1.0 / max(speed, 1.0) if n.startswith("v_b.") else 1.0 for n in names])
-
-
-def label_modes(lam: np.ndarray, vec: np.ndarray, names, speed: float = 1.0) -> list[str]:
-    # for labelling, pairs within 1 % are rotated into the planes (a nearly symmetric vehicle, e.g. with a
-    # cross wind, has nearly degenerate pitch/yaw pairs whose eigenvectors mix the planes)
-    vec = _rotate_degenerate(lam, state_scales(names, speed)[:, None] * vec, names, rtol=1e-2)
-    groups = [group_of(n) for n in names]
-    uniq = sorted(set(groups))
-    idx = {g: k for k, g in enumerate(uniq)}
-    share = np.zeros((len(uniq), vec.shape[1]))
-    np.add.at(share, [idx[g] for g in groups], np.abs(vec) ** 2)
-    return [uniq[k] for k in np.argmax(share, axis=0)]
-
-
-def eigenmodes(lm: LinearModel) -> list[Eigenmode]:
-    """Labelled eigenvalues of a linear model, sorted by frequency then real part."""
-    lam, vec = np.linalg.eig(lm.A)
-    speed = lm.op.conditions.get("airspeed", 1.0) if lm.op is not None else 1.0
-    labels = label_modes(lam, vec, lm.states, speed)
-    f, z = modal_properties(lam)
-    order = np.lexsort((lam.real, f))
-    return [Eigenmode(labels[i], complex(lam[i]), float(f[i]), float(z[i])) for i in order]
 
 
 def closed_loop(lm: LinearModel, model: CoupledModel, gains) -> LinearModel:
-    """Close the rigid attitude hold (:mod:`rocketflex.control`) around a linear model at its time."""
+    """Close the rigid attitude hold (:mod:`rocketflex.design.hold`) around a linear model at its time."""
     t = lm.time
     kp = np.array([np.interp(t, gains.times, gains.kp[:, k]) for k in range(3)])
     kd = np.array([np.interp(t, gains.times, gains.kd[:, k]) for k in range(3)])
     tau = gains.tau
     # channels (pitch, yaw, roll) feed back (att_err.z, att_err.y, att_err.x) and (omega z, y, x)
     sel = {name: i for i, name in enumerate(lm.outputs)}
-    needed = [f"att_err.{a}" for a in "zyx"] + [f"omega_b.{a}" for a in "zyx"]
+    axes = [lay.CHANNEL_AXIS[c] for c in lay.CHANNELS]
+    needed = [lay.att_err_name(a) for a in axes] + [lay.rate_name(a) for a in axes]
     if any(k not in sel for k in needed):
         raise VehicleError("outputs", lm.outputs, "att_err.* and omega_b.* among the linear model outputs")
-    Ce = lm.C[[sel[f"att_err.{a}"] for a in "zyx"]]
-    Cw = lm.C[[sel[f"omega_b.{a}"] for a in "zyx"]]
+    Ce = lm.C[[sel[k] for k in needed[:3]]]
+    Cw = lm.C[[sel[k] for k in needed[3:]]]
     K = -(kp[:, None] * Ce + kd[:, None] * Cw)           # raw command = K z (D is zero for these outputs)
     A = np.block([[lm.A, lm.B[:, :3]], [K / tau, -np.eye(3) / tau]])
     B = np.vstack([lm.B[:, 3:], np.zeros((3, lm.B.shape[1] - 3))])
     C = np.hstack([lm.C, lm.D[:, :3]])
     D = lm.D[:, 3:]
-    return LinearModel(A, B, C, D, lm.states + tuple(f"controller.{c}" for c in ("pitch", "yaw", "roll")),
-                       lm.inputs[3:], lm.outputs, lm.time, lm.op)
+    return LinearModel(A, B, C, D, lm.states + _hold_states(), lm.inputs[3:], lm.outputs, lm.time, lm.op,
+                       mode_labels=lm.mode_labels)
+
+
+def _hold_states() -> tuple[str, ...]:
+    """State names of the closed attitude hold: one roll-off state per channel."""
+    return tuple(lay.controller_state_name(c, 0) for c in lay.CHANNELS)
 
 
 @dataclass
 class StabilitySweep:
-    """A parameter sweep of the linearised vehicle with tracked, labelled modes."""
+    """A parameter sweep of the linearised vehicle with tracked, labelled modes.
+
+    Attributes
+    ----------
+    parameter : str
+        The swept parameter, one of :data:`SWEEP_PARAMETERS`.
+    values : ndarray
+        The parameter values, in the parameter's unit (speed [m/s], dynamic pressure [Pa], time [s], fill
+        fraction, scale factors [-]).
+    time : float
+        Time of flight of the frozen condition [s].
+    holds : str
+        What the sweep holds fixed, in words (module docstring).
+    flutter : FlutterSweep
+        The tracked roots (its ``speeds`` are the parameter values).
+    closed : bool
+        Whether the rigid attitude hold closes the loop.
+    labeller : callable or None
+        ``(value, roots, eigenvectors) -> labels`` of all roots of one sweep point; None: the column labels.
+    """
 
     parameter: str
     values: np.ndarray
@@ -156,120 +127,309 @@ class StabilitySweep:
     holds: str
     flutter: FlutterSweep
     closed: bool
+    # labels of all roots of one sweep point: (value, roots, eigenvectors) -> labels (default: the column labels)
+    labeller: Callable | None = field(default=None, repr=False, compare=False)
 
     def to_dataframe(self):
+        """Long table of the tracked roots (:meth:`FlutterSweep.to_dataframe`), named for the parameter.
+
+        The ``speed`` column is renamed to :attr:`parameter`.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per parameter value and tracked column.
+        """
         df = self.flutter.to_dataframe()
         return df.rename(columns={"speed": self.parameter})
 
-    def boundaries(self, target_damping: float = 0.0) -> list[dict]:
-        """Stability boundaries: ``unstable_side`` says whether the mode is unstable above or below the value
-        (a flutter speed: above; a stiffness scale: below); a rigid mode already unstable at the first point is
-        reported there (``unstable_from_start``)."""
+    def labels_at(self, value: float, roots: np.ndarray, vectors: np.ndarray) -> list[str]:
+        """Labels of the tracked roots ``roots`` (eigenvectors ``vectors``) at the parameter value ``value``.
+
+        Parameters
+        ----------
+        value : float
+            Parameter value of the sweep point.
+        roots : ndarray
+            The tracked eigenvalues at that point [1/s].
+        vectors : ndarray
+            Their eigenvectors (columns).
+
+        Returns
+        -------
+        list of str
+            One label per root (module docstring).
+        """
+        return list(self.flutter.labels) if self.labeller is None else self.labeller(value, roots, vectors)
+
+    def boundaries(self, target_damping: float = 0.0, *, labels: tuple[str, ...] | None = None) -> list[dict]:
+        """Stability boundaries and the modes unstable from the first point.
+
+        A boundary is labelled by the eigenvector of its mode at the grid point on the stable side of its bracket
+        (module docstring); ``kind`` is ``flutter`` (complex root) or ``divergence`` (real root), or
+        ``rigid-instability`` if that eigenvector is rigid-body dominated; ``unstable_side`` says whether the mode
+        is unstable above or below the value (a flutter speed: above; a stiffness scale: below). A mode already
+        unstable at the first point is one entry at that point (a conjugate pair is one mode), labelled and
+        classified there, with ``unstable_from_start`` and, if it is unstable at every point of the sweep,
+        ``unstable_throughout``: it is not a boundary.
+
+        Parameters
+        ----------
+        target_damping : float
+            Damping ratio that defines the boundary [-] (0: neutral stability).
+        labels : tuple of str, optional
+            Label kinds, families or prefixes (``("elastic",)``, ``("bend_y",)``, ``("bend_",)``;
+            :func:`rocketflex.eom.layout.label_selected`) of the modes to report; the crossings of the other
+            modes are not located at all (the root finder's cost is per crossing). Default: every mode.
+
+        Returns
+        -------
+        list of dict
+            Per entry ``label``, ``kind``, the parameter's name -> its value at the boundary (parameter unit),
+            ``frequency_hz`` [Hz], ``unstable_from_start``, ``unstable_throughout`` and, for a boundary,
+            ``unstable_side`` (``"above"`` or ``"below"``).
+        """
+        fs = self.flutter
+        unstable = fs.unstable(target_damping)
         out = []
-        _, zeta0 = modal_properties(self.flutter.eigenvalues[0])
-        seen = set()
-        for j, z in enumerate(zeta0):
-            label = self.flutter.labels[j]
-            if z < target_damping - 1e-9 and label.startswith("rigid.") and label not in seen:
-                seen.add(label)
-                lam = self.flutter.eigenvalues[0, j]
-                out.append({"label": label, "kind": "rigid-instability", self.parameter: float(self.values[0]),
-                            "frequency_hz": float(abs(lam.imag) / (2 * np.pi)), "unstable_from_start": True})
-        for b in self.flutter.boundaries(target_damping):
-            kind = "rigid-instability" if b.label.startswith("rigid.") else b.kind
-            out.append({"label": b.label, "kind": kind, self.parameter: float(b.speed),
+        at: dict[int, list[str]] = {}
+
+        def labels_of(k: int) -> list[str]:              # the labels of all tracked roots at grid point k
+            if k not in at:
+                at[k] = self.labels_at(float(fs.speeds[k]), fs.eigenvalues[k], fs.eigenvectors[k])
+            return at[k]
+
+        def wanted(label: str) -> bool:
+            return labels is None or lay.label_selected(label, labels)
+
+        def stable_side(c) -> int:                     # the grid point on the stable side of a crossing's bracket
+            return c.index + (0 if c.onset else 1)
+
+        lam0 = fs.eigenvalues[0]
+        labels0 = labels_of(0)
+        scale = max(float(np.max(np.abs(lam0), initial=0.0)), np.finfo(float).tiny)
+        upper: list[int] = []                              # listed complex roots whose partner is not yet seen
+        for j in sorted(np.flatnonzero(unstable[0]), key=lambda j: lam0[j].imag < 0):
+            if lam0[j].imag < 0:
+                i = next((i for i in upper if abs(lam0[i] - np.conj(lam0[j])) <= 1e-8 * scale), None)
+                if i is not None:                          # the conjugate partner of a mode already listed
+                    upper.remove(i)
+                    continue
+            elif lam0[j].imag > 0:
+                upper.append(int(j))
+            if not wanted(labels0[j]):
+                continue
+            out.append({"label": labels0[j], "kind": _kind(labels0[j], lam0[j], lam0), self.parameter:
+                        float(self.values[0]), "frequency_hz": float(abs(lam0[j].imag) / (2 * np.pi)),
+                        "unstable_from_start": True, "unstable_throughout": bool(unstable[:, j].all())})
+        select = None if labels is None else (lambda c: wanted(labels_of(stable_side(c))[c.mode_index]))
+        for b in fs.boundaries(target_damping, select=select):
+            k = int(np.searchsorted(fs.speeds, b.bracket[0])) + (0 if b.onset else 1)      # stable side
+            label = labels_of(k)[b.mode_index]
+            kind = "rigid-instability" if label.startswith("rigid.") else b.kind
+            out.append({"label": label, "kind": kind, self.parameter: float(b.speed),
                         "frequency_hz": float(b.frequency_hz), "unstable_from_start": False,
-                        "unstable_side": "above" if b.onset else "below"})
+                        "unstable_throughout": False, "unstable_side": "above" if b.onset else "below"})
         return out
 
 
-def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = None, closed_loop_gains=None,
-          executor: Executor | None = None, progress: bool = False) -> StabilitySweep:
-    """Sweep ``parameter`` (one of ``SWEEP_PARAMETERS``) at the frozen condition of ``time``."""
-    if parameter not in SWEEP_PARAMETERS:
-        raise VehicleError("--param", parameter, "one of " + ", ".join(SWEEP_PARAMETERS))
-    values = np.asarray(values, dtype=float)
-    time = model.trajectory.time_of_max_q if time is None else float(time)
-    op = operating_point(model, time)
-    outputs = ("alpha", "beta", "att_err.", "omega_b.")
-    fn = linear_function(model, _indices(model, outputs))
-    names = state_labels(model)
-    rho = None
-    if parameter == "dynamic_pressure":
-        rho = max(_output(model, op, "dynamic_pressure") / max(_output(model, op, "airspeed"), 1e-9) ** 2 * 2, 1e-12)
-    holds = {"speed": "altitude, mass, modes, slosh, thrust, trim and attitude of the time point; not re-trimmed",
-             "dynamic_pressure": "as for speed (speed from q = rho V^2/2 at the point's density); not re-trimmed",
-             "time": "nothing: each point is the nominal condition of its time of flight, re-trimmed",
-             "fill": "nothing: each point is the nominal condition of the time at which the largest core tank "
-                     "has that fill fraction (all tanks drain along the nominal burn), re-trimmed",
-             "stiffness_scale": "the whole trimmed operating point; modal stiffness scaled",
-             "slosh_damping_scale": "the whole trimmed operating point; slosh damping ratios scaled"}[parameter]
-    K_index = _param_slice(model, "K")
-    zeta_idx = [s for name in model.packer.names if name.endswith(".zeta") for s in [_param_slice(model, name)]]
+def _kind(label: str, lam: complex, roots: np.ndarray) -> str:
+    if label.startswith("rigid."):
+        return "rigid-instability"
+    return "divergence" if is_real_root(complex(lam), roots) else "flutter"
 
-    def point(value: float):
+
+def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = None, closed_loop_gains=None,
+          executor: Executor | None = None, progress: bool = False, op: OperatingPoint | None = None
+          ) -> StabilitySweep:
+    """Sweep ``parameter`` (one of ``SWEEP_PARAMETERS``) at the frozen condition of ``time``.
+
+    Parameters
+    ----------
+    model : CoupledModel
+        The equations of motion.
+    parameter : str
+        ``"speed"``, ``"dynamic_pressure"``, ``"time"``, ``"fill"``, ``"stiffness_scale"`` or
+        ``"slosh_damping_scale"`` (what each holds: module docstring).
+    values : array_like
+        Parameter values: speed [m/s], dynamic pressure [Pa], time of flight [s], fill fraction [-] of the
+        largest core tank, or a scale factor [-].
+    time : float, optional
+        Time of flight of the frozen condition [s]; default :attr:`NominalTrajectory.time_of_max_q`.
+    closed_loop_gains : AttitudeHold, optional
+        Close the rigid attitude hold (``times``, ``kp``, ``kd``, ``tau``) around each linear model.
+    executor : concurrent.futures.Executor, optional
+        Runs the tracking's extra points (:func:`rocketflex.executor`).
+    progress : bool
+        Show a progress bar.
+    op : OperatingPoint, optional
+        The frozen condition itself (default: the trimmed ``operating_point(model, time)``), e.g. one at
+        dispersed vehicle data (:mod:`rocketflex.analysis.dispersion`); every point is linearised at its data ``op.p``.
+        Only for the parameters that hold the condition (not ``time`` and ``fill``, which re-trim at the
+        nominal data).
+
+    Returns
+    -------
+    StabilitySweep
+        Tracked, labelled roots [1/s] over ``values`` and their stability boundaries.
+
+    Raises
+    ------
+    ArgumentError
+        For an unknown ``parameter`` (or a fill outside the flight's range).
+    """
+    if parameter not in SWEEP_PARAMETERS:
+        raise ArgumentError("parameter", parameter, "one of " + ", ".join(SWEEP_PARAMETERS))
+    values = np.asarray(values, dtype=float)
+    op, time = _frozen_condition(model, parameter, time, op)
+    pts = _SweepPoints(model, parameter, op, time, closed_loop_gains)
+    pts.solve_grid(values)
+    fo = FirstOrderModel(pts.A_of, pts.state_names)
+    fs = flutter_sweep(fo, values, coordinate_names=pts.state_names, groups=group_of, executor=executor,
+                       progress=progress, speed_label=_label(parameter))
+    # label the tracked modes where the vehicle is nominal (the nominal speed, q, time, fill, or scale 1), not at
+    # the first sweep point, where (e.g. at a tiny stiffness scale) the modes can be unrecognisable mixtures
+    k_ref = int(np.argmin(np.abs(values - _nominal_value(model, parameter, op, time))))
+    labels = pts.labeller(float(values[k_ref]), fs.eigenvalues[k_ref], fs.eigenvectors[k_ref])
+    fs = dataclasses.replace(fs, labels=tuple(labels))
+    return StabilitySweep(parameter, values, time, _holds(model, parameter), fs, closed_loop_gains is not None,
+                          pts.labeller)
+
+
+#: what each sweep holds fixed (``StabilitySweep.holds``)
+HOLDS = {"speed": "altitude, mass, modes, slosh, thrust, trim and attitude of the time point; not re-trimmed",
+         "dynamic_pressure": "as for speed (speed from q = rho V^2/2 at the point's density); not re-trimmed",
+         "time": "nothing: each point is the nominal condition of its time of flight, re-trimmed",
+         "fill": "nothing: each point is the nominal condition of the time at which the largest core tank "
+                 "has that fill fraction (all tanks drain along the nominal burn), re-trimmed",
+         "stiffness_scale": "the whole trimmed operating point; modal stiffness scaled",
+         "slosh_damping_scale": "the whole trimmed operating point; slosh damping ratios scaled"}
+
+
+def _holds(model: CoupledModel, parameter: str) -> str:
+    holds = HOLDS[parameter]
+    if not model.vehicle.flight.atmosphere and parameter in ("speed", "dynamic_pressure"):
+        holds += "; no atmosphere: the roots do not depend on the speed"
+    return holds
+
+
+def _frozen_condition(model: CoupledModel, parameter: str, time, op):
+    """The operating point a sweep holds (given, or trimmed at ``time``, default max q) and its time."""
+    if op is None:
+        time = model.trajectory.time_of_max_q if time is None else float(time)
+        return operating_point(model, time), time
+    if parameter in ("time", "fill"):
+        raise VehicleError("op", f"an operating point with parameter {parameter!r}",
+                           "a sweep that holds the condition (speed, dynamic_pressure, stiffness_scale, "
+                           "slosh_damping_scale)")
+    return op, op.time
+
+
+def _nominal_value(model: CoupledModel, parameter: str, op, time: float) -> float:
+    """The parameter's value at the nominal vehicle (the fill looked up only for a fill sweep: a vehicle without
+    tanks has none)."""
+    if parameter == "speed":
+        return op.conditions["airspeed"]
+    if parameter == "dynamic_pressure":
+        return op.conditions["dynamic_pressure"]
+    if parameter == "time":
+        return time
+    return fill_at(model, time) if parameter == "fill" else 1.0
+
+
+class _SweepPoints:
+    """The linearisation points of a sweep: their state matrices (the grid in bulk, one CasADi map call for all
+    exact Jacobian blocks; the root finder's extra points one at a time) and their labels."""
+
+    OUTPUTS = ("alpha", "beta", "att_err.", "omega_b.")
+
+    def __init__(self, model: CoupledModel, parameter: str, op, time: float, gains):
+        self.model, self.parameter, self.op, self.time, self.gains = model, parameter, op, time, gains
+        self.fn = linear_function(model, _indices(model, self.OUTPUTS))
+        self.names = state_labels(model)
+        self.state_names = self.names + (_hold_states() if gains else ())
+        self.rho = None
+        if parameter == "dynamic_pressure":
+            q, v = _output(model, op, "dynamic_pressure"), max(_output(model, op, "airspeed"), 1e-9)
+            self.rho = max(q / v**2 * 2, 1e-12)
+        self.K_index = _param_slice(model, "K")
+        self.zeta_idx = [_param_slice(model, name) for name in model.packer.names if name.endswith(".zeta")]
+        self.airspeed: dict[float, float] = {}          # airspeed of each point solved (for the labels)
+        self.grid_A: dict[float, np.ndarray] = {}
+        self.vacuum = not model.vehicle.flight.atmosphere
+        # vacuum: v_b drives no other state (module docstring), but its eigenvector entries grow with the speed
+        # and would dominate the tracking (it then swaps the two branches of a coalesced flutter pair) and the
+        # labels; the sweep measures v_b in units of 1/sqrt(eps) instead, the similarity D A D^-1 (the same
+        # roots), so that v_b carries a share of eps of an eigenvector and names a mode only where every other
+        # entry is round-off (a velocity drift)
+        self.w = np.where([n.startswith("v_b.") for n in self.state_names], np.sqrt(np.finfo(float).eps), 1.0)
+
+    def point(self, value: float):
         """(t, x, a, u, p) of the linearisation point of one parameter value."""
-        t, x, u, p = time, op.x, op.u, op.p.copy()
+        model, op, parameter = self.model, self.op, self.parameter
+        t, x, u, p = self.time, op.x, op.u, op.p.copy()
+        p_acc = op.p                                  # the data of the accelerations: the held condition's
+        self.airspeed[value] = float(op.conditions["airspeed"])
         if parameter in ("speed", "dynamic_pressure"):
-            speed = value if parameter == "speed" else np.sqrt(2 * max(value, 0.0) / rho)
+            speed = value if parameter == "speed" else np.sqrt(2 * max(value, 0.0) / self.rho)
             x = op.x.copy()
             nc = len(model.layout.coords)
-            wind = x[nc:nc + 3] - reference_state(model, time, op.conditions["airspeed"])[nc:nc + 3]
+            wind = x[nc:nc + 3] - reference_state(model, self.time, op.conditions["airspeed"])[nc:nc + 3]
             v_air = op.x[nc:nc + 3] - wind
             x[nc:nc + 3] = wind + max(speed, 1e-3) * v_air / np.linalg.norm(v_air)
+            self.airspeed[value] = float(max(speed, 1e-3))
         elif parameter in ("time", "fill"):
             o = operating_point(model, value if parameter == "time" else time_of_fill(model, value))
             t, x, u, p = o.time, o.x, o.u, o.p
+            p_acc = p
+            self.airspeed[value] = float(o.conditions["airspeed"])
         elif parameter == "stiffness_scale":
-            p[K_index] *= value
+            p[self.K_index] *= value
         else:
-            for sl in zeta_idx:
+            for sl in self.zeta_idx:
                 p[sl] *= value
-        return t, x, model.accelerations(t, x, u), u, p
+        return t, x, accelerations(model, t, x, u, p_acc), u, p
 
-    def to_A(t: float, blocks) -> np.ndarray:
+    def to_A(self, t: float, blocks) -> np.ndarray:
         A, B, C, D = assemble(blocks)
-        lm = LinearModel(A, B, C, D, names, model.layout.inputs.names, outputs, t)
-        if closed_loop_gains is not None:
-            lm = closed_loop(_full_outputs(lm, model, fn), model, closed_loop_gains)
+        lm = LinearModel(A, B, C, D, self.names, self.model.layout.inputs.names, self.OUTPUTS, t)
+        if self.gains is not None:
+            lm = closed_loop(_full_outputs(lm, self.model, self.fn), self.model, self.gains)
         return lm.A
 
-    # the grid in bulk: every point's exact Jacobian blocks in one CasADi map call; the root finder's extra
-    # points one at a time
-    pts = [point(float(v)) for v in values]
-    cols = [np.stack([np.atleast_1d(np.asarray(pt[i], dtype=float)) for pt in pts], axis=1) for i in range(5)]
-    out = fn.map(len(values))(*cols)
-    grid_A = {}
-    for k, v in enumerate(values):
-        blocks = [np.array(b)[:, k * fn.size2_out(i):(k + 1) * fn.size2_out(i)] for i, b in enumerate(out)]
-        grid_A[float(v)] = to_A(pts[k][0], blocks)
+    def solve_grid(self, values) -> None:
+        """Every grid point's exact Jacobian blocks in one CasADi map call."""
+        fn = self.fn
+        pts = [self.point(float(v)) for v in values]
+        cols = [np.stack([np.atleast_1d(np.asarray(pt[i], dtype=float)) for pt in pts], axis=1) for i in range(5)]
+        out = fn.map(len(values))(*cols)
+        for k, v in enumerate(values):
+            blocks = [np.array(b)[:, k * fn.size2_out(i):(k + 1) * fn.size2_out(i)] for i, b in enumerate(out)]
+            self.grid_A[float(v)] = self.to_A(pts[k][0], blocks)
 
-    def A_of(value: float) -> np.ndarray:
-        if float(value) in grid_A:
-            return grid_A[float(value)]
-        pt = point(float(value))
-        return to_A(pt[0], [np.array(b) for b in fn(*pt)])
+    def A_of(self, value: float) -> np.ndarray:
+        if float(value) in self.grid_A:
+            A = self.grid_A[float(value)]
+        else:
+            pt = self.point(float(value))
+            A = self.to_A(pt[0], [np.array(b) for b in self.fn(*pt)])
+        return self.w[:, None] * A / self.w[None, :] if self.vacuum else A
 
-    state_names = names + (tuple(f"controller.{c}" for c in ("pitch", "yaw", "roll")) if closed_loop_gains else ())
-    fo = FirstOrderModel(A_of, state_names)
-    fs = flutter_sweep(fo, values, coordinate_names=state_names, groups=group_of, executor=executor,
-                       progress=progress, speed_label=_label(parameter))
-    # label the tracked modes where the vehicle is nominal (the nominal speed, q, time, or scale 1), not at the
-    # first sweep point, where (e.g. at a tiny stiffness scale) the modes can be unrecognisable mixtures
-    nominal = {"speed": op.conditions["airspeed"], "dynamic_pressure": op.conditions["dynamic_pressure"],
-               "time": time, "fill": fill_at(model, time)}.get(parameter, 1.0)
-    k_ref = int(np.argmin(np.abs(values - nominal)))
-    labels = label_modes(fs.eigenvalues[k_ref], fs.eigenvectors[k_ref], state_names,
-                         values[k_ref] if parameter == "speed" else op.conditions["airspeed"])
-    fs = dataclasses.replace(fs, labels=tuple(labels))
-    return StabilitySweep(parameter, values, time, holds, fs, closed_loop_gains is not None)
+    def labeller(self, value: float, lam: np.ndarray, vec: np.ndarray) -> list[str]:
+        # in vacuum the eigenvectors are already in the scaled coordinates (speed 1: no further v_b scaling); the
+        # modal coordinates are labelled by the mode they stand for at the point's time of flight
+        parameter = self.parameter
+        t = float(value) if parameter == "time" else time_of_fill(self.model, value) if parameter == "fill" \
+            else self.time
+        speed = 1.0 if self.vacuum else self.airspeed.get(float(value), self.op.conditions["airspeed"])
+        return label_modes(lam, vec, self.state_names, speed, mode_labels=mode_labels_at(self.model, t))
 
 
 def _largest_core_tank(model) -> int:
     tanks = model.vehicle.tanks
     core = [i for i, t in enumerate(tanks) if t.body == "core"] or list(range(len(tanks)))
     if not core:
-        raise VehicleError("--param", "fill", "a vehicle with tanks")
+        raise ArgumentError("parameter", "fill", "a vehicle with tanks (a fill sweep follows the largest core tank)")
     return max(core, key=lambda i: tanks[i].capacity)
 
 
@@ -291,8 +451,8 @@ def time_of_fill(model, fill: float) -> float:
     times = np.linspace(0.0, t_end, 2001)
     fills = tl.tank_masses(times)[:, i] / model.vehicle.tanks[i].capacity
     if not fills.min() - 1e-12 <= fill <= fills.max() + 1e-12:
-        raise VehicleError("--range", fill,
-                           f"a fill fraction reached in flight, [{fills.min():.4g}, {fills.max():.4g}]")
+        raise ArgumentError("values", fill,
+                            f"a fill fraction reached in flight, [{fills.min():.4g}, {fills.max():.4g}]")
     return float(np.interp(fill, fills[::-1], times[::-1]))
 
 
@@ -308,9 +468,9 @@ def _label(parameter: str) -> str:
 
 
 def _indices(model, outputs):
-    from rocketflex.analysis.linearize import _select
+    from rocketflex.analysis.linearize import select_outputs
 
-    return _select(model, outputs)
+    return select_outputs(model, outputs)
 
 
 def _output(model, op, name: str) -> float:

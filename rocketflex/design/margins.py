@@ -37,12 +37,15 @@ import numpy as np
 import scipy.linalg
 from scipy.optimize import brentq
 
+from rocketflex.analysis.labels import eigenmodes
 from rocketflex.analysis.linearize import LinearModel
-from rocketflex.analysis.stability import eigenmodes, plane_of
+from rocketflex.eom import layout as lay
 from rocketflex.errors import AnalysisError, VehicleError
 
-CHANNELS = {"pitch": (0, "z"), "yaw": (1, "y")}
-FLEX_SLOSH = ("bend_", "torsion", "axial", "booster", "slosh.")
+#: loop channels: (command input index, body axis of the rotation)
+CHANNELS = {c: (lay.CHANNELS.index(c), lay.CHANNEL_AXIS[c]) for c in ("pitch", "yaw")}
+#: label kinds of the roots examined one by one (labels: rocketflex.eom.layout.label_record)
+FLEX_SLOSH = (lay.ELASTIC, lay.SLOSH)
 LIGHT_DAMPING = 0.05
 
 
@@ -64,13 +67,16 @@ def notch(f_hz: float, depth: float = 20.0, width: float = 0.3) -> control.State
 
 
 def attitude_hold_controller(gains, time: float, channel: str = "pitch", filters=()) -> control.StateSpace:
-    """The shipped attitude hold (:mod:`rocketflex.control`) of one channel at ``time`` as a 2-input StateSpace:
+    """The shipped attitude hold (:mod:`rocketflex.design.hold`) of one channel at ``time`` as a 2-input StateSpace:
     u = F(s) (-(K_p e + K_d w))/(tau s + 1), inputs (attitude error, rate), then the filters F in series."""
     k = {"pitch": 0, "yaw": 1, "roll": 2}[channel]
     kp = float(np.interp(time, gains.times, gains.kp[:, k]))
     kd = float(np.interp(time, gains.times, gains.kd[:, k]))
     tau = gains.tau
-    K = control.ss([[-1.0 / tau]], [[-kp / tau, -kd / tau]], [[1.0]], [[0.0, 0.0]])
+    axis, pc = lay.CHANNEL_AXIS[channel], lay.python_control_name
+    K = control.ss([[-1.0 / tau]], [[-kp / tau, -kd / tau]], [[1.0]], [[0.0, 0.0]],
+                   states=[pc(lay.controller_state_name(channel, 0))],
+                   inputs=[pc(lay.att_err_name(axis)), f"rate_{axis}"], outputs=[pc(lay.command_name(channel))])
     for f in filters:
         K = control.series(K, f)
     return K
@@ -79,6 +85,33 @@ def attitude_hold_controller(gains, time: float, channel: str = "pitch", filters
 # ---------------------------------------------------------------------------------------------------- result
 @dataclass
 class Margins:
+    """Stability margins of one attitude loop at one time of flight (:func:`loop_margins`).
+
+    Attributes
+    ----------
+    time : float
+        Time of flight of the linear model [s].
+    channel : str
+        ``"pitch"`` or ``"yaw"``.
+    rigid : dict
+        Margins of the rigid loop: ``gain_margin_db`` [dB], ``phase_margin_deg`` [deg], ``aero_gain_margin_db``
+        [dB]; each None when the loop has no such crossing (module docstring).
+    modes : list of dict
+        Per flex/slosh mode of the channel's plane: ``label``, ``gain_margin_db`` [dB], ``phase_margin_deg``
+        [deg] (None for a gain-stabilised mode), ``stabilisation`` (``"gain"`` or ``"phase"``).
+    omega : ndarray
+        Frequency grid [rad/s].
+    L : ndarray of complex
+        Full loop transfer ``L(j omega)`` on the grid [-].
+    L_rigid : ndarray of complex
+        Rigid loop transfer on the grid [-].
+    mode_freqs : list of float
+        Frequency of each entry of ``modes`` [Hz].
+    crossings : dict
+        ``gain``: gain-crossover frequencies, ``phase``: -180 deg crossing frequencies of the rigid loop
+        [rad/s].
+    """
+
     time: float
     channel: str
     rigid: dict
@@ -90,6 +123,15 @@ class Margins:
     crossings: dict = field(default_factory=dict, repr=False)
 
     def to_dict(self) -> dict:
+        """The ``margins --json`` layout (docs/cli.md).
+
+        Returns
+        -------
+        dict
+            ``time`` [s]; ``rigid``: ``gain_margin_db`` [dB], ``phase_margin_deg`` [deg], ``aero_gain_margin_db``
+            [dB]; ``modes``: per mode ``label``, ``gain_margin_db``, ``phase_margin_deg``, ``stabilisation``
+            (None for an absent margin).
+        """
         def f(v):
             return None if v is None else float(v)
 
@@ -100,6 +142,14 @@ class Margins:
                           for m in self.modes]}
 
     def table(self) -> str:
+        """The margins as a text table (the CLI's output).
+
+        Returns
+        -------
+        str
+            A header line with the rigid margins, then one line per mode: label, frequency [Hz], GM [dB], PM
+            [deg], stabilisation.
+        """
         r = self.rigid
 
         def s(v, fmt="8.2f"):
@@ -153,19 +203,9 @@ class _Frd:
 
 
 def _measurements(lm: LinearModel, channel: str, sensors):
-    """Rows (2, n) of C, D for (attitude, rate) from the sensor choice."""
-    _, axis = CHANNELS[channel]
+    """Rows (2, n) of C, D for (attitude, rate) from the sensor choice (:func:`rocketflex.eom.layout.measurements`)."""
     sel = {n: i for i, n in enumerate(lm.outputs)}
-    spec = {"attitude": {f"att_err.{axis}": 1.0}, "rate": {f"omega_b.{axis}": 1.0}}
-    if sensors is not None:
-        if isinstance(sensors, str):
-            sensors = {"rate": {sensors: 1.0}}
-        elif not ({"attitude", "rate"} & set(sensors)):
-            sensors = {"rate": dict(sensors)}
-        for key in ("attitude", "rate"):
-            if key in sensors:
-                v = sensors[key]
-                spec[key] = {v: 1.0} if isinstance(v, str) else dict(v)
+    spec = lay.measurements(channel, sensors)
     rows_c, rows_d = [], []
     for key in ("attitude", "rate"):
         c = np.zeros(lm.C.shape[1])
@@ -223,10 +263,6 @@ def _grid(poles, w_min, w_max, n=1500):
             w.append(wi + s * np.concatenate([-np.logspace(-2, 2.5, 80)[::-1], [0.0], np.logspace(-2, 2.5, 80)]))
     w = np.unique(np.concatenate(w))
     return w[(w >= w_min) & (w <= w_max)]
-
-
-def _plane(label: str):
-    return plane_of(label if label.startswith("slosh.") else "eta." + label)
 
 
 def _wrap(deg):
@@ -308,13 +344,48 @@ def loop_margins(lm: LinearModel, controller, *, channel: str = "pitch", sensors
                  w_min: float = 1e-2, w_max: float | None = None, modes=None) -> Margins:
     """Margins of the ``channel`` attitude loop broken at ``delta_cmd.<channel>`` (see the module docstring).
 
-    ``controller``: a 2-input (attitude, rate) 1-output ``control.StateSpace``, or an
-    :class:`rocketflex.control.AttitudeHold` (its PD + roll-off at ``lm.time``, then ``filters`` in series).
-    ``sensors``: None (rigid ``att_err``/``omega_b``), a rate-gyro name or {name: weight} blend for the rate, or
-    {"attitude": ..., "rate": ...}. ``delay`` [s]: exact phase or Pade (``delay_model``); ``sample_rate`` [Hz]
-    adds a zero-order hold. ``w_min`` [rad/s] (default 0.01, below which the frozen-time
-    model is not meaningful: trajectory time scales) bounds the grid and is the "DC end". ``modes``: labelled
-    eigenmodes (default :func:`eigenmodes` of ``lm``)."""
+    Parameters
+    ----------
+    lm : LinearModel
+        The linear model, with the outputs the measurements use (``att_err.*``, ``omega_b.*``, sensors).
+    controller : control.StateSpace or AttitudeHold
+        A 2-input (attitude [rad], rate [rad/s]) 1-output (command [rad]) ``control.StateSpace``, or an
+        :class:`rocketflex.design.hold.AttitudeHold` (its PD + roll-off at ``lm.time``, then ``filters`` in series).
+    channel : str
+        ``"pitch"`` or ``"yaw"``.
+    sensors : str or dict, optional
+        None (rigid ``att_err``/``omega_b``), a rate-gyro name or {name: weight} blend for the rate, or
+        {"attitude": ..., "rate": ...}.
+    delay : float
+        Loop delay [s].
+    delay_model : str
+        ``"exact"`` (phase ``e^{-j w delay}``) or ``"pade"``.
+    pade_order : int
+        Order of the Pade approximation.
+    sample_rate : float, optional
+        Sampling rate [Hz]: adds a zero-order hold.
+    filters : sequence of control.StateSpace
+        SISO filters in series after the controller (:func:`lowpass`, :func:`notch`).
+    w_min : float
+        Lowest grid frequency [rad/s] (default 0.01, below which the frozen-time model is not meaningful:
+        trajectory time scales); the "DC end".
+    w_max : float, optional
+        Highest grid frequency [rad/s]; default 3 x the largest pole magnitude (at least 30).
+    modes : list of Eigenmode, optional
+        Labelled eigenmodes (default :func:`eigenmodes` of ``lm``).
+
+    Returns
+    -------
+    Margins
+        Rigid-loop margins [dB, deg] and the margin of each flex/slosh mode of the channel's plane.
+
+    Raises
+    ------
+    VehicleError
+        For an unknown channel, sensor or a controller of the wrong shape.
+    AnalysisError
+        If ``delta_cmd.<channel>`` does not act on the model (no gimballed engine burning).
+    """
     if channel not in CHANNELS:
         raise VehicleError("channel", channel, "pitch or yaw")
     if hasattr(controller, "kp") and hasattr(controller, "times"):
@@ -331,8 +402,8 @@ def loop_margins(lm: LinearModel, controller, *, channel: str = "pitch", sensors
         raise AnalysisError(f"margins: delta_cmd.{channel} does not act on the model at t = {lm.time:g} s (no "
                             "gimballed engine burning): there is no attitude loop to break")
     modes = eigenmodes(lm) if modes is None else modes
-    flex = [m for m in modes if m.label.startswith(FLEX_SLOSH)]
-    plane = "y" if channel == "pitch" else "z"
+    flex = [m for m in modes if lay.label_kind(m.label) in FLEX_SLOSH]
+    plane = lay.CHANNEL_PLANE[channel]
     Pfull = _Frd(lm.A, B, Cm, Dm)
     Kfrd = _Frd(K.A, K.B, K.C, K.D)
     A1, B1, C1, D1 = _split(lm.A, B, Cm, Dm, [m.eigenvalue for m in flex])
@@ -348,7 +419,7 @@ def loop_margins(lm: LinearModel, controller, *, channel: str = "pitch", sensors
     out_modes, freqs = [], []
     for m in flex:
         lam = m.eigenvalue
-        if lam.imag <= 0 or _plane(m.label) not in (plane, None):
+        if lam.imag <= 0 or lay.label_plane(m.label) not in (plane, None):
             continue
         wi = abs(lam.imag)
         h = max(3 * abs(lam.real), 1e-3 * abs(lam))

@@ -21,20 +21,20 @@ from typing import TYPE_CHECKING, Protocol
 import casadi as ca
 import numpy as np
 
-from rocketflex.atmosphere import us76_casadi
+from rocketflex.aero.atmosphere import us76_casadi
+from rocketflex.aero.wind import wind_model
 from rocketflex.casadi_tools import quat_to_dcm
 from rocketflex.vehicle.schema import G0, Vehicle
-from rocketflex.wind import WindModel
 
 if TYPE_CHECKING:
-    from rocketflex.aerodata import AeroStrips
+    from rocketflex.aero.strips import AeroStrips
     from rocketflex.eom.data import Particles
     from rocketflex.eom.layout import Layout
     from rocketflex.eom.pack import Packer
 
 
 class ReferenceTrajectory(Protocol):
-    """What the plant reads of the nominal ascent (rocketflex.trajectory.NominalTrajectory is one): the pitch
+    """What the plant reads of the nominal ascent (rocketflex.guidance.trajectory.NominalTrajectory is one): the pitch
     program for the attitude-error outputs, the axial acceleration for the modal slices, the state for
     ``initial_state``."""
 
@@ -56,6 +56,9 @@ class ModelOptions:
     reference: bool                      # the reference particle-sum model, frozen at one slice
     slice_index: int                     # the slice of the reference model
     slosh_kinds: dict[str, str]          # tank name -> slosh analog kind ("spring-mass" or "pendulum")
+    #: per modal slice, the eigenvalue label of each modal coordinate: the mode it stands for at that slice
+    #: (rocketflex.eom.layout.current_mode_labels; read by rocketflex.analysis.labels.mode_labels_at)
+    mode_labels: tuple[tuple[str, ...], ...] = ()
 
 
 @dataclass
@@ -158,17 +161,5 @@ class Context:
         g_l = ca.vertcat(-G0 if vehicle.flight.gravity else 0.0, 0, 0)
         g_b = ca.mtimes(clb, g_l)
         gust = self.u[self.layout.sl("wind_gust")]
-        wind_l = (_wind_model(vehicle).casadi(altitude) if vehicle.flight.atmosphere else ca.DM.zeros(3)) + gust
+        wind_l = (wind_model(vehicle).casadi(altitude) if vehicle.flight.atmosphere else ca.DM.zeros(3)) + gust
         return Environment(cbl, qn2, clb, altitude, rho, p_amb, a_snd, g_l, g_b, ca.mtimes(clb, wind_l))
-
-
-def _wind_model(vehicle: Vehicle) -> WindModel:
-    w = vehicle.flight.wind
-    kw = {}
-    if w.gust is not None:
-        kw.update(gust_altitude=w.gust.altitude, gust_thickness=w.gust.thickness, gust_speed=w.gust.speed,
-                  gust_direction_deg=w.gust.direction_deg)
-    if w.shear is not None:
-        kw.update(shear_altitude=w.shear.altitude, shear_thickness=w.shear.thickness,
-                  shear_speed_change=w.shear.speed_change)
-    return WindModel(np.array(w.altitude), np.array(w.speed), np.array(w.direction_deg), **kw)

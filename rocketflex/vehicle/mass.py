@@ -11,7 +11,8 @@ Mass properties. Parts: beam segments (mass per length on the axis, polar and ro
 point masses, booster dry masses and engines at their radial offsets, and the liquid of each tank as a
 frozen (solid) column settled at the aft end of its equivalent cylinder. This is the "frozen-liquid"
 budget of a mass-properties engineer; the dynamic model replaces each liquid by its slosh analog
-(same mass and centre of mass, smaller pitch inertia, no spin inertia; DESIGN 3.1-3.2).
+(same mass and centre of mass, smaller pitch inertia, no spin inertia; docs/structure.md section 2,
+docs/slosh.md).
 The inertia tensor is about the instantaneous CG, in body axes (x forward, x_b = s_ref - s).
 """
 
@@ -24,12 +25,27 @@ from functools import cached_property
 import numpy as np
 
 from rocketflex.errors import VehicleError
+from rocketflex.interp import interp_rows
 from rocketflex.vehicle.schema import Tank, Vehicle
 
 
 @dataclass(frozen=True)
 class Part:
-    """One mass item: mass [kg], CG position in (station, y, z) [m], inertia about its own CG [kg m^2]."""
+    """One mass item: mass [kg], CG position in (station, y, z) [m], inertia about its own CG [kg m^2].
+
+    Attributes
+    ----------
+    name : str
+        The item's name in the vehicle description (``"segment"`` for an unnamed beam segment).
+    kind : str
+        ``"segment"``, ``"point_mass"``, ``"booster"`` (dry mass), ``"engine"`` or ``"liquid"``.
+    mass : float
+        Mass [kg].
+    position : tuple of float
+        CG position ``(station, y, z)`` [m]: station aft from the nose tip, ``y``, ``z`` lateral in body axes.
+    inertia : tuple of float
+        Principal moments ``(I_xx, I_yy, I_zz)`` about the item's own CG, body axes [kg m^2].
+    """
 
     name: str
     kind: str
@@ -40,7 +56,23 @@ class Part:
 
 @dataclass(frozen=True)
 class MassProperties:
-    """Mass properties at one time: mass [kg], CG station [m], CG lateral offset (y, z) [m], inertia [kg m^2]."""
+    """Mass properties at one time: mass [kg], CG station [m], CG lateral offset (y, z) [m], inertia [kg m^2].
+
+    Attributes
+    ----------
+    time : float
+        Time of flight [s].
+    mass : float
+        Total mass [kg].
+    cg_station : float
+        Station of the centre of gravity [m], measured aft from the nose tip.
+    cg_offset : tuple of float
+        Lateral CG offset ``(y, z)`` from the core axis [m], body axes.
+    inertia : (3, 3) ndarray
+        Inertia tensor about the CG in body axes (x forward, ``x_b = s_ref - s``) [kg m^2].
+    parts : tuple of Part
+        The mass items summed (frozen-liquid budget).
+    """
 
     time: float
     mass: float
@@ -51,6 +83,7 @@ class MassProperties:
 
     @property
     def principal_moments(self) -> tuple[float, float, float]:
+        """The diagonal ``(I_xx, I_yy, I_zz)`` of :attr:`inertia` [kg m^2] (roll, pitch, yaw moments)."""
         return tuple(float(v) for v in np.diag(self.inertia))
 
 
@@ -72,7 +105,7 @@ class PropellantTimeline:
         t = np.asarray(t, dtype=float)
         if self.masses.shape[1] == 0:
             return np.zeros(t.shape + (0,))
-        return np.stack([np.interp(t, self.times, self.masses[:, i]) for i in range(self.masses.shape[1])], axis=-1)
+        return interp_rows(t, self.times, self.masses)
 
     def tank_flows(self, t: float) -> np.ndarray:
         """Mass flow out of each tank [kg/s] at time t (right-continuous; zero outside the timeline)."""
@@ -84,16 +117,10 @@ class PropellantTimeline:
         return -(self.masses[k + 1] - self.masses[k]) / dt if dt > 0 else np.zeros(self.masses.shape[1])
 
 
-def _engine_burning(e, t: float) -> bool:
-    return e.ignition_time <= t < e.cutoff_time
-
-
 def _flows(vehicle: Vehicle, masses: np.ndarray, t: float) -> np.ndarray:
     tanks = vehicle.tanks
     flow = np.zeros(len(tanks))
-    for e in vehicle.engines:
-        if not _engine_burning(e, t):
-            continue
+    for e in vehicle.burning_engines(t):
         roles = {tk.role for tk in tanks if e.name in tk.engines}
         shares = {"oxidizer": e.mixture_ratio / (1 + e.mixture_ratio), "fuel": 1 / (1 + e.mixture_ratio)}
         if len(roles) == 1:                        # single-role feed (monopropellant-like): all of the flow
@@ -114,7 +141,9 @@ def _integrate_draining(vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray]:
     tanks = vehicle.tanks
     masses = np.array([tk.initial_mass for tk in tanks], dtype=float).reshape(len(tanks))
     events = sorted({0.0} | {e.ignition_time for e in vehicle.engines} | {e.cutoff_time for e in vehicle.engines})
-    t_end = max([events[-1], vehicle.flight.t_final or 0.0])
+    # to the last cutoff, or further to an analysed flight that outlasts the burn (never shorter: the tanks'
+    # state after every cutoff is part of the timeline)
+    t_end = max(vehicle.burn_end or 0.0, vehicle.flight.t_final or 0.0)
     times, history = [0.0], [masses.copy()]
     t = 0.0
     while t < t_end:
@@ -139,7 +168,7 @@ def _integrate_draining(vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray]:
 def _check_not_starved(vehicle: Vehicle, masses: np.ndarray, t: float, emptied: int) -> None:
     tank = vehicle.tanks[emptied]
     for e in vehicle.engines:
-        if e.name in tank.engines and t < e.cutoff_time - 1e-9 and _engine_burning(e, t):
+        if e.name in tank.engines and t < e.cutoff_time - 1e-9 and e.burning(t):
             left = [i for i, tk in enumerate(vehicle.tanks)
                     if e.name in tk.engines and tk.role == tank.role and masses[i] > 0]
             if not left:
@@ -154,7 +183,13 @@ def liquid_height(tank: Tank, mass: float) -> float:
 
 
 class MassModel:
-    """Mass properties of a vehicle at any time of flight."""
+    """Mass properties of a vehicle at any time of flight.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle; its propellant timeline (exact piecewise-linear draining) is integrated on construction.
+    """
 
     def __init__(self, vehicle: Vehicle):
         self.vehicle = vehicle
@@ -180,17 +215,41 @@ class MassModel:
             if e.body != "core":
                 by, bz = radial_position(boosters[e.body].radial_offset, boosters[e.body].azimuth_deg)
                 y, z = y + by, z + bz
-            own = e.inertia_gimbal - e.mass * e.arm**2
-            parts.append(Part(e.name, "engine", e.mass, (e.cg_station, y, z), (0.0, own, own)))
+            parts.append(Part(e.name, "engine", e.mass, (e.cg_station, y, z), (0.0, e.inertia_cg, e.inertia_cg)))
         return tuple(parts)
 
     def tank_position(self, tank: Tank) -> tuple[float, float]:
+        """Lateral position of a tank's axis: its body's radial offset.
+
+        Parameters
+        ----------
+        tank : Tank
+            A tank of the vehicle.
+
+        Returns
+        -------
+        tuple of float
+            ``(y, z)`` of the axis of the tank's body [m] (``(0, 0)`` for a core tank).
+        """
         if tank.body == "core":
             return 0.0, 0.0
         b = next(b for b in self.vehicle.boosters if b.name == tank.body)
         return radial_position(b.radial_offset, b.azimuth_deg)
 
     def liquid_parts(self, t: float) -> tuple[Part, ...]:
+        """The liquid of each tank that is not empty, as a frozen column settled at the aft end.
+
+        Parameters
+        ----------
+        t : float
+            Time of flight [s].
+
+        Returns
+        -------
+        tuple of Part
+            One ``"liquid"`` part per non-empty tank, in input order: mass [kg], CG at the middle of the
+            settled column of its equivalent cylinder [m], solid-cylinder inertia about its CG [kg m^2].
+        """
         parts = []
         for tank, m in zip(self.vehicle.tanks, self.timeline.tank_masses(t), strict=True):
             if m <= 0:
@@ -203,16 +262,40 @@ class MassModel:
         return tuple(parts)
 
     def at(self, t: float) -> MassProperties:
-        """Mass properties at time ``t`` [s] (frozen-liquid budget)."""
+        """Mass properties at time ``t`` [s] (frozen-liquid budget).
+
+        Parameters
+        ----------
+        t : float
+            Time of flight [s].
+
+        Returns
+        -------
+        MassProperties
+            Mass [kg], CG [m] and inertia about the CG in body axes [kg m^2].
+        """
         parts = self._fixed_parts + self.liquid_parts(t)
         return combine(parts, t)
 
     def mass(self, t) -> np.ndarray:
+        """Total mass at time(s) ``t``.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time(s) of flight [s].
+
+        Returns
+        -------
+        ndarray
+            Total mass [kg], of the shape of ``t``.
+        """
         fixed = sum(p.mass for p in self._fixed_parts)
         return fixed + np.sum(self.timeline.tank_masses(t), axis=-1)
 
     @property
     def dry_mass(self) -> float:
+        """Mass of everything but the liquid propellant [kg]."""
         return sum(p.mass for p in self._fixed_parts)
 
 
@@ -229,3 +312,92 @@ def combine(parts: tuple[Part, ...], t: float = 0.0) -> MassProperties:
     for p, mi, di in zip(parts, m, d, strict=True):
         inertia += np.diag(p.inertia) + mi * (np.dot(di, di) * np.eye(3) - np.outer(di, di))
     return MassProperties(t, total, float(cg[0]), (float(cg[1]), float(cg[2])), inertia, parts)
+
+
+@dataclass(frozen=True, eq=False)
+class MassTable:
+    """Frozen-liquid mass properties sampled over the burn (``rocketflex mass``).
+
+    Parameters
+    ----------
+    times : (n,) ndarray
+        Times of flight [s], increasing.
+    mass : (n,) ndarray
+        Total mass [kg].
+    cg_station : (n,) ndarray
+        Station of the centre of gravity [m], measured aft from the nose.
+    inertia : (n, 3) ndarray
+        Moments of inertia ``I_xx`` (roll), ``I_yy``, ``I_zz`` about the CG in body axes [kg m^2] (the diagonal of
+        :attr:`MassProperties.inertia`).
+
+    Attributes
+    ----------
+    times, mass, cg_station, inertia
+        As the parameters.
+    """
+
+    times: np.ndarray
+    mass: np.ndarray
+    cg_station: np.ndarray
+    inertia: np.ndarray
+
+    #: unit of each :meth:`to_dataframe` column
+    UNITS = {"time_s": "s", "mass_kg": "kg", "cg_station_m": "m", "ixx_kgm2": "kg m^2", "iyy_kgm2": "kg m^2",
+             "izz_kgm2": "kg m^2"}
+
+    def to_dict(self) -> dict:
+        """The ``mass --json`` layout (docs/cli.md).
+
+        Returns
+        -------
+        dict
+            ``times`` [s], ``mass_kg`` [kg], ``cg_station_m`` [m] (lists of floats) and ``inertia_kgm2``
+            (a list of ``[I_xx, I_yy, I_zz]`` [kg m^2] per time).
+        """
+        return {"times": [float(t) for t in self.times], "mass_kg": [float(m) for m in self.mass],
+                "cg_station_m": [float(s) for s in self.cg_station],
+                "inertia_kgm2": [[float(v) for v in row] for row in self.inertia]}
+
+    def to_dataframe(self):
+        """The table as a pandas DataFrame, one row per time.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``time_s``, ``mass_kg``, ``cg_station_m``, ``ixx_kgm2``, ``iyy_kgm2``, ``izz_kgm2`` (units
+            in the names and in ``attrs["units"]``).
+        """
+        import pandas as pd
+
+        df = pd.DataFrame({"time_s": self.times, "mass_kg": self.mass, "cg_station_m": self.cg_station,
+                           "ixx_kgm2": self.inertia[:, 0], "iyy_kgm2": self.inertia[:, 1],
+                           "izz_kgm2": self.inertia[:, 2]})
+        df.attrs["units"] = dict(self.UNITS)
+        return df
+
+
+def mass_table(vehicle: Vehicle, step: float = 5.0, mass_model: MassModel | None = None) -> MassTable:
+    """Mass properties every ``step`` seconds from lift-off to the end of the burn, and at every engine cutoff.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle.
+    step : float
+        Sampling interval [s]; the end of the burn (:attr:`Vehicle.t_final`) and each engine cutoff up to it are added.
+    mass_model : MassModel, optional
+        The vehicle's mass model, if already built.
+
+    Returns
+    -------
+    MassTable
+        Time [s], mass [kg], CG station [m] and principal inertia [kg m^2] at each sample.
+    """
+    mm = mass_model or MassModel(vehicle)
+    t_end = vehicle.t_final
+    times = np.unique(np.concatenate([np.arange(0.0, t_end, step), [t_end],
+                                      [e.cutoff_time for e in vehicle.engines if e.cutoff_time <= t_end]]))
+    props = [mm.at(float(t)) for t in times]
+    return MassTable(times=times.astype(float), mass=np.array([p.mass for p in props], dtype=float),
+                     cg_station=np.array([p.cg_station for p in props], dtype=float),
+                     inertia=np.array([np.diag(p.inertia) for p in props], dtype=float).reshape(len(props), 3))

@@ -23,7 +23,7 @@ from rocketflex.eom.contributions.axial import axial_accel
 
 
 def _kind(ctx: Context, name: str) -> str:
-    return ctx.options.slosh_kinds[name.rsplit(".", 1)[0]]
+    return ctx.options.slosh_kinds[ctx.layout.slosh_tank(name)]
 
 
 def slosh_masses(ctx: Context) -> list[tuple[object, object]]:

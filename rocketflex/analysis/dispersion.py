@@ -32,37 +32,64 @@ invariants of the nominal vehicle, then changed), so the model is built and diff
   fixed (booster) engines, which would add a disturbance moment, is not modelled.
 
 Per-sample evaluation (:func:`evaluate_sample`): trim at the analysed time (default max q) with the dispersed
-data, exact linearisation, the pitch-loop margins of the shipped attitude hold
-(:func:`rocketflex.design.margins.loop_margins`: rigid GM, PM, aero GM, the first pitch-plane bending mode's
-attenuation), and, on the closed loop, the least damping ratio of the elastic and of the slosh modes and the
-largest real part of all roots. The flutter metric is the closed-loop least elastic damping ratio: on the
+data and exact linearisation there (:func:`rocketflex.analysis.linearize.operating_point` and
+:func:`~rocketflex.analysis.linearize.linearize` with the data vector ``p``), the pitch-loop margins of the
+shipped attitude hold (:func:`rocketflex.design.margins.loop_margins`: rigid GM, PM, aero GM, the first pitch-plane
+bending mode's attenuation), and, on the closed loop, the least damping ratio of the elastic and of the slosh
+modes and the largest real part of all roots. The flutter metric is the closed-loop least elastic damping ratio: on the
 default vehicle no elastic flutter exists up to three times the flight speed (``studies/flutter_boundary``), so
 a flutter speed would be "none" for every sample, whereas the damping ratio is cheap (one eigen-decomposition)
 and says how far the elastic modes are from flutter. A flutter speed is computed when asked for
-(``flutter_speeds`` > 0): closed-loop roots on a grid of air speeds from the nominal to ``flutter_max_factor``
-times it, at the sample's frozen condition (as the ``speed`` sweep), the first speed where the least elastic
-damping ratio changes sign, interpolated linearly between grid points, NaN when there is none on the grid.
+(``flutter_speeds`` > 1): the closed-loop ``speed`` sweep (:func:`rocketflex.analysis.stability.sweep`) of the
+sample's frozen condition on ``flutter_speeds`` air speeds from the nominal to ``flutter_max_factor`` times it,
+and the lowest onset of an elastic flutter or divergence boundary among its
+:meth:`~rocketflex.analysis.stability.StabilitySweep.boundaries` (located by the root finder between the grid
+points, as ``rocketflex flutter`` and the ``flutter_boundary`` study locate theirs; an elastic mode already
+unstable at the nominal speed is no onset), NaN when there is none.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from rocketflex.eom import layout as lay
 from rocketflex.errors import AnalysisError, VehicleError
 
 #: knob order of the draws (do not reorder: it fixes which random numbers each knob gets)
 KNOBS = ("stiffness_scale", "slosh_damping_scale", "slosh_frequency_scale", "cg_shift_m", "aero_cn_scale",
          "thrust_misalignment_pitch_deg", "thrust_misalignment_yaw_deg")
-ELASTIC = ("bend_", "torsion", "axial", "booster")
+#: root selections of the damping metrics: a label kind, or an elastic family (rocketflex.eom.layout.label_record)
+ELASTIC = (lay.ELASTIC,)
+BENDING = ("bend_y", "bend_z")
+SLOSH = (lay.SLOSH,)
+#: the Dispersion field each knob draws from (both misalignment knobs share one spread)
+KNOB_SPREAD = {"stiffness_scale": "stiffness_scale", "slosh_damping_scale": "slosh_damping_scale",
+               "slosh_frequency_scale": "slosh_frequency_scale", "cg_shift_m": "cg_shift_m",
+               "aero_cn_scale": "aero_cn_scale", "thrust_misalignment_pitch_deg": "thrust_misalignment_deg",
+               "thrust_misalignment_yaw_deg": "thrust_misalignment_deg"}
 
 
 @dataclass(frozen=True)
 class Spread:
-    """One knob's distribution: ``normal`` (a = mean, b = 1-sigma), ``uniform`` (a = low, b = high), ``fixed``."""
+    """One knob's distribution: ``normal`` (a = mean, b = 1-sigma), ``uniform`` (a = low, b = high), ``fixed``.
+
+    Parameters
+    ----------
+    kind : str
+        ``"normal"``, ``"uniform"`` or ``"fixed"``.
+    a : float
+        Mean (normal), low end (uniform) or the value (fixed), in the knob's unit.
+    b : float
+        1-sigma (normal, >= 0) or high end (uniform, >= a), in the knob's unit; unused when fixed.
+
+    Raises
+    ------
+    VehicleError
+        For an unknown kind, a non-finite number, a negative sigma or ``high < low``.
+    """
 
     kind: str
     a: float
@@ -81,7 +108,18 @@ class Spread:
             raise VehicleError("high", self.b, f"a value >= low = {self.a}")
 
     def draw(self, rng: np.random.Generator) -> float:
-        """One value (always consumes exactly one random number, so knobs never shift each other's draws)."""
+        """One value (always consumes exactly one random number, so knobs never shift each other's draws).
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            The sample's generator.
+
+        Returns
+        -------
+        float
+            The drawn value, in the knob's unit.
+        """
         u = rng.standard_normal() if self.kind == "normal" else rng.random()
         if self.kind == "normal":
             return float(self.a + self.b * u)
@@ -104,9 +142,28 @@ def fixed(value: float) -> Spread:
 
 @dataclass(frozen=True)
 class Dispersion:
-    """The knobs' distributions (see the module docstring for what each changes). Defaults: a typical
-    launch-vehicle uncertainty set (5 % 1-sigma on modal frequency, i.e. 10 % on stiffness; slosh damping a
-    factor 0.5 to 2; 5 % on slosh frequency; 5 cm on the CG; 10 % on C_N_alpha; 0.25 deg per axis)."""
+    """The knobs' distributions (see the module docstring for what each changes).
+
+    Defaults: a typical launch-vehicle uncertainty set (5 % 1-sigma on modal frequency, i.e. 10 % on stiffness;
+    slosh damping a factor 0.5 to 2; 5 % on slosh frequency; 5 cm on the CG; 10 % on C_N_alpha; 0.25 deg per
+    axis).
+
+    Parameters
+    ----------
+    stiffness_scale : Spread
+        Factor on every modal stiffness [-] (default normal(1, 0.10)).
+    slosh_damping_scale : Spread
+        Factor on every slosh damping ratio [-] (default uniform(0.5, 2)).
+    slosh_frequency_scale : Spread
+        Factor on every slosh natural frequency [-] (default normal(1, 0.05)).
+    cg_shift_m : Spread
+        Aft shift of the centre of mass [m] (default normal(0, 0.05)).
+    aero_cn_scale : Spread
+        Factor on every strip's normal-force coefficient [-] (default normal(1, 0.10)).
+    thrust_misalignment_deg : Spread
+        Thrust-line misalignment of the gimballed engines [deg], drawn for pitch and for yaw (default
+        normal(0, 0.25)).
+    """
 
     stiffness_scale: Spread = field(default_factory=lambda: normal(1.0, 0.10))
     slosh_damping_scale: Spread = field(default_factory=lambda: uniform(0.5, 2.0))
@@ -116,11 +173,30 @@ class Dispersion:
     thrust_misalignment_deg: Spread = field(default_factory=lambda: normal(0.0, 0.25))
 
     def spread_of(self, knob: str) -> Spread:
-        return self.thrust_misalignment_deg if knob.startswith("thrust_misalignment") else getattr(self, knob)
+        """The distribution of one knob of :data:`KNOBS`.
+
+        Parameters
+        ----------
+        knob : str
+            A name of :data:`KNOBS` (both ``thrust_misalignment_*_deg`` use ``thrust_misalignment_deg``,
+            :data:`KNOB_SPREAD`).
+
+        Returns
+        -------
+        Spread
+            The knob's distribution.
+        """
+        return getattr(self, KNOB_SPREAD.get(knob, knob))
 
     @classmethod
     def none(cls) -> Dispersion:
-        """Every knob fixed at its nominal value."""
+        """Every knob fixed at its nominal value.
+
+        Returns
+        -------
+        Dispersion
+            Scales fixed at 1, the CG shift and the misalignment at 0.
+        """
         return cls(fixed(1.0), fixed(1.0), fixed(1.0), fixed(0.0), fixed(1.0), fixed(0.0))
 
 
@@ -168,7 +244,7 @@ def dispersed_parameters(model, p: np.ndarray, sample: dict[str, float]) -> np.n
         if zs != 1.0:
             _set(pk, p, key + ".zeta", _get(pk, p, key + ".zeta") * zs)
         if fs != 1.0:
-            if model.options.slosh_kinds[name.rsplit(".", 1)[0]] == "spring-mass":
+            if model.options.slosh_kinds[lay.slosh_tank(name)] == "spring-mass":
                 _set(pk, p, key + ".k_per_a", _get(pk, p, key + ".k_per_a") * fs**2)
             else:
                 length = _get(pk, p, key + ".L")
@@ -218,11 +294,11 @@ LIN_OUTPUTS = ("alpha", "beta", "att_err.", "omega_b.")
 
 
 class _Prepared:
-    """The models, gains, linearisation Functions and nominal time of a :class:`Setup`, built once per process."""
+    """The model, gains and analysed time of a :class:`Setup`, built once per process (the trim solver and the
+    linearisation Functions are the model's own caches in :mod:`rocketflex.analysis.linearize`)."""
 
     def __init__(self, setup: Setup):
-        from rocketflex.analysis.linearize import _select, linear_function
-        from rocketflex.control import attitude_hold
+        from rocketflex.design.hold import attitude_hold
         from rocketflex.eom.model import build_model
 
         n_modes = dict(setup.n_modes) if setup.n_modes is not None else None
@@ -233,10 +309,7 @@ class _Prepared:
         if not 0.0 <= self.time <= t_end:
             raise VehicleError("time", self.time, f"a time of flight in [0, {t_end:g}] s")
         self.gains = attitude_hold(m)
-        self.out_idx = _select(m, LIN_OUTPUTS)
-        self.lin = linear_function(m, self.out_idx)
         self.p_nominal = m.parameters_at(self.time)
-        self.trim = None
 
 
 def prepared(setup: Setup) -> _Prepared:
@@ -250,92 +323,42 @@ def prepared(setup: Setup) -> _Prepared:
     return hit
 
 
-class _Dispersed:
-    """The model at the dispersed data p: accelerations and exact Jacobian blocks."""
-
-    def __init__(self, pr: _Prepared, p: np.ndarray):
-        self._pr, self._p = pr, p
-
-    def accelerations(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Solve M a = f exactly."""
-        M, f = (np.array(v) for v in self._pr.model.mass_matrix(t, x, u, self._p))
-        return np.linalg.solve(M, f.ravel())
-
-    def blocks(self, t: float, x: np.ndarray, a: np.ndarray, u: np.ndarray) -> list[np.ndarray]:
-        """The exact Jacobian blocks of :func:`rocketflex.analysis.linearize.linear_function` at p."""
-        return [np.array(b) for b in self._pr.lin(t, x, a, u, self._p)]
-
-
-def _trim_solver(pr: _Prepared):
-    """:class:`rocketflex.analysis.linearize.TrimSolver` (the trim of ``operating_point``) from the nominal reference
-    state at the setup's time, with the data p as a parameter, built once per process (``operating_point`` builds
-    its symbolic system at every call, as long as the rest of a sample's evaluation)."""
-    from rocketflex.analysis.linearize import TrimSolver, reference_state
-
-    m, t = pr.model, pr.time
-    return TrimSolver(m, t, reference_state(m, t), np.zeros(m.n_u), pr.p_nominal, what="the dispersed vehicle")
-
-
 def dispersed_linear_model(setup: Setup, sample: dict[str, float], *, trim: bool = True):
-    """Trimmed operating point and exact linear model (outputs alpha, beta, att_err.*, omega_b.*) of one sample.
+    """Trimmed operating point and exact linear model (outputs alpha, beta, att_err.*, omega_b.*) of one sample:
+    :func:`rocketflex.analysis.linearize.operating_point` and :func:`~rocketflex.analysis.linearize.linearize` at
+    the sample's data vector.
 
-    Returns ``(linear_model, dispersed)``; ``dispersed`` evaluates accelerations and Jacobian blocks at the
-    sample's data."""
-    from rocketflex.analysis.linearize import LinearModel, OperatingPoint, assemble, reference_state, state_labels
+    Returns ``(linear_model, p)``, ``p`` the sample's data vector (:func:`dispersed_parameters`)."""
+    from rocketflex.analysis.linearize import linearize, operating_point
 
     pr = prepared(setup)
-    m, t = pr.model, pr.time
-    p = dispersed_parameters(m, pr.p_nominal, sample)
-    dispersed = _Dispersed(pr, p)
-    if trim:
-        if pr.trim is None:
-            pr.trim = _trim_solver(pr)
-        x, u = pr.trim(p, accel_guess=dispersed.accelerations(t, pr.trim.x0, pr.trim.u0))
-    else:
-        x, u = reference_state(m, t), np.zeros(m.n_u)
-    a = dispersed.accelerations(t, x, u)
-    y = np.array(m.outputs_p(t, x, a, u, p)).ravel()
-    names = m.output_names
-    cond = {k: float(y[names.index(k)]) for k in ("altitude", "airspeed", "mach", "dynamic_pressure", "alpha",
-                                                   "beta", "mass", "cg_station")}
-    op = OperatingPoint(t, x, a, u, p, cond, trim)
-    A, B, C, D = assemble(dispersed.blocks(t, x, a, u))
-    lm = LinearModel(A, B, C, D, state_labels(m), m.layout.inputs.names,
-                     tuple(names[i] for i in pr.out_idx), t, op)
-    return lm, dispersed
+    p = dispersed_parameters(pr.model, pr.p_nominal, sample)
+    op = operating_point(pr.model, pr.time, trim=trim, p=p)
+    return linearize(pr.model, op, outputs=LIN_OUTPUTS), p
 
 
-def _least_damping(modes, prefixes) -> float:
-    z = [e.damping_ratio for e in modes if e.label.startswith(prefixes) and e.eigenvalue.imag >= 0]
+def _least_damping(modes, kinds) -> float:
+    """Least damping ratio of the roots (Im >= 0) whose label kind or elastic family is in ``kinds``."""
+    recs = [(e, lay.label_record(e.label)) for e in modes]
+    z = [e.damping_ratio for e, r in recs if (r.kind in kinds or r.family in kinds) and e.eigenvalue.imag >= 0]
     return float(min(z)) if z else float("nan")
 
 
-def _flutter_speed(setup: Setup, pr: _Prepared, lm, dispersed) -> float:
-    """First air speed (nominal to flutter_max_factor x nominal) where the least closed-loop elastic damping
-    ratio changes sign, at the sample's frozen condition; NaN if none on the grid."""
-    from rocketflex.analysis.linearize import LinearModel, assemble, reference_state
-    from rocketflex.analysis.stability import closed_loop, eigenmodes
+def _flutter_speed(setup: Setup, pr: _Prepared, lm) -> float:
+    """The lowest elastic flutter or divergence onset on the closed-loop ``speed`` sweep of the sample's trimmed
+    operating point (:func:`rocketflex.analysis.stability.sweep`, ``flutter_speeds`` points from the nominal air
+    speed to ``flutter_max_factor`` times it; the boundaries of :meth:`~rocketflex.analysis.stability.StabilitySweep.
+    boundaries`, located by its root finder, as ``rocketflex flutter`` does); NaN if none."""
+    from rocketflex.analysis.stability import sweep
 
-    m, t, op = pr.model, pr.time, lm.op
-    v_nom = op.conditions["airspeed"]
-    nc = len(m.layout.coords)
-    wind = op.x[nc:nc + 3] - reference_state(m, t, v_nom)[nc:nc + 3]
-    v_air = op.x[nc:nc + 3] - wind
+    v_nom = lm.op.conditions["airspeed"]
+    if not setup.flutter_max_factor * v_nom > v_nom:          # no speed range (at rest, or a factor <= 1)
+        return float("nan")
     speeds = np.linspace(v_nom, setup.flutter_max_factor * v_nom, setup.flutter_speeds)
-    zmin = []
-    for v in speeds:
-        x = op.x.copy()
-        x[nc:nc + 3] = wind + v * v_air / np.linalg.norm(v_air)
-        a = dispersed.accelerations(t, x, op.u)
-        A, B, C, D = assemble(dispersed.blocks(t, x, a, op.u))
-        lv = LinearModel(A, B, C, D, lm.states, lm.inputs, lm.outputs, t, dataclasses.replace(
-            op, x=x, a=a, conditions={**op.conditions, "airspeed": float(v)}))
-        zmin.append(_least_damping(eigenmodes(closed_loop(lv, m, pr.gains)), ELASTIC))
-    zmin = np.array(zmin)
-    for k in range(1, len(speeds)):
-        if zmin[k - 1] > 0 >= zmin[k]:
-            return float(speeds[k - 1] + (speeds[k] - speeds[k - 1]) * zmin[k - 1] / (zmin[k - 1] - zmin[k]))
-    return float("nan")
+    sw = sweep(pr.model, "speed", speeds, closed_loop_gains=pr.gains, op=lm.op)
+    onsets = [b["speed"] for b in sw.boundaries(labels=ELASTIC)
+              if not b["unstable_from_start"] and b["unstable_side"] == "above"]
+    return float(min(onsets, default=float("nan")))
 
 
 def evaluate_sample(job: tuple[Setup, int, dict[str, float]]) -> dict[str, float]:
@@ -355,7 +378,7 @@ def evaluate_sample(job: tuple[Setup, int, dict[str, float]]) -> dict[str, float
     pr = prepared(setup)
     row: dict[str, float] = {"sample": int(index), "time_s": pr.time, **{k: float(sample[k]) for k in KNOBS}}
     try:
-        lm, dispersed = dispersed_linear_model(setup, sample)
+        lm, _ = dispersed_linear_model(setup, sample)
     except AnalysisError as err:          # e.g. trim beyond the gimbal limit: recorded, not fatal to the run
         row["error"] = str(err)
         return row
@@ -365,10 +388,11 @@ def evaluate_sample(job: tuple[Setup, int, dict[str, float]]) -> dict[str, float
     def num(v):
         return float("nan") if v is None else float(v)
 
-    plane = "bend_y" if setup.channel == "pitch" else "bend_z"
-    bend = [md for md in mg.modes if md["label"].startswith(plane)]
-    bend1 = min(bend, key=lambda md: int(md["label"].rsplit(".", 1)[1])) if bend else None
-    slosh = [md["gain_margin_db"] for md in mg.modes if md["label"].startswith("slosh.")]
+    family = "bend_y" if lay.CHANNEL_PLANE[setup.channel] == "y" else "bend_z"
+    recs = [(md, lay.label_record(md["label"])) for md in mg.modes]
+    bend = [(r.index, md) for md, r in recs if r.family == family and r.ordinal == 1]
+    bend1 = min(bend, key=lambda x: x[0])[1] if bend else None
+    slosh = [md["gain_margin_db"] for md, r in recs if r.kind == lay.SLOSH]
     cl = eigenmodes(closed_loop(lm, pr.model, pr.gains))
     mis = (np.radians(sample["thrust_misalignment_pitch_deg"]), np.radians(sample["thrust_misalignment_yaw_deg"]))
     row.update({
@@ -377,13 +401,13 @@ def evaluate_sample(job: tuple[Setup, int, dict[str, float]]) -> dict[str, float
         "bend1_gm_db": num(bend1["gain_margin_db"]) if bend1 else float("nan"),
         "min_slosh_gm_db": float(min(slosh)) if slosh else float("nan"),
         "cl_elastic_zeta_min": _least_damping(cl, ELASTIC),
-        "cl_bending_zeta_min": _least_damping(cl, ("bend_",)),
-        "cl_slosh_zeta_min": _least_damping(cl, ("slosh.",)),
+        "cl_bending_zeta_min": _least_damping(cl, BENDING),
+        "cl_slosh_zeta_min": _least_damping(cl, SLOSH),
         "cl_max_real": float(max(e.eigenvalue.real for e in cl)),
         "trim_gimbal_pitch_deg": float(np.degrees(lm.op.u[0] - mis[0])),
         "trim_gimbal_yaw_deg": float(np.degrees(lm.op.u[1] - mis[1])),
         "cg_station_m": lm.op.conditions["cg_station"],
-        "flutter_speed_mps": _flutter_speed(setup, pr, lm, dispersed) if setup.flutter_speeds > 1 else float("nan"),
+        "flutter_speed_mps": _flutter_speed(setup, pr, lm) if setup.flutter_speeds > 1 else float("nan"),
     })
     return row
 
@@ -391,7 +415,21 @@ def evaluate_sample(job: tuple[Setup, int, dict[str, float]]) -> dict[str, float
 # ------------------------------------------------------------------------------------------------ the run
 @dataclass
 class MonteCarloResult:
-    """The table of a run (one row per sample) and how it was made."""
+    """The table of a run (one row per sample) and how it was made.
+
+    Attributes
+    ----------
+    table : pandas.DataFrame
+        One row per sample (:func:`evaluate_sample`): ``sample``, ``time_s`` [s], the drawn knob values, the
+        metrics (margins [dB, deg], closed-loop damping ratios [-], ``cl_max_real`` [1/s], trim gimbal angles
+        [deg], ``cg_station_m`` [m], ``flutter_speed_mps`` [m/s]) and ``error`` for a sample that failed.
+    seed : int
+        The run's seed.
+    setup : Setup
+        What every sample shares (vehicle, variant, time, modes, channel, flutter grid).
+    dispersion : Dispersion
+        The knobs' distributions.
+    """
 
     table: object            # pandas.DataFrame
     seed: int
@@ -399,6 +437,13 @@ class MonteCarloResult:
     dispersion: Dispersion
 
     def to_csv(self, path) -> None:
+        """Write :attr:`table` as CSV at full precision (17 significant digits).
+
+        Parameters
+        ----------
+        path : str or Path
+            The CSV file to write.
+        """
         self.table.to_csv(path, index=False, float_format="%.17g")
 
 
@@ -406,13 +451,52 @@ def monte_carlo(vehicle, n: int, *, seed: int = 0, dispersion: Dispersion | None
                 variant: str = "rigid-elastic-slosh", time: float | None = None, n_modes: dict | None = None,
                 channel: str = "pitch", flutter_speeds: int = 0, flutter_max_factor: float = 3.0,
                 progress: bool = False) -> MonteCarloResult:
-    """``n`` dispersed samples of ``vehicle`` at ``time`` (default max q) evaluated on ``executor`` (any
-    ``concurrent.futures.Executor``, see :func:`rocketflex.parallel.executor`; default in-process).
+    """``n`` dispersed samples of ``vehicle`` at ``time`` (default max q), evaluated on ``executor``.
 
-    The same ``seed`` gives the same table on any number of workers (single-threaded BLAS in each)."""
+    ``executor`` is any ``concurrent.futures.Executor`` (see :func:`rocketflex.analysis.parallel.executor`; default
+    in-process). The same ``seed`` gives the same table on any number of workers (single-threaded BLAS in each).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The nominal vehicle.
+    n : int
+        Number of samples (positive).
+    seed : int
+        Seed of the run (non-negative); sample ``i`` depends only on ``(seed, i)``.
+    dispersion : Dispersion, optional
+        The knobs' distributions; default ``Dispersion()`` (the typical set).
+    executor : concurrent.futures.Executor, optional
+        Where the samples are evaluated; default in-process.
+    variant : str
+        Model variant (:func:`rocketflex.build_model`).
+    time : float, optional
+        Time of flight [s]; default the time of max q.
+    n_modes : dict of str to int, optional
+        Elastic modes per family.
+    channel : str
+        ``"pitch"`` or ``"yaw"``: the loop whose margins are computed.
+    flutter_speeds : int
+        Number of air speeds of the per-sample flutter-speed grid (0: no flutter speed; at least 2 to compute
+        one).
+    flutter_max_factor : float
+        Top of the flutter-speed grid, as a factor on the nominal air speed [-].
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    MonteCarloResult
+        One row per sample with the drawn values and the metrics (units in the column names).
+
+    Raises
+    ------
+    VehicleError
+        For an unknown channel, a bad ``n`` or ``seed``, or a sample with a non-positive scale.
+    """
     import pandas as pd
 
-    from rocketflex.parallel import map_ordered
+    from rocketflex.analysis.parallel import map_ordered
 
     if channel not in ("pitch", "yaw"):
         raise VehicleError("channel", channel, "pitch or yaw")

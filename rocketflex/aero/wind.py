@@ -19,7 +19,7 @@ Model
 * **Profile** :math:`\mathbf{w}_{prof}`: the tabulated speeds/directions are converted to components
   :math:`(u_y, u_z)` at the nodes and each component is interpolated (not speed and direction, which
   would need angle unwrapping and misbehaves where the speed passes through zero). Interpolation is
-  the monotone cubic Hermite (PCHIP, no overshoot between nodes) of :class:`rocketflex.aero.SmoothTable`,
+  the monotone cubic Hermite (PCHIP, no overshoot between nodes) of :class:`rocketflex.aero.tables.SmoothTable`,
   with zero slope at the end nodes and the end values held outside the table: C1 in altitude.
 * **Shear layer**: the speed increment :math:`\Delta V_s` is added along :math:`\theta_s` over the layer
   :math:`z_s \le z \le z_s + \Delta_s`, linearly in the middle of the layer, with the two corners
@@ -59,7 +59,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from rocketflex.aero import SmoothTable
+from rocketflex.aero.tables import SmoothTable
 
 __all__ = ["WindModel"]
 
@@ -212,3 +212,27 @@ class WindModel:
         if not isinstance(altitude, _CASADI_TYPES):
             altitude = ca.DM(float(altitude))
         return self.casadi_function(altitude)
+
+
+def wind_model(vehicle) -> WindModel:
+    """The wind of a vehicle's flight data (profile, shear and gust) as a :class:`WindModel`.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle; its ``flight.wind`` table is used.
+
+    Returns
+    -------
+    WindModel
+        Wind velocity in the launch frame against altitude.
+    """
+    w = vehicle.flight.wind
+    kw = {}
+    if w.gust is not None:
+        kw.update(gust_altitude=w.gust.altitude, gust_thickness=w.gust.thickness, gust_speed=w.gust.speed,
+                  gust_direction_deg=w.gust.direction_deg)
+    if w.shear is not None:
+        kw.update(shear_altitude=w.shear.altitude, shear_thickness=w.shear.thickness,
+                  shear_speed_change=w.shear.speed_change)
+    return WindModel(np.array(w.altitude), np.array(w.speed), np.array(w.direction_deg), **kw)

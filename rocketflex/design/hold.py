@@ -21,17 +21,35 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from rocketflex.aerodata import aero_strips
-from rocketflex.atmosphere import us76
+from rocketflex.aero.atmosphere import us76
+from rocketflex.aero.strips import aero_strips
 from rocketflex.casadi_tools import function
+from rocketflex.eom import layout as lay
 from rocketflex.vehicle.mass import MassModel
 
-CHANNELS = ("pitch", "yaw", "roll")
+CHANNELS = lay.CHANNELS
 
 
 @dataclass
 class AttitudeHold:
-    """Feedback law ``law(t, xc, y) -> (xc_dot, u)`` on the model outputs (see module docstring)."""
+    """Feedback law ``law(t, xc, y) -> (xc_dot, u)`` on the model outputs (see module docstring).
+
+    Attributes
+    ----------
+    law : casadi.Function
+        ``attitude_hold(t, xc, y) -> (xc_dot, u)``: ``t`` [s], controller states ``xc`` (the three filtered
+        commands [rad]), model outputs ``y``; gimbal commands ``u`` (pitch, yaw, roll) [rad].
+    n_states : int
+        Number of controller states (3).
+    times : (n_t,) ndarray
+        Gain schedule times [s] (the gains are interpolated linearly, held outside).
+    kp : (n_t, 3) ndarray
+        Attitude gains ``K_p`` (pitch, yaw, roll) [rad of command per rad of error].
+    kd : (n_t, 3) ndarray
+        Rate gains ``K_d`` (pitch, yaw, roll) [rad of command per rad/s, i.e. s].
+    tau : float
+        Roll-off time constant [s].
+    """
 
     law: ca.Function
     n_states: int
@@ -40,10 +58,35 @@ class AttitudeHold:
     kd: np.ndarray
     tau: float
 
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        """One roll-off state per channel: ``controller.pitch.0``, ``controller.yaw.0``, ``controller.roll.0``."""
+        return tuple(lay.controller_state_name(c, 0) for c in CHANNELS)
+
 
 def attitude_hold(model, omega_c: float = 1.5, zeta: float = 0.7, omega_roll: float = 2.0, tau: float = 0.1,
                   ) -> AttitudeHold:
-    """Design the rigid attitude hold for a :class:`rocketflex.eom.model.CoupledModel`."""
+    """Design the rigid attitude hold for a :class:`rocketflex.eom.model.CoupledModel`.
+
+    Parameters
+    ----------
+    model : CoupledModel
+        The model (its vehicle, trajectory and output names).
+    omega_c : float
+        Rigid pitch and yaw closed-loop natural frequency [rad/s].
+    zeta : float
+        Closed-loop damping ratio of every channel [-].
+    omega_roll : float
+        Roll closed-loop natural frequency [rad/s].
+    tau : float
+        Roll-off time constant of the commands [s].
+
+    Returns
+    -------
+    AttitudeHold
+        The feedback law with its gain schedule (30 times over the trajectory; gains held after the last
+        gimballed cutoff).
+    """
     vehicle = model.vehicle
     mm = MassModel(vehicle)
     traj = model.trajectory
@@ -76,8 +119,9 @@ def attitude_hold(model, omega_c: float = 1.5, zeta: float = 0.7, omega_roll: fl
         kd.append([kd_p, kd_p, 2 * zeta * omega_roll / mu_r])
     kp, kd = np.array(kp), np.array(kd)
     names = model.output_names
-    idx_e = [names.index(f"att_err.{a}") for a in "zyx"]
-    idx_w = [names.index(f"omega_b.{a}") for a in "zyx"]
+    meas = [lay.measurements(c) for c in CHANNELS]
+    idx_e = [names.index(next(iter(m["attitude"]))) for m in meas]
+    idx_w = [names.index(next(iter(m["rate"]))) for m in meas]
     t = ca.SX.sym("t")
     xc = ca.SX.sym("xc", 3)
     y = ca.SX.sym("y", len(names))
