@@ -101,9 +101,10 @@ BACKENDS = ("compiled", "vm")
 #: environment variables: the default backend, and the folder of the compiled-Function cache
 BACKEND_ENV = "ROCKETFLEX_BACKEND"
 CACHE_ENV = "ROCKETFLEX_CACHE"
-#: C compiler flags. Measured on the default vehicle's residual (59,650 instructions) and its Jacobian (418,820),
-#: gcc 12, docs/performance.md: -O1 compiles in 27 s + 169 s of CPU and runs them in 58 and 210 us; -O0 compiles
-#: in 14 s + 102 s (but needs 7.5 GB of memory for the Jacobian) and runs them 3x and 6x slower
+#: C compiler flags. Measured with gcc 12 on the default vehicle's residual (59,650 instructions) and its
+#: Jacobian (418,820; before common-subexpression elimination), docs/performance.md: -O1 compiles them in 27 s +
+#: 169 s of CPU and runs them in 58 and 210 us; -O0 compiles in 14 s + 102 s (but needs 7.5 GB of memory for the
+#: Jacobian) and runs them 3x and 6x slower; -O2 compiles the residual in 145 s and runs it 13 % slower
 CFLAGS = ("-O1",)
 #: CasADi code-generation options: ``avoid_stack`` keeps the work vector off the stack (the residual's
 #: 60,000-instruction body would overflow it) and makes gcc's register allocation cheap
@@ -112,7 +113,7 @@ CODEGEN_OPTIONS = {"avoid_stack": True, "with_header": False}
 CACHE_FORMAT = 1
 
 _notes: set[str] = set()
-_keys: dict[int, tuple] = {}            # id(Function) -> (weak reference, cache key)
+_keys: dict[int, tuple] = {}            # id(Function) -> (weak reference, {options: (Function compiled, key)})
 _loaded: dict[str, ca.Function] = {}    # cache key -> loaded external Function
 
 
@@ -248,17 +249,32 @@ def frozen_jacobian(f: ca.Function, frozen: Sequence[str] = ()) -> ca.Function:
 
 
 def compiled(f: ca.Function, *, jacobian: bool = False, frozen: Sequence[str] = ()) -> ca.Function:
-    """``f`` as generated C (after common-subexpression elimination) in a shared library, loaded with
-    ``casadi.external``: from the persistent cache
-    (:func:`cache_dir`, keyed by :func:`structure_key`), compiled on first use (once per structure; the
-    compiler runs in a temporary folder and the library is moved into place, so concurrent processes are
-    safe and a crash leaves no half-written entry).
+    """``f`` as generated C in a shared library, loaded with ``casadi.external``.
 
-    jacobian : also generate ``jac_<name>`` (:func:`frozen_jacobian`), so the library can be differentiated
-        (once: derivatives of the derivative are not available); without it the Function has no derivatives.
-    frozen : inputs declared non-differentiable (``is_diff_in``): their Jacobian blocks are zero.
+    The library comes from the persistent cache (:func:`cache_dir`, keyed by :func:`structure_key`) and is
+    compiled on first use, once per structure, after common-subexpression elimination (the same values bit for
+    bit). The compiler runs in a temporary folder under a lock and the library is moved into place, so concurrent
+    processes are safe and a crash leaves no half-written entry.
 
-    Raises :class:`CompileError` if there is no compiler or the compilation fails.
+    Parameters
+    ----------
+    f : casadi.Function
+        An SX Function (the model's ``residual_p``, ``outputs_p``).
+    jacobian : bool
+        Also generate ``jac_<name>`` (:func:`frozen_jacobian`), so that the library can be differentiated once
+        (derivatives of the derivative are not available); without it the Function has no derivatives.
+    frozen : sequence of str
+        Inputs declared non-differentiable (``is_diff_in``): their Jacobian blocks are structurally zero.
+
+    Returns
+    -------
+    casadi.Function
+        The external Function, with ``f``'s inputs and outputs.
+
+    Raises
+    ------
+    CompileError
+        If there is no C compiler, or the compilation or the loading fails.
     """
     compiler = c_compiler()
     if compiler is None:

@@ -133,6 +133,18 @@ def test_cache_is_keyed_by_structure_and_survives_pickling(rigid, cache, monkeyp
     assert ct.structure_key(clone.residual_p) != key
 
 
+@needs_cc
+def test_two_structures_with_one_name_in_one_process(rigid, cache):
+    """Two models' libraries both export ``residual_p``: each external resolves its own (dlopen is local)."""
+    other = build_model(load_vehicle("rigid-with-engine"), "rigid")
+    assert ct.structure_key(other.residual_p) != ct.structure_key(rigid.residual_p)
+    for model in (rigid, other):
+        f = ct.compiled(model.residual_p)
+        x, a, u = _state(model, 5.0, 4)
+        p = model.parameters_at(5.0)
+        np.testing.assert_array_equal(np.array(f(5.0, x, a, u, p)), np.array(model.residual_p(5.0, x, a, u, p)))
+
+
 def test_no_compiler_falls_back_to_the_vm_with_one_warning(monkeypatch):
     monkeypatch.setattr(ct, "c_compiler", lambda: None)
     monkeypatch.setattr(ct, "_notes", set())
