@@ -460,9 +460,9 @@ class _Run:
 
 
 #: s of flight per IDAS call by default. A call restarts the integrator (step size and order ramp up again from
-#: a first step of ~1e-6 s): on the default vehicle a restart costs what ~0.5 s of flight costs (measured: 8
-#: calls instead of 1 over 20 s, +16 %), so 20 s calls cost ~2 % and give the progress bar, the stop conditions
-#: and Ctrl-C a chance every ~1.2 s of wall time (docs/performance.md).
+#: a first step of ~1e-6 s): on the default vehicle a restart costs what ~0.8 s of flight costs (measured: 8
+#: calls instead of 1 over 20 s, +28 %), so 20 s calls cost ~4 % on a whole burn and give the progress bar, the
+#: stop conditions and Ctrl-C a chance every ~1.3 s of wall time (docs/performance.md).
 CHUNK_TIME = 20.0
 STOP_PREFIX = "failed: stop condition "
 
@@ -496,8 +496,8 @@ def _integrator_options(backend: str, rtol: float, atol: float, max_step: float 
     * VM: ``expand`` turns the MX graph into one SX graph, so IDAS differentiates the residual only with respect
       to states and accelerations, never through the vehicle data (Jacobian 26 -> 2 ms);
     * compiled: the Jacobian comes from the generated code (with the data frozen), and the sparse direct solver
-      ``csparse`` factorises it faster than the default QR (27 % per simulated second); on the VM QR is ~10 %
-      faster than csparse and stays.
+      ``csparse`` factorises it faster than the default QR (1.34x per simulated second); on the VM the two are
+      equally fast and QR stays.
     """
     opts = {"abstol": atol, "reltol": rtol, "calc_ic": True, "max_num_steps": 100000, "suppress_algebraic": True}
     if backend == "vm":
