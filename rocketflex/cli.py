@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from rocketflex.errors import ArgumentError, RocketflexError, VehicleError
+from rocketflex.runtime import configure as configure_runtime
 
 VEHICLE_HELP = "vehicle TOML file or built-in name (default: the built-in default vehicle)"
 
@@ -149,7 +150,7 @@ def cmd_simulate(args) -> int:
     model = build_model(v, args.variant)
     feedback = None if args.open_loop else attitude_hold(model)
     result = simulate(model, t_final, dt=args.dt, feedback=feedback, rtol=args.rtol, atol=args.atol,
-                      progress=not args.json)
+                      progress=not args.json, backend=args.backend)
     if args.out:
         result.write(args.out)
     summary = result.summary()
@@ -402,6 +403,8 @@ VARIANT_NAMES = ("rigid", "rigid-elastic", "rigid-slosh", "rigid-elastic-slosh")
 SWEEP_PARAMETER_NAMES = ("speed", "dynamic_pressure", "time", "fill", "stiffness_scale", "slosh_damping_scale")
 CHANNELS = ("pitch", "yaw")
 DESIGNS = ("hold", "classical")
+#: rocketflex.casadi_tools.BACKENDS, here for the same reason (tests/test_compiled.py checks that they agree)
+BACKENDS = ("compiled", "vm")
 #: sweep parameters whose values cannot be negative (a speed, a pressure, a scale factor)
 NON_NEGATIVE_PARAMS = ("speed", "dynamic_pressure", "stiffness_scale", "slosh_damping_scale")
 
@@ -421,14 +424,10 @@ def validate(args) -> None:
         if value is not None and not (math.isfinite(value) and value > 0):
             raise VehicleError(flag, value, expected)
 
-    if getattr(args, "variant", None) is not None:
-        choice("--variant", args.variant, VARIANT_NAMES)
-    if getattr(args, "param", None) is not None:
-        choice("--param", args.param, SWEEP_PARAMETER_NAMES)
-    if getattr(args, "channel", None) is not None:
-        choice("--channel", args.channel, CHANNELS)
-    if getattr(args, "design", None) is not None:
-        choice("--design", args.design, DESIGNS)
+    for name, allowed in (("variant", VARIANT_NAMES), ("param", SWEEP_PARAMETER_NAMES), ("channel", CHANNELS),
+                          ("design", DESIGNS), ("backend", BACKENDS)):
+        if getattr(args, name, None) is not None:
+            choice("--" + name, getattr(args, name), allowed)
     if getattr(args, "range", None) is not None:
         lo, hi = args.range
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
@@ -540,8 +539,12 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--out", default=None, metavar="DIR",
                      help="folder for history.csv, history.npz and summary.json (created if missing)")
     sim.add_argument("--dt", type=float, default=0.1, help="output time step [s] (default 0.1)")
-    sim.add_argument("--rtol", type=float, default=1e-6, help="IDAS relative tolerance (default 1e-6)")
-    sim.add_argument("--atol", type=float, default=1e-6, help="IDAS absolute tolerance (default 1e-6)")
+    for kind in ("relative", "absolute"):
+        sim.add_argument(f"--{kind[0]}tol", type=float, default=1e-6, help=f"IDAS {kind} tolerance (default 1e-6)")
+    sim.add_argument("--backend", default=None, metavar="B",
+                     help="evaluation of the model: compiled (generated C, compiled once per model structure and "
+                     "cached; the default where a C compiler exists) or vm (CasADi's virtual machine); default "
+                     "$ROCKETFLEX_BACKEND, see docs/performance.md")
     lin = add("linearize", cmd_linearize, "exact linear model and labelled eigenvalues at a frozen flight time")
     lin.add_argument("--time", type=float, default=None, metavar="T", help=time_help)
     lin.add_argument("--out", default=None, metavar="FILE",
@@ -587,6 +590,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        configure_runtime()                # BLAS in one thread (ROCKETFLEX_BLAS_THREADS), rocketflex/runtime.py
         validate(args)
         return args.func(args)
     except ArgumentError as err:          # said in the library's terms: name the flag instead

@@ -7,14 +7,22 @@ several files build the identical model and use it read-only (CoupledModel is fr
 mass-matrix Function and the linearisation Functions of rocketflex.analysis.linearize, are the same Functions a
 fresh model builds). A test that checks a cache, the pickling or freezing of a model, or times a cold build
 builds its own model.
+
+The suite evaluates CasADi Functions in the virtual machine: compiling the full model to C takes minutes
+(docs/performance.md); tests/test_compiled.py compares the two backends on a small model.
 """
 
 from __future__ import annotations
+
+import os
 
 import pytest
 
 from rocketflex.eom.model import build_model
 from rocketflex.vehicle.io import load_vehicle
+
+# read when a Function is built, so setting it here (before any test runs) covers the whole session
+os.environ.setdefault("ROCKETFLEX_BACKEND", "vm")
 
 
 @pytest.fixture(scope="session")

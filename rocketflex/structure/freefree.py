@@ -10,21 +10,19 @@ them.  They are then classified by kinetic-energy shares, degenerate groups are 
 and each mode is normalised (:mod:`rocketflex.structure.families`, docs/structure.md, sections 6-8).  The
 number of computed modes grows until every requested family count (and ``cover_hz``) is reached.
 
-BLAS threads: :func:`limit_blas_threads` (docs/structure.md, section 5).
+BLAS threads: :func:`rocketflex.runtime.limit_blas_threads` (docs/structure.md, section 5).
 """
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
-import functools
 import math
-import os
 import warnings
 from collections.abc import Mapping
 
 import numpy as np
 import scipy.linalg as sla
+
+from rocketflex.runtime import limit_blas_threads
 
 from .assembly import assemble
 from .basis import ModalBasis, Mode
@@ -41,57 +39,6 @@ from .lanczos import ShiftInvertBlockLanczos
 from .model import BeamFE
 
 __all__ = ["free_free_modes", "solve_count", "limit_blas_threads"]
-
-
-_OPENBLAS_API = (
-    ("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
-    ("scipy_openblas_get_num_threads", "scipy_openblas_set_num_threads"),
-    ("openblas_get_num_threads64_", "openblas_set_num_threads64_"),
-    ("openblas_get_num_threads", "openblas_set_num_threads"),
-)
-
-
-@functools.cache
-def _openblas_controls() -> tuple:
-    """(get, set) thread-count functions of the OpenBLAS libraries loaded in this process (Linux only)."""
-    try:
-        with open("/proc/self/maps", encoding="utf-8") as fh:
-            paths = sorted({ln.split()[-1] for ln in fh if "openblas" in ln.lower() and ".so" in ln})
-    except OSError:
-        return ()
-    out = []
-    for path in paths:
-        if not os.path.isfile(path):
-            continue
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for get, put in _OPENBLAS_API:
-            if hasattr(lib, get) and hasattr(lib, put):
-                out.append((getattr(lib, get), getattr(lib, put)))
-                break
-    return tuple(out)
-
-
-@contextlib.contextmanager
-def limit_blas_threads(n: int | None):
-    """Temporarily set the number of OpenBLAS threads (``None``: leave unchanged).
-
-    The eigen solver makes many small, skinny BLAS calls, for which OpenBLAS threading is slower than one
-    thread and degrades badly when another process occupies a core (measured 2-8x on the 2-core machine).
-    The setting is process-wide and restored on exit; it is a no-op where the libraries cannot be found.
-    """
-    ctl = _openblas_controls() if n is not None else ()
-    old = []
-    try:
-        for get, put in ctl:
-            old.append((put, int(get())))
-            put(int(n))
-        yield
-    finally:
-        for put, v in old:
-            put(v)
 
 
 _SOLVES = [0]   # eigen solves of this process (free_free_modes calls), see solve_count
