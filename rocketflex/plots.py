@@ -26,6 +26,8 @@ from collections.abc import Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
+from rocketflex.eom import layout as lay
+
 __all__ = ["vg_vf", "root_locus", "time_histories", "mode_shapes", "nominal_ascent", "mass_properties",
            "modal_frequencies", "eigenvalue_map", "margins_against_time", "CASE_STYLES"]
 
@@ -443,7 +445,8 @@ def modal_frequencies(times, frequencies, *, reference=None, title: str | None =
     for k, (name, f) in enumerate(frequencies.items()):
         if len(f) != len(times):
             raise ValueError(f"{len(f)} frequencies of {name} for {len(times)} times")
-        ax.plot(times, f, ls=_FAMILY_STYLES.get(name.split(".")[0], "-"), color=f"C{k % 10}", lw=1.5, label=name)
+        style = _FAMILY_STYLES.get(lay.label_record(name).family, "-")
+        ax.plot(times, f, ls=style, color=f"C{k % 10}", lw=1.5, label=name)
     if reference is not None and np.isfinite(np.asarray(reference[1], dtype=float)).any():
         ax.plot(times, reference[1], color="k", lw=0.9, ls=(0, (4, 2)), label=reference[0])
     ax.set_xlabel("time of flight [s]")

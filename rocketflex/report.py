@@ -24,6 +24,7 @@ import numpy as np
 
 from rocketflex import plots
 from rocketflex.analysis.simulate import ALPHA_GATE_AIRSPEED
+from rocketflex.eom import layout as lay
 from rocketflex.eom.model import VARIANTS
 from rocketflex.errors import RocketflexError
 from rocketflex.slosh.tanks import slosh_summary
@@ -166,7 +167,7 @@ def _modes_section(r: _Report, vehicle, model) -> None:
         fam = modes_summary(vehicle, float(t)).to_dict()["families"]
         for f in MODE_FAMILIES:
             for md in fam.get(f, [])[:2]:
-                hist.setdefault(f"{f}.{md['index']}", []).append(md["frequency_hz"])
+                hist.setdefault(lay.mode_name(f, md["index"]), []).append(md["frequency_hz"])
         frozen = modes_summary(vehicle, float(t), slosh=False).to_dict()["families"]["bend_y"]
         frozen_bend.append(frozen[0]["frequency_hz"] if frozen else np.nan)
     removed, frozen = mass_model_name(True), mass_model_name(False)
@@ -412,7 +413,7 @@ def _margins_section(r: _Report, vehicle, quick: bool) -> None:
 
     def least(m):
         worst = min((md for md in m["modes"] if md["stabilisation"] == "gain" and md["gain_margin_db"] is not None
-                     and not md["label"].startswith("slosh")), key=lambda md: md["gain_margin_db"], default=None)
+                     and lay.label_kind(md["label"]) != lay.SLOSH), key=lambda md: md["gain_margin_db"], default=None)
         return f"{worst['label']}: {worst['gain_margin_db']:.1f}" if worst else "n/a"
 
     rows = []

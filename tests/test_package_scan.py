@@ -9,9 +9,10 @@ Name parsing is any of
   variable or constant: ``FLEX_SLOSH``); file extensions (``".mat"``) and module paths
   (``"rocketflex.study_modules"``) are not signal names.
 
-Files that other work still has to convert are listed in ``PARSING_OFFENDERS`` and ``PRIVATE_IMPORT_OFFENDERS``:
-the main tests skip them, and a strict xfail test per list fails as soon as one of them is clean (then remove
-it from the list).
+A module-level string constant passed as the prefix (``STOP_PREFIX = "failed: stop condition "``) is judged by its
+value. Functions in ``rocketflex/eom`` and ``rocketflex/analysis`` are at most :data:`MAX_FUNCTION_LINES` long
+(issue 10's acceptance bound: each piece of physics or analysis is a short function; ``pyproject.toml`` bounds
+statements and complexity for the whole package).
 """
 
 from __future__ import annotations
@@ -19,8 +20,6 @@ from __future__ import annotations
 import ast
 import re
 from pathlib import Path
-
-import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "rocketflex"
 LAYOUT = "eom/layout.py"
@@ -30,20 +29,9 @@ FILE_EXTENSIONS = {".mat", ".npz", ".csv", ".json", ".toml", ".png", ".md", ".ht
 MODULE_PATH = "rocketflex."          # a Python module path (studies.py: the study packages), not a signal name
 HEAD = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
-#: files (relative to rocketflex/) that still parse signal names, and where
-PARSING_OFFENDERS = {
-    "analysis/simulate.py": "SimulationResult.signals/summary: prefix matching of output names",
-    "analysis/stability.py": "sweep/boundaries: label.startswith('rigid.'), packer names endswith('.zeta')",
-    "design/optimal.py": "slosh/load output selection and state scaling by name prefix",
-    "models/flutter4.py": "families of coordinate names by split('.')",
-    "plots.py": "modes figure: family of 'bend_y.1' by split('.') (moved there from report.py)",
-    "report.py": "margins table: label.startswith('slosh')",
-}
-#: files that still import private names of other modules, and which
-PRIVATE_IMPORT_OFFENDERS = {
-    "analysis/linearize.py": "_mixing from rocketflex.eom.model (needs a public name there)",
-    "design/optimal.py": "_mixing from rocketflex.eom.model",
-}
+#: the packages whose functions are bounded in length, and the bound [lines, def to last line]
+SHORT_FUNCTION_PACKAGES = ("eom", "analysis")
+MAX_FUNCTION_LINES = 80
 
 
 def _sources():
@@ -67,8 +55,20 @@ def _is_name_prefix(text: str) -> bool:
     return "." in text or bool(HEAD.match(text))
 
 
+def _module_constants(tree: ast.AST) -> dict[str, str]:
+    """Module-level names bound to a string literal (``STOP_PREFIX = "failed: ..."``)."""
+    out = {}
+    for node in getattr(tree, "body", []):
+        value = node.value if isinstance(node, ast.Assign | ast.AnnAssign) else None
+        targets = node.targets if isinstance(node, ast.Assign) else [getattr(node, "target", None)]
+        if isinstance(value, ast.Constant) and isinstance(value.value, str):
+            out.update({t.id: value.value for t in targets if isinstance(t, ast.Name)})
+    return out
+
+
 def parsing_violations(rel: str, tree: ast.AST) -> list[str]:
     out = []
+    constants = _module_constants(tree)
     for node in ast.walk(tree):
         if not (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)):
             continue
@@ -79,7 +79,8 @@ def parsing_violations(rel: str, tree: ast.AST) -> list[str]:
             if lit is not None and lit == ["."]:
                 out.append(where)
         elif method in MATCHERS and node.args:
-            lit = _literal_strings(node.args[0])
+            arg = node.args[0]
+            lit = [constants[arg.id]] if isinstance(arg, ast.Name) and arg.id in constants else _literal_strings(arg)
             if lit is None or any(_is_name_prefix(x) for x in lit):
                 out.append(where)
     return out
@@ -95,12 +96,13 @@ def private_imports(rel: str, tree: ast.AST) -> list[str]:
     return out
 
 
-def _scan(check, skip):
-    return [v for rel, tree in _sources() if rel != LAYOUT and rel not in skip for v in check(rel, tree)]
+def long_functions(rel: str, tree: ast.AST, limit: int = MAX_FUNCTION_LINES) -> list[str]:
+    return [f"{rel}:{node.lineno} {node.name} ({node.end_lineno - node.lineno + 1} lines)" for node in ast.walk(tree)
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef) and node.end_lineno - node.lineno + 1 > limit]
 
 
-def _offenders(check, listed):
-    return {rel: check(rel, tree) for rel, tree in _sources() if rel in listed}
+def _scan(check):
+    return [v for rel, tree in _sources() if rel != LAYOUT for v in check(rel, tree)]
 
 
 def test_scan_finds_parsing_and_private_imports():
@@ -114,31 +116,33 @@ def test_scan_finds_parsing_and_private_imports():
     assert private_imports("t.py", tree) == ["t.py:11 from x.y import _z"]
 
 
+def test_scan_judges_module_constants_by_their_value():
+    """A prefix constant that is a signal-name prefix is parsing; one that is a message is not."""
+    src = ("FLEX = 'slosh.'\nSTOP: str = 'failed: stop condition '\nn = 3\n"
+           "a = x.startswith(FLEX)\nb = x.startswith(STOP)\nc = x.startswith(n)\n")
+    tree = ast.parse(src)
+    assert [int(v.split(":")[1].split()[0]) for v in parsing_violations("t.py", tree)] == [4, 6]
+
+
+def test_scan_finds_long_functions():
+    body = "\n".join(f"    x{i} = {i}" for i in range(MAX_FUNCTION_LINES - 1))
+    tree = ast.parse(f"def short():\n{body}\n\ndef long():\n{body}\n    x = 0\n")
+    assert long_functions("t.py", tree) == [f"t.py:{MAX_FUNCTION_LINES + 2} long ({MAX_FUNCTION_LINES + 1} lines)"]
+
+
 def test_signal_names_are_parsed_only_in_the_layout():
-    bad = _scan(parsing_violations, PARSING_OFFENDERS)
+    bad = _scan(parsing_violations)
     assert not bad, "signal-name parsing outside rocketflex/eom/layout.py:\n" + "\n".join(bad)
 
 
 def test_no_private_imports_across_modules():
-    bad = _scan(private_imports, PRIVATE_IMPORT_OFFENDERS)
+    bad = _scan(private_imports)
     assert not bad, "imports of private names:\n" + "\n".join(bad)
 
 
-@pytest.mark.xfail(strict=True, reason="files of other work still parse names: " + ", ".join(PARSING_OFFENDERS))
-def test_listed_parsing_offenders_are_clean():
-    left = {rel: v for rel, v in _offenders(parsing_violations, PARSING_OFFENDERS).items() if v}
-    assert not left, left
-
-
-@pytest.mark.xfail(strict=True, reason="files of other work still import private names: "
-                   + ", ".join(PRIVATE_IMPORT_OFFENDERS))
-def test_listed_private_import_offenders_are_clean():
-    left = {rel: v for rel, v in _offenders(private_imports, PRIVATE_IMPORT_OFFENDERS).items() if v}
-    assert not left, left
-
-
-def test_offender_lists_are_current():
-    """Every listed offender still offends (a file that is clean must leave its list, so that it stays clean)."""
-    for check, listed in ((parsing_violations, PARSING_OFFENDERS), (private_imports, PRIVATE_IMPORT_OFFENDERS)):
-        clean = [rel for rel, v in _offenders(check, listed).items() if not v]
-        assert not clean, f"clean now, remove from the list: {clean}"
+def test_no_long_functions_in_eom_and_analysis():
+    """No function in rocketflex/eom or rocketflex/analysis longer than MAX_FUNCTION_LINES."""
+    bad = [v for rel, tree in _sources() if rel.split("/")[0] in SHORT_FUNCTION_PACKAGES
+           for v in long_functions(rel, tree)]
+    assert {rel.split("/")[0] for rel, _ in _sources()} >= set(SHORT_FUNCTION_PACKAGES)
+    assert not bad, f"functions over {MAX_FUNCTION_LINES} lines:\n" + "\n".join(bad)

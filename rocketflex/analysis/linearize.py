@@ -32,7 +32,7 @@ import numpy as np
 from rocketflex.analysis.labels import mode_labels_at
 from rocketflex.casadi_tools import quat_multiply
 from rocketflex.eom import layout as lay
-from rocketflex.eom.model import CoupledModel, _mixing
+from rocketflex.eom.model import CoupledModel, mixing
 from rocketflex.errors import AnalysisError, ArgumentError, VehicleError
 
 DEFAULT_OUTPUTS = ("alpha", "beta", "q_alpha", "q_beta", "att_err.", "omega_b.", "sensor.", "load.My.", "load.Mz.")
@@ -162,7 +162,7 @@ class TrimSolver:
         n, ns = L.n_modes, L.n_slosh
         self.model, self.time, self.x0, self.u0, self.what = model, float(time), x0, u0, what
         gimballed = [e for e in model.vehicle.engines if e.gimballed]
-        mix = _mixing(model.vehicle)
+        mix = mixing(model.vehicle)
         # channels with authority: pitch and yaw with any gimballed engine, roll only with off-axis ones; the
         # angular accelerations of the others are left free, like the translational ones
         channels = [c for c in range(3) if gimballed and (c < 2 or any(e.radial_offset > 0 for e in gimballed))]

@@ -31,6 +31,7 @@ import scipy.linalg
 from tqdm import tqdm
 
 from rocketflex.casadi_tools import CompileError, compiled, resolve_backend, vm_fallback
+from rocketflex.eom import layout as lay
 from rocketflex.eom.model import CoupledModel
 from rocketflex.runtime import limit_blas_threads
 
@@ -127,12 +128,14 @@ class SimulationResult:
         raise KeyError(f"no signal named {name!r}")
 
     def signals(self, prefix: str) -> dict[str, np.ndarray]:
-        """Every state and output whose name starts with ``prefix``.
+        """Every state and output below a path prefix of their names.
 
         Parameters
         ----------
         prefix : str
-            Start of the names (``"slosh."``, ``"load.My."``).
+            A path prefix (``"slosh."``, ``"load.My."``: every name below it), or a name or whole leading fields
+            (``"eta"``: ``eta.*``, not ``eta_dot.*``); the matching is the layout's
+            (:func:`rocketflex.eom.layout.matches`).
 
         Returns
         -------
@@ -141,9 +144,8 @@ class SimulationResult:
         """
         out = {}
         for names, data in ((self.state_names, self.states), (self.output_names, self.outputs)):
-            for i, n in enumerate(names):
-                if n.startswith(prefix) and n not in out:
-                    out[n] = data[:, i]
+            for i in lay.select(names, [prefix]):
+                out.setdefault(names[i], data[:, i])
         return out
 
     @property
@@ -225,9 +227,14 @@ class SimulationResult:
             ``max_slosh_displacement_m`` [m], ``max_quat_norm_error`` [-], ``alpha_gate_airspeed_mps`` [m/s],
             ``time_of_max_alpha_s`` [s], ``airspeed_at_max_alpha_mps`` [m/s].
         """
-        def peak(prefix: str) -> float:
-            cols = [i for i, n in enumerate(self.output_names) if n.startswith(prefix)]
-            return float(np.max(np.abs(self.outputs[:, cols]))) if cols else 0.0
+        recs = [lay.output_record(n, u) for n, u in zip(self.output_names, self.output_units, strict=True)]
+
+        def cols(**fields) -> list[int]:
+            return lay.pick(recs, **fields)
+
+        def peak(name: str) -> float:
+            k = lay.select(self.output_names, [name])
+            return float(np.max(np.abs(self.outputs[:, k]))) if k else 0.0
 
         # total angle of attack (between the body axis and the air-relative velocity of the CG), gated
         gate = self.above_alpha_gate
@@ -243,15 +250,12 @@ class SimulationResult:
             alpha_stats = dict.fromkeys(("max_abs_alpha_deg", "max_q_alpha_pa_rad", "time_of_max_alpha_s",
                                          "airspeed_at_max_alpha_mps"))
         bend = 0.0
-        cols_y = [i for i, n in enumerate(self.output_names) if n.startswith("disp.y.")]
-        cols_z = [i for i, n in enumerate(self.output_names) if n.startswith("disp.z.")]
+        cols_y, cols_z = cols(quantity="disp", axis="y"), cols(quantity="disp", axis="z")
         if cols_y:
             bend = float(np.max(np.hypot(self.outputs[:, cols_y], self.outputs[:, cols_z])))
-        my = [i for i, n in enumerate(self.output_names) if n.startswith("load.My.")]
-        mz = [i for i, n in enumerate(self.output_names) if n.startswith("load.Mz.")]
+        my, mz = cols(quantity="load.My"), cols(quantity="load.Mz")
         moment = float(np.max(np.hypot(self.outputs[:, my], self.outputs[:, mz]))) if my else 0.0
-        sy = [i for i, n in enumerate(self.output_names) if n.startswith("slosh.") and n.endswith(".y")]
-        sz = [i for i, n in enumerate(self.output_names) if n.startswith("slosh.") and n.endswith(".z")]
+        sy, sz = cols(quantity="slosh", axis="y"), cols(quantity="slosh", axis="z")
         slosh = float(np.max(np.hypot(self.outputs[:, sy], self.outputs[:, sz]))) if sy else 0.0
         return {"variant": self.variant, "t_final": self.t_end, "status": self.status,
                 "max_abs_alpha_deg": alpha_stats["max_abs_alpha_deg"],

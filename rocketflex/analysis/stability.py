@@ -226,7 +226,7 @@ class StabilitySweep:
         for b in fs.boundaries(target_damping, select=select):
             k = int(np.searchsorted(fs.speeds, b.bracket[0])) + (0 if b.onset else 1)      # stable side
             label = labels_of(k)[b.mode_index]
-            kind = "rigid-instability" if label.startswith("rigid.") else b.kind
+            kind = "rigid-instability" if lay.label_kind(label) == lay.RIGID else b.kind
             out.append({"label": label, "kind": kind, self.parameter: float(b.speed),
                         "frequency_hz": float(b.frequency_hz), "unstable_from_start": False,
                         "unstable_throughout": False, "unstable_side": "above" if b.onset else "below"})
@@ -234,7 +234,7 @@ class StabilitySweep:
 
 
 def _kind(label: str, lam: complex, roots: np.ndarray) -> str:
-    if label.startswith("rigid."):
+    if lay.label_kind(label) == lay.RIGID:
         return "rigid-instability"
     return "divergence" if is_real_root(complex(lam), roots) else "flutter"
 
@@ -353,7 +353,7 @@ class _SweepPoints:
             q, v = _output(model, op, "dynamic_pressure"), max(_output(model, op, "airspeed"), 1e-9)
             self.rho = max(q / v**2 * 2, 1e-12)
         self.K_index = _param_slice(model, "K")
-        self.zeta_idx = [_param_slice(model, name) for name in model.packer.names if name.endswith(".zeta")]
+        self.zeta_idx = [_param_slice(model, name) for name in lay.slosh_damping_parameters(model.packer.names)]
         self.airspeed: dict[float, float] = {}          # airspeed of each point solved (for the labels)
         self.grid_A: dict[float, np.ndarray] = {}
         self.vacuum = not model.vehicle.flight.atmosphere
@@ -362,7 +362,8 @@ class _SweepPoints:
         # labels; the sweep measures v_b in units of 1/sqrt(eps) instead, the similarity D A D^-1 (the same
         # roots), so that v_b carries a share of eps of an eigenvector and names a mode only where every other
         # entry is round-off (a velocity drift)
-        self.w = np.where([n.startswith("v_b.") for n in self.state_names], np.sqrt(np.finfo(float).eps), 1.0)
+        self.w = np.ones(len(self.state_names))
+        self.w[lay.pick(map(lay.state_record, self.state_names), quantity="v_b")] = np.sqrt(np.finfo(float).eps)
 
     def point(self, value: float):
         """(t, x, a, u, p) of the linearisation point of one parameter value."""

@@ -47,7 +47,8 @@ import casadi as ca
 import numpy as np
 
 from rocketflex.casadi_tools import time_interpolant
-from rocketflex.eom.model import CoupledModel, _mixing
+from rocketflex.eom import layout as lay
+from rocketflex.eom.model import CoupledModel, mixing
 from rocketflex.errors import RocketflexError, VehicleError
 
 SUCCESS_STATUSES = ("Solve_Succeeded",)
@@ -376,7 +377,7 @@ def pitch_manoeuvre(model: CoupledModel, delta_theta: float, duration: float, *,
                                  lim / sx[i_dp[0]]))
     opti.subject_to(opti.bounded(-rate_lim / sx[i_dd[0]],
                                  ca.vec(Z[i_dd, :] + ca.DM(x_ref[i_dd, 1:] / sx[i_dd, None])), rate_lim / sx[i_dd[0]]))
-    mix = _mixing(model.vehicle)
+    mix = mixing(model.vehicle)
     lin = []
     for k, e in enumerate(gimballed):
         wn = 2 * np.pi * e.actuator.frequency_hz
@@ -393,8 +394,8 @@ def pitch_manoeuvre(model: CoupledModel, delta_theta: float, duration: float, *,
         opti.subject_to(opti.bounded(-1, ca.vec(X[i_sl, 1:]) / slosh_bound, 1))
 
     # objective
-    slosh_y = [i for i, nm in enumerate(L.states.names) if nm.startswith("slosh.") and nm.endswith(".y")]
-    mz_idx = [i for i, nm in enumerate(model.output_names) if nm.startswith("load.Mz.")]
+    slosh_y = L.states.pick(quantity="slosh", axis="y")
+    mz_idx = lay.pick(lay.model_output_records(model), quantity="load.Mz")
     moment_fn = model.output_subset(mz_idx)
     mom = moment_fn.map(n_pts)(Tm, X, A, U, ca.DM(P)) if mz_idx else ca.DM.zeros(0, n_pts)
     mom0 = np.array(moment_fn(t0, x0, a0, u0, P[:, 0])).ravel() if mz_idx else np.zeros(0)
@@ -582,36 +583,17 @@ def _pitch_authority(model, t, x, u, p) -> float:
 
 def _scales(model, T, delta_theta, lim, rate_lim, slosh_scale, a0):
     """Scales of the state deviations from the linear drift and of the accelerations (rough magnitudes)."""
-    names = model.layout.states.names
+    L = model.layout
     w = max(abs(delta_theta), 1e-3) / T                      # typical rate of the manoeuvre
-    sx = np.ones(len(names))
-    for i, nm in enumerate(names):
-        if nm.startswith("r_L."):
-            sx[i] = max(1.0, 10.0 * T**2)
-        elif nm.startswith("q."):
-            sx[i] = max(abs(delta_theta), 1e-3)
-        elif nm.startswith("eta."):
-            sx[i] = 1e-2
-        elif nm.startswith("slosh."):
-            sx[i] = slosh_scale
-        elif nm.startswith("delta."):
-            sx[i] = lim
-        elif nm.startswith("v_b."):
-            sx[i] = max(1.0, 10.0 * T)
-        elif nm.startswith("omega_b."):
-            sx[i] = 2 * w
-        elif nm.startswith("eta_dot."):
-            sx[i] = 1e-1
-        elif nm.startswith("slosh_dot."):
-            sx[i] = slosh_scale * 4.0
-        elif nm.startswith("delta_dot."):
-            sx[i] = rate_lim
-    nc = len(model.layout.coords)
-    sa = np.abs(sx[nc:]) * 4.0 / T
-    n, ns = model.layout.n_modes, model.layout.n_slosh
-    sa[6:6 + n] = 10.0
-    sa[6 + n:6 + n + ns] = slosh_scale * 20.0
-    sa[6 + n + ns:] = rate_lim * 50.0
+    sx = np.ones(len(L.states))
+    for block, scale in (("r_L", max(1.0, 10.0 * T**2)), ("q", max(abs(delta_theta), 1e-3)), ("eta", 1e-2),
+                         ("slosh", slosh_scale), ("delta", lim), ("v_b", max(1.0, 10.0 * T)), ("omega_b", 2 * w),
+                         ("eta_dot", 1e-1), ("slosh_dot", slosh_scale * 4.0), ("delta_dot", rate_lim)):
+        sx[L.block(block)] = scale
+    sa = np.abs(sx[L.block("v_b").start:]) * 4.0 / T       # the accelerations, in the order of the speeds
+    sa[L.sl("eta_dot")] = 10.0
+    sa[L.sl("slosh_dot")] = slosh_scale * 20.0
+    sa[L.sl("delta_dot")] = rate_lim * 50.0
     return sx, sa
 
 

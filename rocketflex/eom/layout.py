@@ -276,6 +276,30 @@ def names_under(names: Iterable[str], head: str) -> list[str]:
     return [n for n in names if matches(n, head)]
 
 
+def pick(records: Iterable[Record], **fields) -> list[int]:
+    """Indices of the records whose attributes have the given values: ``pick(records, quantity="disp", axis="y")``
+    selects the lateral displacements in the pitch plane, ``pick(records, kind="speed")`` the speeds.
+
+    A field given as None selects the records without it (``plane=None``: neither plane)."""
+    return [i for i, r in enumerate(records) if all(getattr(r, k) == v for k, v in fields.items())]
+
+
+def slosh_parameter_name(slosh_mode: str, field: str) -> str:
+    """A packed model parameter of a slosh analog mode: ``slosh.core_lox.1.zeta`` (``m``, ``c``, ``A``,
+    ``k_per_a``, ``L``, ``zeta``)."""
+    return f"slosh.{slosh_mode}.{field}"
+
+
+def slosh_damping_parameters(names: Iterable[str]) -> list[str]:
+    """The damping ratios (``slosh.<tank>.<k>.zeta``) among packed parameter names, in their order."""
+    out = []
+    for n in names:
+        f = _fields(n)
+        if f[0] == "slosh" and len(f) >= 4 and f[-1] == "zeta" and f[-2].isdigit():
+            out.append(n)
+    return out
+
+
 # ------------------------------------------------------------------------------------------------- parsing
 def _fields(name: str) -> list[str]:
     return name.split(".")
@@ -541,6 +565,10 @@ class Signals:
         if self.records:
             return self.records[self.names.index(name)]
         return state_record(name)
+
+    def pick(self, **fields) -> list[int]:
+        """Indices of the signals whose records have the given field values (see :func:`pick`)."""
+        return pick(self.records if self.records else map(state_record, self.names), **fields)
 
     def __add__(self, other: Signals) -> Signals:
         complete = len(self.records) == len(self.names) and len(other.records) == len(other.names)

@@ -21,7 +21,7 @@ from rocketflex.aero.strips import AeroStrips, aero_strips
 from rocketflex.casadi_tools import function, time_interpolant
 from rocketflex.eom.assemble import model_functions
 from rocketflex.eom.context import Context, ModelOptions, ReferenceTrajectory
-from rocketflex.eom.contributions.actuators import mixing as _mixing  # noqa: F401  (analyses import it from here)
+from rocketflex.eom.contributions.actuators import mixing  # noqa: F401  (public here: the analyses' gimbal mixing)
 from rocketflex.eom.data import SliceData, slice_arrays
 from rocketflex.eom.layout import Layout, current_mode_labels
 from rocketflex.eom.pack import Packer

@@ -45,6 +45,7 @@ from scipy.linalg import expm
 
 from rocketflex.analysis.eigen import coordinate_shares, eig_first_order
 from rocketflex.analysis.flutter import FlutterModel, FlutterSweep, flutter_sweep
+from rocketflex.eom import layout as lay
 
 __all__ = ["Flutter4Params", "params_from_vehicle", "synthetic_params", "flutter4_model", "flutter4_matrices",
            "flutter4_speed", "time_response", "single_mode_divergence_q", "restrict", "free_free_beam_mode",
@@ -201,7 +202,7 @@ class Flutter4Params:
     @property
     def slosh_names(self) -> tuple[str, str]:
         """Names of the two slosh coordinates, ``slosh.<tank>.1.y`` and ``slosh.<tank>.1.z``."""
-        return (f"slosh.{self.tank}.1.y", f"slosh.{self.tank}.1.z")
+        return tuple(lay.slosh_name(lay.slosh_mode_name(self.tank, 1), d) for d in lay.LATERAL)
 
     def names(self, slosh: bool = True) -> tuple[str, ...]:
         """Coordinate names of :func:`flutter4_model` (elastic, then the two slosh coordinates).
@@ -612,7 +613,7 @@ def params_from_vehicle(vehicle, time: float | None = None, tank: str | None = N
     basis = modes_at(vehicle, t, counts, slosh=False, mass_model=mm, axial_accel=a_x)
     order = basis.family("bend_y") + basis.family("bend_z") + basis.family("torsion")
     modes = [basis.modes[i] for i in order]
-    names = tuple(f"eta.{m.family}.{m.index}" for m in modes)
+    names = tuple(lay.eta_name(lay.mode_name(m.family, m.index)) for m in modes)
     s_ref = beam.s_ref
 
     def lateral(stations):
@@ -754,7 +755,8 @@ def synthetic_params(*, length: float = 40.0, diameter: float = 2.0, mass_per_le
         raise ValueError(f"n_bending = {n_bending!r}: expected 1 to {len(FREE_FREE_BETA_L)}")
     n = 2 * nb + 1
     ks = range(1, nb + 1)
-    names = tuple([f"eta.bend_y.{k}" for k in ks] + [f"eta.bend_z.{k}" for k in ks] + ["eta.torsion.1"])
+    names = tuple(lay.eta_name(lay.mode_name(fam, k)) for fam, k in
+                  [("bend_y", k) for k in ks] + [("bend_z", k) for k in ks] + [("torsion", 1)])
     omega = [FREE_FREE_BETA_L[k - 1] ** 2 * math.sqrt(ei_y / (mp * L**4)) for k in ks]
     omega += [FREE_FREE_BETA_L[k - 1] ** 2 * math.sqrt(ei_z / (mp * L**4)) for k in ks]
     omega += [math.pi / L * math.sqrt(gj / ip)]
@@ -795,7 +797,7 @@ def synthetic_params(*, length: float = 40.0, diameter: float = 2.0, mass_per_le
         pendulum_length=lp, time=None, reference_speed=reference_speed,
         reference_dynamic_pressure=0.5 * density * reference_speed**2,
         description=f"synthetic flared beam L = {L:g} m, d = {diameter:g} m, EI = ({ei_y:.3g}, {ei_z:.3g}) N m^2",
-        extras={"families": tuple(c.split(".")[1] for c in names)})
+        extras={"families": tuple(lay.group_of(c) for c in names)})
 
 
 def restrict(params: Flutter4Params, names) -> Flutter4Params:
