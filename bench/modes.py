@@ -25,10 +25,9 @@ import numpy as np
 import scipy
 import scipy.linalg as sla
 
+import rocketflex as rf
 from rocketflex.structure.assembly import assemble
-from rocketflex.structure.build import beam_model, modal_slices, modes_at
-from rocketflex.vehicle.io import load_vehicle
-from rocketflex.vehicle.mass import MassModel
+from rocketflex.structure.build import beam_model
 
 ELEMENTS = (50, 100, 200, 400, 800)
 
@@ -68,7 +67,7 @@ def main() -> None:
     args = ap.parse_args()
     rep = max(1, args.repeat)
 
-    v = load_vehicle()
+    v = rf.load_vehicle()
     print(f"rocketflex modes benchmark: vehicle '{v.name}', {os.cpu_count()} CPUs, python {platform.python_version()}, "
           f"numpy {np.__version__}, scipy {scipy.__version__}")
     print("ratio = time / one dense scipy.linalg.eigh(A, B) of a random SPD pair of the FE size (same process)\n")
@@ -76,10 +75,10 @@ def main() -> None:
     # ---- 1. 20 time slices ---------------------------------------------------------------------------------
     times = np.linspace(0.0, 145.0, 20)
     n = fe_size(v)
-    mm = MassModel(v)
-    t_slices = best_of(lambda: modal_slices(v, times=times, mass_model=mm), rep)
-    n_out = len(modal_slices(v, times=times, mass_model=mm).times)     # with the slices refinement inserts
-    t_one = best_of(lambda: modes_at(v, 0.0, mass_model=mm), rep)
+    mm = rf.MassModel(v)
+    t_slices = best_of(lambda: rf.modal_slices(v, times=times, mass_model=mm), rep)
+    n_out = len(rf.modal_slices(v, times=times, mass_model=mm).times)     # with the slices refinement inserts
+    t_one = best_of(lambda: rf.modes_at(v, 0.0, mass_model=mm), rep)
     t_dense = dense_eigh_time(n, rep)
     print(f"1. modal_slices of the default vehicle ({v.beam_elements} elements, {n} DOFs), 20 slices over 0-145 s "
           f"({n_out} after refinement)")
@@ -98,10 +97,10 @@ def main() -> None:
     prev = None
     for n_el in ELEMENTS:
         vn = dataclasses.replace(v, beam_elements=n_el)
-        mmn = MassModel(vn)
+        mmn = rf.MassModel(vn)
         ndof = fe_size(vn)
         t_model = best_of(lambda vn=vn, mmn=mmn: assemble(beam_model(vn, 0.0, mass_model=mmn)), rep)
-        t_modes = best_of(lambda vn=vn, mmn=mmn: modes_at(vn, 0.0, mass_model=mmn), rep)
+        t_modes = best_of(lambda vn=vn, mmn=mmn: rf.modes_at(vn, 0.0, mass_model=mmn), rep)
         t_d = dense_eigh_time(ndof, rep)
         growth = "" if prev is None else f"{math.log(t_modes / prev[1]) / math.log(ndof / prev[0]):10.2f}"
         solver = "dense" if ndof < 400 else "lanczos"

@@ -19,9 +19,9 @@ import time
 
 import numpy as np
 
+import rocketflex as rf
 from rocketflex.analysis.dispersion import (
     LIN_OUTPUTS,
-    Dispersion,
     Setup,
     _flutter_speed,
     dispersed_linear_model,
@@ -29,13 +29,12 @@ from rocketflex.analysis.dispersion import (
     evaluate_sample,
     prepared,
 )
-from rocketflex.analysis.parallel import executor, map_ordered
-from rocketflex.vehicle.io import load_vehicle
+from rocketflex.analysis.parallel import map_ordered
 
 
 def _throughput(setup: Setup, samples, workers: int, processes: bool) -> float:
     jobs = [(setup, i, s) for i, s in enumerate(samples)]
-    with executor(workers, processes=processes) as ex:
+    with rf.executor(workers, processes=processes) as ex:
         map_ordered(evaluate_sample, jobs[:workers], ex)          # warm-up: every worker builds its models
         t0 = time.perf_counter()
         map_ordered(evaluate_sample, jobs, ex)
@@ -48,9 +47,9 @@ def main() -> None:
     ap.add_argument("--flutter-speeds", type=int, default=8)
     ap.add_argument("--vehicle", default="default")
     args = ap.parse_args()
-    vehicle = load_vehicle(args.vehicle)
+    vehicle = rf.load_vehicle(args.vehicle)
     setup = Setup(vehicle, flutter_speeds=args.flutter_speeds)
-    samples = draw_samples(Dispersion(), args.samples, 1)
+    samples = draw_samples(rf.Dispersion(), args.samples, 1)
 
     configs = {"in this process (BLAS threads as loaded)": (1, False), "1 worker process": (1, True),
                "2 worker processes": (2, True)}
@@ -61,27 +60,25 @@ def main() -> None:
     print(f"  throughput ratio 2 worker processes / 1 worker process = "
           f"{rate['2 worker processes'] / rate['1 worker process']:.2f} (ideal 2 on two idle cores)")
 
-    from rocketflex.analysis.linearize import linearize, operating_point
-    from rocketflex.analysis.stability import closed_loop, eigenmodes
-    from rocketflex.design.margins import loop_margins
+    from rocketflex.analysis.stability import closed_loop
 
     pr = prepared(setup)
-    op = operating_point(pr.model, pr.time)
-    linearize(pr.model, op, outputs=LIN_OUTPUTS)
+    op = rf.operating_point(pr.model, pr.time)
+    rf.linearize(pr.model, op, outputs=LIN_OUTPUTS)
     t0 = time.perf_counter()
     reps = 5
     for _ in range(reps):
-        linearize(pr.model, op, outputs=LIN_OUTPUTS)
+        rf.linearize(pr.model, op, outputs=LIN_OUTPUTS)
     t_lin = (time.perf_counter() - t0) / reps
     parts = {"trim + linearisation": [], "loop margins": [], "closed-loop eigenvalues": [], "flutter search": []}
     for s in samples:
         t0 = time.perf_counter()
         lm, _ = dispersed_linear_model(setup, s)
         t1 = time.perf_counter()
-        modes = eigenmodes(lm)
-        loop_margins(lm, pr.gains, modes=modes)
+        modes = rf.eigenmodes(lm)
+        rf.loop_margins(lm, pr.gains, modes=modes)
         t2 = time.perf_counter()
-        eigenmodes(closed_loop(lm, pr.model, pr.gains))
+        rf.eigenmodes(closed_loop(lm, pr.model, pr.gains))
         t3 = time.perf_counter()
         if args.flutter_speeds > 1:
             _flutter_speed(setup, pr, lm)

@@ -29,12 +29,10 @@ import time
 import casadi as ca
 import numpy as np
 
+import rocketflex as rf
 from rocketflex import casadi_tools as ct
 from rocketflex import runtime
-from rocketflex.analysis.simulate import simulate, step_cap
-from rocketflex.design.hold import attitude_hold
-from rocketflex.eom.model import build_model
-from rocketflex.vehicle.io import load_vehicle
+from rocketflex.analysis.simulate import step_cap
 
 GROUPS = {"rates": "omega_b.", "quaternion": "q.", "eta": "eta."}
 
@@ -68,7 +66,7 @@ def evaluation_costs(model) -> dict[str, float]:
 def flight(model, hold, args, **kw) -> tuple[dict, object]:
     """Wall time of the flight (without the build), its CPU time and the build's wall time; the result."""
     w0, c0 = time.perf_counter(), time.process_time()
-    res = simulate(model, args.t0 + args.t_final, t0=args.t0, feedback=hold, dt=0.1, **kw)
+    res = rf.simulate(model, args.t0 + args.t_final, t0=args.t0, feedback=hold, dt=0.1, **kw)
     w, c = time.perf_counter() - w0, time.process_time() - c0
     return {"wall": w - res.info["build_seconds"], "cpu": c - res.info["build_cpu_seconds"],
             "build": res.info["build_seconds"]}, res
@@ -93,22 +91,22 @@ def main() -> None:
     args = ap.parse_args()
     runtime.configure()
     print(f"BLAS threads: {runtime.current_blas_threads()} (rocketflex.runtime), C compiler: {ct.c_compiler()}")
-    vehicle = load_vehicle()
+    vehicle = rf.load_vehicle()
     t0 = time.perf_counter()
-    model = build_model(vehicle, "rigid-elastic-slosh")
+    model = rf.build_model(vehicle, "rigid-elastic-slosh")
     print(f"build_model: {time.perf_counter() - t0:.2f} s ({model.n_x} states, {model.n_a} accelerations, "
           f"{model.packer.size} data, residual {model.residual_p.n_instructions():,} instructions)")
     cap = step_cap(model, (args.t0, args.t0 + args.t_final))
     print(f"step cap (BDF5 band of the fastest mode over the flight): {cap * 1e3:.2f} ms "
           f"(whole burn: {step_cap(model) * 1e3:.2f} ms)")
-    hold = attitude_hold(model)
+    hold = rf.attitude_hold(model)
     t0 = time.perf_counter()
-    simulate(model, args.t0 + 0.1, t0=args.t0, feedback=hold, dt=0.1, backend="compiled")  # compile (once)
+    rf.simulate(model, args.t0 + 0.1, t0=args.t0, feedback=hold, dt=0.1, backend="compiled")  # compile (once)
     print(f"compiled backend ready (compiled now or loaded from {ct.cache_dir()}): {time.perf_counter() - t0:.1f} s")
     for k, v in evaluation_costs(model).items():
         print(f"  {k:>18}: {v * 1e6:8.1f} us per call")
 
-    ref = simulate(model, args.t0 + args.t_final, t0=args.t0, feedback=hold, dt=0.1, rtol=1e-12, atol=1e-12,
+    ref = rf.simulate(model, args.t0 + args.t_final, t0=args.t0, feedback=hold, dt=0.1, rtol=1e-12, atol=1e-12,
                    backend="compiled", max_step=None)
     print(f"reference: rtol 1e-12, {ref.info['integrator_steps']} steps, {ref.status}")
     settings = [
@@ -168,7 +166,7 @@ def scaling(vehicle) -> None:
     base = None
     for k in (2, 4, 8, 16):
         counts = {"bend_y": k, "bend_z": k, "torsion": max(1, k // 2), "axial": max(1, k // 2), "booster": 2}
-        m = build_model(vehicle, "rigid-elastic-slosh", n_modes=counts, times=[0.0, 60.0])
+        m = rf.build_model(vehicle, "rigid-elastic-slosh", n_modes=counts, times=[0.0, 60.0])
         r, j = costs(m)
         base = base or r
         print(f"  {k:2d} bending modes/plane ({m.layout.n_modes:3d} modes): residual {r * 1e6:8.1f} us "
@@ -176,7 +174,7 @@ def scaling(vehicle) -> None:
     print("\nagainst beam elements (4 bending modes/plane): the cost must not grow with the nodes")
     base = None
     for n_el in (50, 100, 200, 400):
-        m = build_model(dataclasses.replace(vehicle, beam_elements=n_el), "rigid-elastic-slosh", times=[0.0, 60.0])
+        m = rf.build_model(dataclasses.replace(vehicle, beam_elements=n_el), "rigid-elastic-slosh", times=[0.0, 60.0])
         r, j = costs(m)
         base = base or r
         print(f"  {n_el:4d} elements: residual {r * 1e6:8.1f} us (x{r / base:5.2f}), Jacobian {j * 1e3:7.2f} ms")

@@ -17,17 +17,10 @@ import time
 
 import numpy as np
 
+import rocketflex as rf
 from rocketflex.analysis.eigen import normalize_eigenvectors, track
-from rocketflex.analysis.linearize import (
-    _select,
-    assemble,
-    linear_function,
-    operating_point,
-    state_labels,
-)
+from rocketflex.analysis.linearize import _select, assemble, linear_function, state_labels
 from rocketflex.analysis.stability import label_modes
-from rocketflex.eom.model import build_model
-from rocketflex.vehicle.io import load_vehicle
 
 
 def main() -> None:
@@ -35,8 +28,8 @@ def main() -> None:
     ap.add_argument("--points", type=int, default=2000)
     args = ap.parse_args()
     n = args.points
-    model = build_model(load_vehicle(), "rigid-elastic-slosh")
-    op = operating_point(model)
+    model = rf.build_model(rf.load_vehicle(), "rigid-elastic-slosh")
+    op = rf.operating_point(model)
     fn = linear_function(model, _select(model, ("alpha", "beta", "att_err.", "omega_b.")))   # as sweep() uses
     nc = len(model.layout.coords)
     v_air = op.x[nc:nc + 3]
@@ -79,11 +72,9 @@ def main() -> None:
     print(f"  labelling and tracking: {t_track:.2f} s = {t_track / t_bare:.2f} x bare eig")
 
     # exact against central finite differences at one point (accelerations through the residual)
-    from rocketflex.analysis.linearize import linearize
-
-    linearize(model, op)                 # builds (and caches) the Jacobian Function once
+    rf.linearize(model, op)                 # builds (and caches) the Jacobian Function once
     t0 = time.perf_counter()
-    lm = linearize(model, op)
+    lm = rf.linearize(model, op)
     t_exact = time.perf_counter() - t0
     t0 = time.perf_counter()
     A_fd = finite_difference_A(model, op)

@@ -42,7 +42,8 @@ _LAZY = {
     "eigenmodes": "rocketflex.analysis.stability", "flutter4_speed": "rocketflex.models.flutter4",
     "loop_margins": "rocketflex.design.margins", "classical_design": "rocketflex.design.classical",
     "reference_design": "rocketflex.design.classical", "lqr_design": "rocketflex.design.lqr",
-    "pitch_manoeuvre": "rocketflex.design.optimal", "monte_carlo": "rocketflex.analysis.dispersion",
+    "pitch_manoeuvre": "rocketflex.design.optimal", "duration_sweep": "rocketflex.design.optimal",
+    "monte_carlo": "rocketflex.analysis.dispersion", "Dispersion": "rocketflex.analysis.dispersion",
     "executor": "rocketflex.analysis.parallel", "run_study": "rocketflex.studies", "build_report": "rocketflex.report",
 }
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import ast
 import re
+from importlib import import_module
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "rocketflex"
@@ -32,6 +33,69 @@ HEAD = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 #: the packages whose functions are bounded in length, and the bound [lines, def to last line]
 SHORT_FUNCTION_PACKAGES = ("eom", "analysis")
 MAX_FUNCTION_LINES = 80
+
+
+#: the studies and bench scripts: ``import rocketflex as rf`` and public names only (issue 10, "habits"); what they
+#: still import from submodules, by file, exactly (names with no public equivalent yet: the study helpers
+#: ``nominal_flight`` and ``plots``, the closed loop of the attitude hold, and the internals a benchmark times)
+SCRIPTS = ("studies/*/*.py", "bench/*.py")
+SUBMODULE_IMPORTS = {
+    "bench/modes.py": (
+        "rocketflex.structure.assembly.assemble", "rocketflex.structure.build.beam_model",
+    ),
+    "bench/monte_carlo.py": (
+        "rocketflex.analysis.dispersion.LIN_OUTPUTS", "rocketflex.analysis.dispersion.Setup",
+        "rocketflex.analysis.dispersion._flutter_speed", "rocketflex.analysis.dispersion.dispersed_linear_model",
+        "rocketflex.analysis.dispersion.draw_samples", "rocketflex.analysis.dispersion.evaluate_sample",
+        "rocketflex.analysis.dispersion.prepared", "rocketflex.analysis.parallel.map_ordered",
+        "rocketflex.analysis.stability.closed_loop",
+    ),
+    "bench/simulate.py": (
+        "rocketflex.analysis.simulate.step_cap", "rocketflex.casadi_tools", "rocketflex.runtime",
+    ),
+    "bench/sweep.py": (
+        "rocketflex.analysis.eigen.normalize_eigenvectors", "rocketflex.analysis.eigen.track",
+        "rocketflex.analysis.linearize._select", "rocketflex.analysis.linearize.assemble",
+        "rocketflex.analysis.linearize.linear_function", "rocketflex.analysis.linearize.state_labels",
+        "rocketflex.analysis.stability.label_modes", "rocketflex.casadi_tools.quat_multiply",
+    ),
+    "studies/aeroelasticity/study.py": (
+        "rocketflex.plots.mode_shapes", "rocketflex.plots.time_histories", "rocketflex.studies.nominal_flight",
+    ),
+    "studies/control_design/study.py": (
+        "rocketflex.analysis.stability.closed_loop", "rocketflex.design.classical.REFERENCE",
+        "rocketflex.design.lqr.apply_gain", "rocketflex.design.lqr.state_weights", "rocketflex.design.margins.bode",
+        "rocketflex.design.margins.margins_of_loop", "rocketflex.design.margins.nichols",
+    ),
+    "studies/coupling/study.py": (
+        "rocketflex.plots.time_histories", "rocketflex.studies.nominal_flight",
+    ),
+    "studies/flutter_boundary/study.py": (
+        "rocketflex.analysis.stability.fill_at", "rocketflex.plots.vg_vf",
+        "rocketflex.structure.build.DEFAULT_MODES",
+    ),
+    "studies/flutter_with_slosh/study.py": (
+        "rocketflex.analysis.eigen.eig_first_order", "rocketflex.analysis.eigen.label_eigenvectors",
+        "rocketflex.analysis.eigen.modal_properties", "rocketflex.analysis.stability.closed_loop",
+        "rocketflex.models.flutter4.flutter4_matrices", "rocketflex.models.flutter4.params_from_vehicle",
+        "rocketflex.models.flutter4.synthetic_params", "rocketflex.models.flutter4.time_response",
+        "rocketflex.plots.time_histories", "rocketflex.plots.vg_vf",
+    ),
+    "studies/monte_carlo/study.py": (
+        "rocketflex.analysis.dispersion.summarize",
+    ),
+    "studies/rigid_vs_coupled/study.py": (
+        "rocketflex.analysis.simulate.ALPHA_GATE_AIRSPEED", "rocketflex.analysis.stability.closed_loop",
+        "rocketflex.plots.time_histories", "rocketflex.studies.nominal_flight",
+    ),
+    "studies/sloshing/study.py": (
+        "rocketflex.plots.time_histories", "rocketflex.studies.nominal_flight",
+    ),
+    "studies/variants/study.py": (
+        "rocketflex.analysis.simulate.ALPHA_GATE_AIRSPEED", "rocketflex.eom.model.VARIANTS",
+        "rocketflex.studies.nominal_flight",
+    ),
+}
 
 
 def _sources():
@@ -101,6 +165,24 @@ def long_functions(rel: str, tree: ast.AST, limit: int = MAX_FUNCTION_LINES) -> 
             if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef) and node.end_lineno - node.lineno + 1 > limit]
 
 
+def submodule_imports(tree: ast.AST) -> set[str]:
+    """``module.name`` of every ``from rocketflex... import name`` and every ``import rocketflex.<module>``."""
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "rocketflex":
+            out |= {f"{node.module}.{a.name}" for a in node.names}
+        elif isinstance(node, ast.Import):
+            out |= {a.name for a in node.names if a.name.startswith("rocketflex.")}
+    return out
+
+
+def _scripts():
+    root = PACKAGE.parent
+    for pattern in SCRIPTS:
+        for path in sorted(root.glob(pattern)):
+            yield path.relative_to(root).as_posix(), ast.parse(path.read_text(), filename=str(path))
+
+
 def _scan(check):
     return [v for rel, tree in _sources() if rel != LAYOUT for v in check(rel, tree)]
 
@@ -146,3 +228,30 @@ def test_no_long_functions_in_eom_and_analysis():
            for v in long_functions(rel, tree)]
     assert {rel.split("/")[0] for rel, _ in _sources()} >= set(SHORT_FUNCTION_PACKAGES)
     assert not bad, f"functions over {MAX_FUNCTION_LINES} lines:\n" + "\n".join(bad)
+
+
+def test_scan_finds_submodule_imports():
+    tree = ast.parse("import rocketflex as rf\nimport rocketflex.plots\nfrom rocketflex import runtime\n"
+                     "from rocketflex.eom.model import build_model, VARIANTS\nfrom numpy import pi\n")
+    assert submodule_imports(tree) == {"rocketflex.plots", "rocketflex.runtime", "rocketflex.eom.model.build_model",
+                                       "rocketflex.eom.model.VARIANTS"}
+
+
+def test_studies_and_bench_use_public_names():
+    """Studies and bench scripts import only ``rocketflex`` (as rf) but for the listed submodule imports, exactly:
+    a new one fails, and so does a listed one that is gone (then remove it from the list)."""
+    found = {rel: tuple(sorted(v)) for rel, tree in _scripts() if (v := submodule_imports(tree))}
+    assert found == SUBMODULE_IMPORTS
+
+
+def test_listed_submodule_imports_have_no_public_name():
+    """A listed import whose object ``rocketflex`` exports is to be used as ``rf.<name>`` instead."""
+    import rocketflex as rf
+
+    public = []
+    for rel, names in SUBMODULE_IMPORTS.items():
+        for full in names:
+            module, _, name = full.rpartition(".")
+            if name in rf.__all__ and getattr(import_module(module), name, None) is getattr(rf, name):
+                public.append(f"{rel}: {full} is rf.{name}")
+    assert not public, public

@@ -507,8 +507,27 @@ def pitch_manoeuvre(model: CoupledModel, delta_theta: float, duration: float, *,
 
 
 def duration_sweep(model: CoupledModel, delta_theta: float, durations, **kwargs) -> list[ManoeuvreSolution]:
-    """:func:`pitch_manoeuvre` for each duration in turn, each warm-started from the previous success (a trade of
-    peak slosh and bending moment against manoeuvre time). The default start is used for the first."""
+    """:func:`pitch_manoeuvre` for each duration in turn, each warm-started from the previous success.
+
+    A trade of peak slosh and bending moment against manoeuvre time. The first duration starts from the default
+    (or the ``warm_start`` given); a warm start that fails is retried from the default start.
+
+    Parameters
+    ----------
+    model : CoupledModel
+        The equations of motion.
+    delta_theta : float
+        Attitude change [rad] relative to the free drift.
+    durations : iterable of float
+        Manoeuvre times T [s], solved in this order.
+    **kwargs : dict, optional
+        Further arguments of :func:`pitch_manoeuvre` (``warm_start`` starts the first solve).
+
+    Returns
+    -------
+    list of ManoeuvreSolution
+        One solution per duration, in order (``success`` False where IPOPT failed).
+    """
     out: list[ManoeuvreSolution] = []
     prev = kwargs.pop("warm_start", None)
     for T in durations:

@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+import rocketflex as rf
 from rocketflex.plots import mode_shapes, time_histories
-from rocketflex.structure.build import modes_at
 from rocketflex.studies import nominal_flight
 
 VARIANT = "rigid-elastic-slosh"
@@ -37,7 +37,7 @@ def _frequencies(vehicle, model, t: float, a_x: float) -> tuple[dict, object]:
     basis."""
     present = [f for f in SHAPE_FAMILIES if f != "booster" or vehicle.boosters]
     counts = {f: max(N_SHAPES, sum(1 for n in model.layout.modes if n.startswith(f + "."))) for f in present}
-    basis = modes_at(vehicle, t, n_per_family=counts, slosh=True, axial_accel=a_x)
+    basis = rf.modes_at(vehicle, t, n_per_family=counts, slosh=True, axial_accel=a_x)
     return {f: [float(x) for x in basis.frequencies_hz(f)] for f in present}, basis
 
 

@@ -23,14 +23,11 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from rocketflex.analysis.linearize import linearize, operating_point
-from rocketflex.analysis.simulate import simulate
-from rocketflex.analysis.stability import closed_loop, eigenmodes
-from rocketflex.design.classical import REFERENCE, reference_design
-from rocketflex.design.hold import attitude_hold
-from rocketflex.design.lqr import apply_gain, lqr_design, state_weights
+import rocketflex as rf
+from rocketflex.analysis.stability import closed_loop
+from rocketflex.design.classical import REFERENCE
+from rocketflex.design.lqr import apply_gain, state_weights
 from rocketflex.design.margins import bode, margins_of_loop, nichols
-from rocketflex.eom.model import build_model
 
 DT = 0.02
 SLOSH = "slosh.core_lox.1"
@@ -138,11 +135,11 @@ def _lqr_comparison(design, lm, m_q, out: Path) -> dict:
     st = ("phi.z", "omega_b.z", "v_b.y")
     yr = design.closed_loop(lm, channels=("yaw", "roll"))
     weights = {"phi.z": 10.0, "omega_b.z": 1.0, "alpha": 20.0}
-    K, _ = lqr_design(lm, state_weights(lm, weights, st), 1.0, states=st)
+    K, _ = rf.lqr_design(lm, state_weights(lm, weights, st), 1.0, states=st)
     # the same with the core LOX slosh states weighted (slosh-aware LQR): stability on the full model only
     st_s = st + (f"{SLOSH}.y", f"slosh_dot.{SLOSH[6:]}.y")
     w_s = {**weights, f"slosh_dot.{SLOSH[6:]}.y": 10.0}
-    K_s, _ = lqr_design(lm, state_weights(lm, w_s, st_s), 1.0, states=st_s)
+    K_s, _ = rf.lqr_design(lm, state_weights(lm, w_s, st_s), 1.0, states=st_s)
     ev_s = np.linalg.eigvals(apply_gain(yr, K_s, st_s))
     A_lqr = apply_gain(yr, K, st)
     iu = yr.inputs.index("delta_cmd.pitch")
@@ -158,7 +155,7 @@ def _lqr_comparison(design, lm, m_q, out: Path) -> dict:
     j = int(np.argmax(g))
     gust = cl.inputs[j]
     t = np.linspace(0.0, 12.0, 1201)
-    ol = eigenmodes(lm)
+    ol = rf.eigenmodes(lm)
     f_ol = (_mode(ol, f"{SLOSH}.y").frequency_hz, _mode(ol, "bend_y.1").frequency_hz)
     loads = [i for i, n in enumerate(cl.outputs) if n.startswith("load.Mz.")]
     ie = cl.outputs.index("att_err.z")
@@ -170,7 +167,7 @@ def _lqr_comparison(design, lm, m_q, out: Path) -> dict:
         _, y, x = scipy.signal.lsim(sysd, np.ones_like(t), t)
         res[name] = (y, x, states)
         ev = np.linalg.eigvals(A)
-        ms = eigenmodes(type(lm)(A, B, C, D, tuple(states), tuple(cl.inputs), cl.outputs, lm.time, lm.op))
+        ms = rf.eigenmodes(type(lm)(A, B, C, D, tuple(states), tuple(cl.inputs), cl.outputs, lm.time, lm.op))
         lox, b1 = _mode(ms, f"{SLOSH}.y", f_ol[0]), _mode(ms, "bend_y.1", f_ol[1])
         summ[name] = {"max_real_part": float(ev.real.max()),
                       "peak_alpha_deg_per_mps": float(np.degrees(np.max(np.abs(y[:, ia])))),
@@ -216,15 +213,15 @@ def _nonlinear(vehicle, model, design, quick: bool, out: Path) -> dict:
     t_in = float(np.interp(gust.altitude, traj.altitude, traj.times))
     t_out = float(np.interp(gust.altitude + 2 * gust.thickness, traj.altitude, traj.times))
     t0, t1 = t_in - (2.0 if quick else 8.0), t_out + (4.0 if quick else 15.0)
-    op = operating_point(model, t0)
+    op = rf.operating_point(model, t0)
     runs = {}
-    hold = attitude_hold(model)
+    hold = rf.attitude_hold(model)
     for name, law, xc0 in (("rigid attitude hold", hold, op.u[:3]),
                            ("classical design", design, design.steady_state(t0, op.u[:3]))):
-        res = simulate(model, t1, t0=t0, x0=np.concatenate([op.x, xc0]), dt=DT, feedback=law)
+        res = rf.simulate(model, t1, t0=t0, x0=np.concatenate([op.x, xc0]), dt=DT, feedback=law)
         runs[name] = res
-    lm_g = linearize(model, 0.5 * (t_in + t_out))
-    f_ol = {m.label: m.frequency_hz for m in reversed(eigenmodes(lm_g)) if m.eigenvalue.imag > 0}
+    lm_g = rf.linearize(model, 0.5 * (t_in + t_out))
+    f_ol = {m.label: m.frequency_hz for m in reversed(rf.eigenmodes(lm_g)) if m.eigenvalue.imag > 0}
     after_c, end_c = t_out + 1.0, t1 - 1.0
     summ = {"t_start_s": t0, "t_end_s": t1, "gust_in_s": t_in, "gust_out_s": t_out, "runs": {}}
     panels = {}
@@ -239,7 +236,7 @@ def _nonlinear(vehicle, model, design, quick: bool, out: Path) -> dict:
         cl = design.closed_loop(lm_g) if name == "classical design" else None
         if cl is None:
             cl = closed_loop(lm_g, model, hold)
-        ms = eigenmodes(cl)
+        ms = rf.eigenmodes(cl)
         pred, lin = {}, {}
         for key, label in (("bending", "bend_y.1"), ("slosh", f"{SLOSH}.y")):
             m = _mode(ms, label, f_ol[label])
@@ -282,11 +279,11 @@ def _slosh_scan(model, lms, lm) -> dict:
     """Closed-loop damping of the core LOX and fuel slosh at max q against the lead's phase (everything else as
     the reference design): how much damping the attitude loop can add by phase placement."""
     out = {"lead_deg": [], "core_lox_damping": [], "core_fuel_damping": []}
-    ol = eigenmodes(lm)
+    ol = rf.eigenmodes(lm)
     f_ol = {lab: _mode(ol, lab).frequency_hz for lab in (f"{SLOSH}.y", "slosh.core_fuel.1.y")}
     for ph in (-20.0, 0.0, 15.0, 30.0, 45.0):
-        d = reference_design(model, lms, lead_deg=ph)
-        ms = eigenmodes(d.closed_loop(lm))
+        d = rf.reference_design(model, lms, lead_deg=ph)
+        ms = rf.eigenmodes(d.closed_loop(lm))
         out["lead_deg"].append(ph)
         for key, lab in (("core_lox_damping", f"{SLOSH}.y"), ("core_fuel_damping", "slosh.core_fuel.1.y")):
             m = _mode(ms, lab, f_ol[lab])
@@ -300,14 +297,14 @@ def run(vehicle, out, quick: bool = False) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     if vehicle.flight.wind.gust is None:
         raise ValueError("control_design: the vehicle has no flight.wind.gust")
-    model = build_model(vehicle, "rigid-elastic-slosh")
+    model = rf.build_model(vehicle, "rigid-elastic-slosh")
     traj = model.trajectory
     t_q = float(traj.time_of_max_q)
     t_end = float(traj.times[-1])
     times = sorted({*np.round(np.linspace(10.0, t_end - 10.0, 2 if quick else 9), 1).tolist(), round(t_q, 3)})
-    lms = [linearize(model, float(t)) for t in times]
-    design = reference_design(model, lms)
-    hold = attitude_hold(model)
+    lms = [rf.linearize(model, float(t)) for t in times]
+    design = rf.reference_design(model, lms)
+    hold = rf.attitude_hold(model)
     clock["linearise"] = time.perf_counter()
     rows, m_all = _margins_table(design, lms, out)
     _margins_figure(rows, out)

@@ -26,11 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from rocketflex.errors import RocketflexError
-from rocketflex.guidance.trajectory import nominal_trajectory
+import rocketflex as rf
 from rocketflex.plots import time_histories
-from rocketflex.slosh.tanks import slosh_summary
-from rocketflex.structure.build import modes_at
 from rocketflex.studies import nominal_flight
 
 DT = 0.01               # s, output step (Nyquist 50 Hz: above every modelled mode); the same in studies/aeroelasticity
@@ -83,7 +80,7 @@ def _content(f: np.ndarray, amp: np.ndarray, f_bend: list[float], f_slosh: float
 
 def _bending_hz(vehicle, t: float, a_x: float, slosh: bool) -> list[float]:
     """First two bending frequencies [Hz] at time t (the two planes are equal for this axisymmetric beam)."""
-    basis = modes_at(vehicle, t, n_per_family={"bend_y": 2, "bend_z": 2}, slosh=slosh, axial_accel=a_x)
+    basis = rf.modes_at(vehicle, t, n_per_family={"bend_y": 2, "bend_z": 2}, slosh=slosh, axial_accel=a_x)
     return [float(x) for x in basis.frequencies_hz("bend_y")]
 
 
@@ -91,12 +88,12 @@ def run(vehicle, out, quick: bool = False) -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     dt = DT
-    traj = nominal_trajectory(vehicle)
+    traj = rf.nominal_trajectory(vehicle)
     t_q = float(traj.time_of_max_q)
-    f_slosh = {ts.name: float(ts.model.frequencies_hz[0]) for ts in slosh_summary(vehicle, t_q).tanks
+    f_slosh = {ts.name: float(ts.model.frequencies_hz[0]) for ts in rf.slosh_summary(vehicle, t_q).tanks
                if len(ts.model.frequencies_hz)}
     if not f_slosh:             # checked before the flights are flown
-        raise RocketflexError("study coupling: the vehicle has no sloshing tank (it compares slosh with bending)")
+        raise rf.RocketflexError("study coupling: the vehicle has no sloshing tank (it compares slosh with bending)")
     a_x = float(np.interp(t_q, traj.times, traj.axial_accel))
     f_bend = {"rigid-elastic": _bending_hz(vehicle, t_q, a_x, False),
               "rigid-elastic-slosh": _bending_hz(vehicle, t_q, a_x, True)}

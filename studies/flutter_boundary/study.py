@@ -14,9 +14,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from rocketflex.analysis.stability import fill_at, sweep
-from rocketflex.eom.model import build_model
-from rocketflex.errors import AnalysisError
+import rocketflex as rf
+from rocketflex.analysis.stability import fill_at
 from rocketflex.plots import vg_vf
 from rocketflex.structure.build import DEFAULT_MODES
 
@@ -68,22 +67,22 @@ def _boundary_record(sw, key: str) -> dict:
 
 def run(vehicle, out, quick: bool = False) -> dict:
     out = Path(out)
-    model = build_model(vehicle, VARIANT)
+    model = rf.build_model(vehicle, VARIANT)
     traj = model.trajectory
     t_q = float(traj.time_of_max_q)
     t_end = float(traj.times[-1])
     v_nom = float(np.interp(t_q, traj.times, traj.speed))
     if not vehicle.flight.atmosphere or not np.any(model.strips.cn_alpha) or 3.0 * v_nom <= 2.0:
-        raise AnalysisError(f"flutter_boundary: vehicle '{vehicle.name}' has no aerodynamic loads to flutter "
+        raise rf.AnalysisError(f"flutter_boundary: vehicle '{vehicle.name}' has no aerodynamic loads to flutter "
                             f"(atmosphere {vehicle.flight.atmosphere}, nominal speed at max q {v_nom:.3g} m/s)")
     n_speed, n_time, n_fill = (12, 5, 4) if quick else (40, 15, 12)
     speeds = np.linspace(1.0, 3.0 * v_nom, n_speed)
-    sw_v = sweep(model, "speed", speeds, time=t_q)
+    sw_v = rf.sweep(model, "speed", speeds, time=t_q)
     times = np.linspace(10.0, t_end - 5.0, n_time)
-    sw_t = sweep(model, "time", times, time=t_q)
+    sw_t = rf.sweep(model, "time", times, time=t_q)
     f_hi, f_lo = fill_at(model, 10.0), fill_at(model, t_end - 5.0)
     fills = np.linspace(f_lo, f_hi, n_fill)
-    sw_f = sweep(model, "fill", fills, time=t_q)
+    sw_f = rf.sweep(model, "fill", fills, time=t_q)
     speed_rec = _boundary_record(sw_v, "speed_mps")
     summary = {"study": "flutter_boundary", "vehicle": vehicle.name, "quick": quick, "variant": VARIANT,
                "loop": "open", "time_of_max_q": t_q, "nominal_speed_mps": v_nom,

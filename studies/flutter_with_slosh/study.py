@@ -18,21 +18,16 @@ import numpy as np
 from matplotlib.figure import Figure
 from scipy.linalg import expm
 
+import rocketflex as rf
 from rocketflex.analysis.eigen import eig_first_order, label_eigenvectors, modal_properties
-from rocketflex.models.flutter4 import (
-    flutter4_matrices,
-    flutter4_speed,
-    params_from_vehicle,
-    synthetic_params,
-    time_response,
-)
+from rocketflex.models.flutter4 import flutter4_matrices, params_from_vehicle, synthetic_params, time_response
 from rocketflex.plots import time_histories, vg_vf
 
 Q0 = 0.01               # initial first-bending coordinate (unit-peak-translation shapes: ~1 cm at the nose)
 
 
 def _case(params, n: int, v_max: float | None = None) -> tuple[dict, dict]:
-    res = {s: flutter4_speed(params, slosh=s, v_max=v_max, n=n) for s in (False, True)}
+    res = {s: rf.flutter4_speed(params, slosh=s, v_max=v_max, n=n) for s in (False, True)}
     rows = {}
     for s, r in res.items():
         rows["with_slosh" if s else "frozen_liquid"] = {
@@ -120,18 +115,15 @@ def _freq_and_decay(t, y):
 
 
 def _reduced_vs_full(vehicle, pv, out, t_final):
-    from rocketflex.analysis.linearize import linearize
-    from rocketflex.analysis.stability import closed_loop, eigenmodes
-    from rocketflex.design.hold import attitude_hold
-    from rocketflex.eom.model import build_model
+    from rocketflex.analysis.stability import closed_loop
 
     V = pv.reference_speed
     names = pv.names(True)
     red = _roots(*flutter4_matrices(pv, V, True), names)
-    model = build_model(vehicle, "rigid-elastic-slosh")
-    lm = closed_loop(linearize(model, pv.time), model, attitude_hold(model))
+    model = rf.build_model(vehicle, "rigid-elastic-slosh")
+    lm = closed_loop(rf.linearize(model, pv.time), model, rf.attitude_hold(model))
     full = {}
-    for m in eigenmodes(lm):
+    for m in rf.eigenmodes(lm):
         if m.eigenvalue.imag > 0:
             full.setdefault(m.label, (m.frequency_hz, m.damping_ratio))
     rows = []

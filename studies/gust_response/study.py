@@ -16,10 +16,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from rocketflex.analysis.linearize import operating_point
-from rocketflex.analysis.simulate import simulate
-from rocketflex.design.hold import attitude_hold
-from rocketflex.eom.model import build_model
+import rocketflex as rf
 
 DT = 0.02
 
@@ -41,7 +38,7 @@ def run(vehicle, out, quick: bool = False) -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     gust = vehicle.flight.wind.gust
-    model = build_model(vehicle, "rigid-elastic-slosh")
+    model = rf.build_model(vehicle, "rigid-elastic-slosh")
     traj = model.trajectory
     if gust is None:
         raise ValueError("gust_response: the vehicle has no flight.wind.gust")
@@ -50,9 +47,9 @@ def run(vehicle, out, quick: bool = False) -> dict:
     t0, t1 = t_in - (4.0 if quick else 8.0), t_out + (6.0 if quick else 15.0)
     # start from the trimmed state (static elastic and slosh deflections, gimbal angles) with the controller's
     # command state at the trim command, so that the run shows the gust, not a start transient
-    op = operating_point(model, t0)
+    op = rf.operating_point(model, t0)
     x0 = np.concatenate([op.x, op.u[:3]])
-    res = simulate(model, t1, t0=t0, x0=x0, dt=DT, feedback=attitude_hold(model))
+    res = rf.simulate(model, t1, t0=t0, x0=x0, dt=DT, feedback=rf.attitude_hold(model))
     t = res.times
     bend = _bending(res)
     slosh_names = [n for n in res.output_names if n.startswith("slosh.core_lox.1.")]

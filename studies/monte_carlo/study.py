@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from rocketflex.analysis.dispersion import Dispersion, monte_carlo, summarize
-from rocketflex.analysis.parallel import executor
+import rocketflex as rf
+from rocketflex.analysis.dispersion import summarize
 
 SEED = 2026
 QUICK_MODES = {"bend_y": 2, "bend_z": 1, "torsion": 0, "axial": 0, "booster": 0}
@@ -99,9 +99,9 @@ def run(vehicle, out, quick: bool = False) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     n, workers = (4, 1) if quick else (100, 2)
     n_speeds, factor = (0, 3.0) if quick else (8, 3.0)
-    dispersion = Dispersion()
-    with executor(workers) as ex:
-        mc = monte_carlo(vehicle, n, seed=SEED, dispersion=dispersion, executor=ex,
+    dispersion = rf.Dispersion()
+    with rf.executor(workers) as ex:
+        mc = rf.monte_carlo(vehicle, n, seed=SEED, dispersion=dispersion, executor=ex,
                          n_modes=QUICK_MODES if quick else None, flutter_speeds=n_speeds, flutter_max_factor=factor)
     table = mc.table
     mc.to_csv(out / "samples.csv")

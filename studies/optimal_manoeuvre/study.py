@@ -24,9 +24,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from rocketflex.design.optimal import duration_sweep
-from rocketflex.eom.model import build_model
-from rocketflex.vehicle.io import load_vehicle
+import rocketflex as rf
 
 DTHETA_DEG = 3.0
 PLANAR = {"bend_y": 1, "bend_z": 0, "torsion": 0, "axial": 0, "booster": 0}
@@ -42,7 +40,7 @@ FULL_IPOPT = {"hessian_approximation": "limited-memory", "mumps_pivtol": 1e-4}
 
 def reduced_vehicle():
     """rigid-with-engine made flexible, with slosh and a 10 Hz actuator (the test vehicle of tests/test_optimal)."""
-    v = load_vehicle("rigid-with-engine")
+    v = rf.load_vehicle("rigid-with-engine")
     seg = dc.replace(v.segments[0], ei_y=1e8, ei_z=1e8)
     tank = dc.replace(v.tanks[0], fill=0.6, damping_ratio=0.02)
     eng = dc.replace(v.engines[0], actuator=dc.replace(v.engines[0].actuator, frequency_hz=10.0))
@@ -53,17 +51,17 @@ def run(vehicle, out, quick: bool = False) -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     if quick:
-        model = build_model(reduced_vehicle(), "rigid-elastic-slosh", n_modes=PLANAR, times=[0.0, 10.0])
+        model = rf.build_model(reduced_vehicle(), "rigid-elastic-slosh", n_modes=PLANAR, times=[0.0, 10.0])
         t0, x0, durations, n_int = 0.0, model.initial_state(0.0), (4.0, 3.0, 2.0), 12
         solver = {}
         label = "reduced planar model (rigid-with-engine, flexible, sloshing tank), vacuum"
     else:
-        model = build_model(vehicle, "rigid-elastic-slosh", n_modes=PLANAR)
+        model = rf.build_model(vehicle, "rigid-elastic-slosh", n_modes=PLANAR)
         t0, x0, durations, n_int = float(model.trajectory.time_of_max_q), None, FULL_DURATIONS, FULL_INTERVALS
         solver = {"degree": FULL_DEGREE, "ipopt_options": FULL_IPOPT}
         label = f"{vehicle.name} at max q (t = {t0:.1f} s), trimmed start"
     start = time.perf_counter()
-    sols = duration_sweep(model, np.radians(DTHETA_DEG), durations, t0=t0, x0=x0, n_intervals=n_int, **solver)
+    sols = rf.duration_sweep(model, np.radians(DTHETA_DEG), durations, t0=t0, x0=x0, n_intervals=n_int, **solver)
     cases = []
     for sol in sols:
         rep = sol.replay(model)

@@ -19,11 +19,9 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from rocketflex.analysis.linearize import linearize
+import rocketflex as rf
 from rocketflex.analysis.simulate import ALPHA_GATE_AIRSPEED
-from rocketflex.analysis.stability import closed_loop, eigenmodes
-from rocketflex.design.hold import attitude_hold
-from rocketflex.errors import RocketflexError
+from rocketflex.analysis.stability import closed_loop
 from rocketflex.plots import time_histories
 from rocketflex.studies import nominal_flight
 
@@ -58,10 +56,10 @@ def spectral_peaks(f: np.ndarray, amp: np.ndarray, band=PEAK_BAND_HZ, rel_floor:
 def _closed_loop_modes(model) -> list[dict]:
     """Lightly damped oscillatory eigenmodes of the model linearised at max q, attitude hold closed."""
     t_q = float(model.trajectory.time_of_max_q)
-    lm = linearize(model, t_q, outputs=("att_err.", "omega_b."))
-    cl = closed_loop(lm, model, attitude_hold(model))
+    lm = rf.linearize(model, t_q, outputs=("att_err.", "omega_b."))
+    cl = closed_loop(lm, model, rf.attitude_hold(model))
     modes = []
-    for e in eigenmodes(cl):
+    for e in rf.eigenmodes(cl):
         if e.eigenvalue.imag > 0 and PEAK_BAND_HZ[0] <= e.frequency_hz <= PEAK_BAND_HZ[1] \
                 and e.damping_ratio < MODE_DAMPING_MAX:
             modes.append({"label": e.label, "frequency_hz": e.frequency_hz, "damping_ratio": e.damping_ratio})
@@ -119,7 +117,7 @@ def run(vehicle, out, quick: bool = False) -> dict:
     model_c, res_c = nominal_flight(vehicle, COUPLED, quick)
     t = res_c.times
     if len(t) != len(res_r.times) or not np.allclose(t, res_r.times):
-        raise RocketflexError("rigid_vs_coupled: the rigid and the coupled flight do not share their time grid")
+        raise rf.RocketflexError("rigid_vs_coupled: the rigid and the coupled flight do not share their time grid")
     t_q = float(model_c.trajectory.time_of_max_q)
     peaks = {RIGID: _variant_peaks(res_r), COUPLED: _variant_peaks(res_c)}
     r, c = peaks[RIGID], peaks[COUPLED]

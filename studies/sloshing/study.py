@@ -23,10 +23,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from rocketflex.errors import RocketflexError
-from rocketflex.guidance.trajectory import nominal_trajectory
+import rocketflex as rf
 from rocketflex.plots import time_histories
-from rocketflex.slosh.tanks import slosh_summary
 from rocketflex.studies import nominal_flight
 
 VARIANT = "rigid-elastic-slosh"
@@ -61,7 +59,7 @@ def dominant_frequency(t: np.ndarray, y: np.ndarray, z: np.ndarray | None, band)
 
 def _analog(vehicle, t: float) -> dict:
     """Tank name -> first slosh mode (frequency_hz, slosh_mass_kg, ...) of the analog at time t."""
-    return {ts.name: ts.mode_dicts()[0] for ts in slosh_summary(vehicle, t).tanks if ts.mode_dicts()}
+    return {ts.name: ts.mode_dicts()[0] for ts in rf.slosh_summary(vehicle, t).tanks if ts.mode_dicts()}
 
 
 def _intervals(t: np.ndarray, mask: np.ndarray) -> list[list[float]]:
@@ -77,10 +75,10 @@ def _rms(x) -> float:
 def run(vehicle, out, quick: bool = False) -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    t_q = float(nominal_trajectory(vehicle).time_of_max_q)
+    t_q = float(rf.nominal_trajectory(vehicle).time_of_max_q)
     at_q = _analog(vehicle, t_q)
     if len(at_q) < 2:           # checked before the flight is flown
-        raise RocketflexError(f"study sloshing: the vehicle has {len(at_q)} sloshing tank(s) at max q; two needed")
+        raise rf.RocketflexError(f"study sloshing: the vehicle has {len(at_q)} sloshing tank(s) at max q; two needed")
     model, res = nominal_flight(vehicle, VARIANT, quick)
     t = res.times
     simulated = {s.rsplit(".", 1)[0] for s in model.layout.slosh}

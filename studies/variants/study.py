@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+import rocketflex as rf
 from rocketflex.analysis.simulate import ALPHA_GATE_AIRSPEED
 from rocketflex.eom.model import VARIANTS
-from rocketflex.slosh.tanks import slosh_summary
 from rocketflex.studies import nominal_flight
 
 
@@ -30,19 +30,17 @@ def _first_frequencies(model, t: float, elastic: bool, slosh: bool) -> dict:
     """First free-free bending/torsion frequency of the variant's own modal basis (liquid frozen in the
     elastic variant, slosh masses taken out of the beam in the elastic-slosh variant, as in ``build_model``)
     and the lowest slosh frequency, at time t."""
-    from rocketflex.structure.build import modes_at
-
     vehicle = model.vehicle
     a_x = float(np.interp(t, model.trajectory.times, model.trajectory.axial_accel))
     out = {"first_bending_hz": None, "first_torsion_hz": None, "first_slosh_hz": None, "first_slosh_tank": None}
     if elastic:
-        basis = modes_at(vehicle, t, slosh=slosh, axial_accel=a_x)
+        basis = rf.modes_at(vehicle, t, slosh=slosh, axial_accel=a_x)
         f = {fam: [m.omega / (2 * np.pi) for m in basis.modes if m.family == fam]
              for fam in ("bend_y", "bend_z", "torsion")}
         out["first_bending_hz"] = float(min(f["bend_y"] + f["bend_z"]))
         out["first_torsion_hz"] = float(min(f["torsion"])) if f["torsion"] else None
     if slosh:
-        tanks = [(float(f), ts.name) for ts in slosh_summary(vehicle, t).tanks for f in ts.model.frequencies_hz]
+        tanks = [(float(f), ts.name) for ts in rf.slosh_summary(vehicle, t).tanks for f in ts.model.frequencies_hz]
         if tanks:
             out["first_slosh_hz"], out["first_slosh_tank"] = min(tanks)
     return out
