@@ -23,12 +23,14 @@ vehicle accelerates) is dropped: the frozen-time approximation.
 
 from __future__ import annotations
 
+import json
 import weakref
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
+from rocketflex import metadata as meta_
 from rocketflex.analysis.labels import mode_labels_at
 from rocketflex.casadi_tools import quat_multiply
 from rocketflex.eom import layout as lay
@@ -278,13 +280,16 @@ class LinearModel:
     time : float
         Time of flight of the operating point [s].
     op : OperatingPoint or None
-        The operating point (None for a model read by :meth:`load`).
+        The operating point (restored by :meth:`load` from files written by rocketflex >= format version 1).
     second_order : dict or None
         With ``linearize(..., second_order=True)``: ``M``, ``C``, ``K`` of ``M a + C z_speeds + K z_coords``
         (the residual's Jacobians), ``coordinates`` and ``speeds`` names.
     mode_labels : dict or None
         ``{coordinate label: label at this time}`` of the modal coordinates whose mode has changed family or
         rank (:func:`rocketflex.analysis.labels.mode_labels_at`); None or {}: the coordinates' own names.
+    metadata : dict or None
+        What :meth:`save` writes beside the matrices (:mod:`rocketflex.metadata`, docs/file-formats.md): the
+        vehicle's name and hash, the variant, the operating point and the outputs' units and stations.
     """
 
     A: np.ndarray
@@ -300,6 +305,26 @@ class LinearModel:
     #: labels of the modal coordinates at this time where the mode they stand for has changed family or rank
     #: (:func:`rocketflex.analysis.labels.mode_labels_at`); None or {}: the coordinates' own names
     mode_labels: dict | None = None
+    metadata: dict | None = field(default=None, repr=False)
+
+    def __repr__(self) -> str:
+        return _linear_repr(self)
+
+    def signal_tables(self) -> dict:
+        """``{"states", "inputs", "outputs"}``: each ``{"names", "units", "stations_m"}``, from the signal layout's
+        records (:mod:`rocketflex.eom.layout`; the outputs' units and stations as the model gave them)."""
+        known = (self.metadata or {}).get("signals", {}).get("outputs")
+        if known is not None and list(known["names"]) == list(self.outputs):
+            outputs = {k: list(known[k]) for k in ("names", "units", "stations_m")}
+        else:
+            outputs = meta_.signal_table(lay.output_record(n) for n in self.outputs)
+        return {"states": meta_.signal_table(lay.state_record(n) for n in self.states),
+                "inputs": meta_.signal_table(lay.input_record(n) for n in self.inputs), "outputs": outputs}
+
+    @property
+    def units(self) -> dict[str, str]:
+        """Unit of every state, input and output by name (:meth:`signal_tables`)."""
+        return {n: u for t in self.signal_tables().values() for n, u in zip(t["names"], t["units"], strict=True)}
 
     def to_statespace(self):
         """python-control ``StateSpace`` with the signal names.
@@ -320,13 +345,16 @@ class LinearModel:
                           name=control_name(f"rocketflex_t{self.time:g}"))
 
     def save(self, path) -> None:
-        """Write ``.mat`` (scipy.io, loadable by MATLAB) or ``.npz`` at full precision.
+        """Write ``.mat`` (scipy.io, loadable by MATLAB) or ``.npz`` at full precision, self-describing.
 
         Parameters
         ----------
         path : str or Path
-            File name ending in ``.mat`` or ``.npz``; holds ``A``, ``B``, ``C``, ``D``, ``time`` [s] and the
-            ``states``, ``inputs``, ``outputs`` names.
+            File name ending in ``.mat`` or ``.npz``; holds ``A``, ``B``, ``C``, ``D``, ``time`` [s], the
+            ``states``, ``inputs``, ``outputs`` names, their ``state_units``, ``input_units``, ``output_units`` and
+            ``*_stations_m`` (NaN: no station), the operating point (``op_x``, ``op_a``, ``op_u``, ``op_p``) and
+            ``metadata``, a JSON string (format version, rocketflex version, vehicle name and hash, variant,
+            operating point with its units; docs/file-formats.md).
 
         Raises
         ------
@@ -334,18 +362,30 @@ class LinearModel:
             For another file extension.
         """
         path = str(path)
+        if not path.endswith((".mat", ".npz")):
+            raise ArgumentError("path", path, "a file name ending in .mat or .npz")
+        meta = meta_.restamp(self.metadata or meta_.build("linear_model"), "linear_model")
+        meta["signals"] = self.signal_tables()
+        meta["time"] = float(self.time)
+        if self.mode_labels:
+            meta["mode_labels"] = dict(self.mode_labels)
+        if self.op is not None and "operating_point" not in meta:
+            meta["operating_point"] = meta_.operating_point_info(self.op)
+        mat = path.endswith(".mat")
+        text = object if mat else str
         data = {"A": self.A, "B": self.B, "C": self.C, "D": self.D, "time": np.array(self.time),
-                "states": np.array(self.states, dtype=object), "inputs": np.array(self.inputs, dtype=object),
-                "outputs": np.array(self.outputs, dtype=object)}
-        if path.endswith(".mat"):
+                "states": np.array(self.states, dtype=text), "inputs": np.array(self.inputs, dtype=text),
+                "outputs": np.array(self.outputs, dtype=text)}
+        data |= {k: (v.astype(object) if mat and v.dtype.kind == "U" and v.ndim else v)
+                 for k, v in meta_.array_entries(meta).items()}
+        if self.op is not None:
+            data |= {"op_x": self.op.x, "op_a": self.op.a, "op_u": self.op.u, "op_p": self.op.p}
+        if mat:
             import scipy.io
 
             scipy.io.savemat(path, data, do_compression=False)
-        elif path.endswith(".npz"):
-            np.savez(path, **{k: (np.array(v, dtype=str) if k in ("states", "inputs", "outputs") else v)
-                              for k, v in data.items()})
         else:
-            raise ArgumentError("path", path, "a file name ending in .mat or .npz")
+            np.savez(path, **data)
 
     @classmethod
     def load(cls, path) -> LinearModel:
@@ -359,7 +399,9 @@ class LinearModel:
         Returns
         -------
         LinearModel
-            Matrices, names and time; without ``op`` and ``second_order``.
+            Matrices, names, time, the operating point ``op`` (state, accelerations, inputs, vehicle data,
+            conditions, trimmed) and ``metadata``; without ``second_order``. A file written before format
+            version 1 gives ``op`` and ``metadata`` None.
         """
         path = str(path)
         if path.endswith(".mat"):
@@ -369,13 +411,49 @@ class LinearModel:
 
             def names(key):
                 return tuple(str(np.ravel(s)[0]).strip() for s in np.ravel(d[key]))
+
+            def text(key):
+                return str(np.ravel(d[key])[0])
         else:
-            d = np.load(path)
+            d = dict(np.load(path))
 
             def names(key):
                 return tuple(str(s) for s in d[key])
+
+            def text(key):
+                return str(d[key])
+        meta = json.loads(text("metadata")) if "metadata" in d else None
+        op = None
+        if meta is not None and "op_x" in d:
+            o = meta.get("operating_point", {})
+            op = OperatingPoint(float(o.get("time", np.ravel(d["time"])[0])), *(np.ravel(d[k]).astype(float)
+                                for k in ("op_x", "op_a", "op_u", "op_p")),
+                                dict(o.get("conditions", {})), bool(o.get("trimmed", False)))
+        labels = (meta or {}).get("mode_labels")
         return cls(d["A"], d["B"], d["C"], d["D"], names("states"), names("inputs"), names("outputs"),
-                   float(np.ravel(d["time"])[0]))
+                   float(np.ravel(d["time"])[0]), op, None, labels, meta)
+
+
+def _linear_repr(lm: LinearModel) -> str:
+    """A few lines: size, time, vehicle, operating point, the first names of each signal group."""
+    def head(names, n=4):
+        names = list(names)
+        return ", ".join(names[:n]) + (f", ... ({len(names)})" if len(names) > n else f" ({len(names)})")
+
+    m = lm.metadata or {}
+    who = m.get("vehicle", {}).get("name")
+    lines = [f"LinearModel at t = {lm.time:g} s: {len(lm.states)} states, {len(lm.inputs)} inputs, "
+             f"{len(lm.outputs)} outputs" + (f" ({who}, {m['variant']})" if who and m.get("variant") else "")]
+    if lm.op is not None and lm.op.conditions:
+        c = lm.op.conditions
+        lines.append("  operating point" + (" (trimmed)" if lm.op.trimmed else "") + ": " + ", ".join(
+            f"{k} {c[k]:.4g}" for k in ("altitude", "mach", "dynamic_pressure", "airspeed") if k in c)
+            + "  [m, -, Pa, m/s]")
+    lines += [f"  states:  {head(lm.states)}", f"  inputs:  {head(lm.inputs)}", f"  outputs: {head(lm.outputs)}"]
+    if lm.A.size:
+        lam = np.linalg.eigvals(lm.A)
+        lines.append(f"  max Re(eig A) = {lam.real.max():.4g} 1/s; use to_statespace() or save()")
+    return "\n".join(lines)
 
 
 def state_labels(model: CoupledModel) -> tuple[str, ...]:
@@ -424,9 +502,13 @@ def linearize(model: CoupledModel, op: OperatingPoint | float | None = None, *, 
     if second_order:
         so = {"M": blocks[0], "C": blocks[9], "K": blocks[10], "coordinates": state_labels(model)[:blocks[10].shape[1]],
               "speeds": model.layout.speeds.names}
-    names = tuple(model.output_names[i] for i in select_outputs(model, outputs))
+    idx = select_outputs(model, outputs)
+    names = tuple(model.output_names[i] for i in idx)
+    records = lay.model_output_records(model)
+    info = meta_.build("linear_model", model=model, op=op,
+                       signals={"outputs": meta_.signal_table(records[i] for i in idx)})
     return LinearModel(A, B, C, D, state_labels(model), model.layout.inputs.names, names, op.time, op, so,
-                       mode_labels_at(model, op.time))
+                       mode_labels_at(model, op.time), info)
 
 
 def assemble(blocks):
