@@ -263,7 +263,7 @@ def cmd_sweep(args) -> int:
                      for j in fs.distinct_modes],
            "boundaries": bounds}
     if args.out:
-        _write_sweep(args.out, sw, bounds)
+        _write_sweep(args.out, sw, bounds, out)
     if args.json:
         _dump(out)
         return 0
@@ -278,12 +278,22 @@ def cmd_sweep(args) -> int:
     return 0
 
 
-def _write_sweep(folder, sw, bounds) -> None:
+def _write_sweep(folder, sw, bounds, document) -> None:
+    from rocketflex import metadata
+    from rocketflex.analysis.stability import PARAMETER_UNITS
     from rocketflex.plots import vg_vf
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    sw.to_dataframe().to_csv(folder / "sweep.csv", index=False)
+    table = sw.to_dataframe()
+    table.to_csv(folder / "sweep.csv", index=False)
+    # the columns of FlutterSweep.to_dataframe, the first renamed to the parameter (docs/file-formats.md)
+    units = {sw.parameter: PARAMETER_UNITS[sw.parameter], "mode": "-", "label": "", "distinct": "-",
+             "eig_real": "1/s", "eig_imag": "1/s", "frequency_hz": "Hz", "damping_ratio": "-", "correlation": "-"}
+    metadata.write_sidecar(folder / "sweep.csv", sw.metadata, {"names": list(table.columns), "units": [
+        units.get(c, "") for c in table.columns], "stations_m": [None] * len(table.columns)})
+    (folder / "sweep.json").write_text(json.dumps(metadata.with_metadata(document, sw.metadata), indent=2,
+                                                  allow_nan=False))
     # draw the roots that matter: lightly damped or unstable somewhere in the sweep (not the well-damped
     # actuator and stable real rigid roots)
     zeta = sw.flutter.damping_ratios
@@ -537,7 +547,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="end time [s], in (0, end of the burn] (default: end of the burn)")
     sim.add_argument("--open-loop", action="store_true", help="gimbals held at zero (no attitude hold)")
     sim.add_argument("--out", default=None, metavar="DIR",
-                     help="folder for history.csv, history.npz and summary.json (created if missing)")
+                     help="folder for history.csv (with its sidecar history.csv.json: the unit and station of every "
+                     "column), history.npz and summary.json (created if missing; formats: docs/file-formats.md)")
     sim.add_argument("--dt", type=float, default=0.1, help="output time step [s] (default 0.1)")
     for kind in ("relative", "absolute"):
         sim.add_argument(f"--{kind[0]}tol", type=float, default=1e-6, help=f"IDAS {kind} tolerance (default 1e-6)")
@@ -559,7 +570,9 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--points", type=int, default=40, metavar="N", help="number of sweep points, >= 2 (default 40)")
     sw.add_argument("--closed-loop", action="store_true", help="rigid-body DOFs under the attitude hold")
     sw.add_argument("--out", default=None, metavar="DIR",
-                    help="folder for sweep.csv, vg_vf.png and boundaries.json (created if missing)")
+                    help="folder for sweep.csv (with its sidecar sweep.csv.json: units, vehicle, operating point), "
+                    "sweep.json (the --json document with its metadata), vg_vf.png and boundaries.json (created if "
+                    "missing)")
     sw.add_argument("--variant", default="rigid-elastic-slosh", metavar="V", help=variant_help)
     fl = add("flutter", cmd_flutter, "flutter and divergence boundaries against flight speed at a frozen time")
     fl.add_argument("--time", type=float, default=None, metavar="T", help=time_help)

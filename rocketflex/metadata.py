@@ -76,6 +76,24 @@ def signal_table(records) -> dict:
             "stations_m": [None if r.station is None else float(r.station) for r in records]}
 
 
+def select_table(table: dict | None, names, fallback) -> dict:
+    """The rows of ``table`` (:func:`signal_table`) for ``names``, in that order; a name not in it gets
+    ``fallback(name)`` (a :class:`rocketflex.eom.layout.Record`)."""
+    rows = {} if table is None else {n: (u, st) for n, u, st in zip(table["names"], table["units"],
+                                                                     table["stations_m"], strict=True)}
+    out = {"names": [], "units": [], "stations_m": []}
+    for n in names:
+        if n in rows:
+            u, st = rows[n]
+        else:
+            r = fallback(n)
+            u, st = r.unit, r.station
+        out["names"].append(n)
+        out["units"].append(u)
+        out["stations_m"].append(st)
+    return out
+
+
 def operating_point_info(op, model=None) -> dict:
     """The operating point of a linear model or sweep: time, conditions, trim values and their units.
 

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rocketflex import plots
+from rocketflex import metadata, plots
 from rocketflex.analysis.simulate import ALPHA_GATE_AIRSPEED
 from rocketflex.eom.model import VARIANTS
 from rocketflex.errors import RocketflexError
@@ -517,7 +517,8 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
     Returns
     -------
     dict
-        The content of ``report.json``: ``vehicle``, ``source``, ``quick``, ``numbers`` (per section; units in
+        The content of ``report.json``: ``metadata`` (format version, rocketflex version, vehicle name and hash;
+        docs/file-formats.md), ``vehicle``, ``source``, ``quick``, ``numbers`` (per section; units in
         the key names where they have one, e.g. ``max_q_pa``), ``sections_not_computed`` (section -> reason) and
         ``timings_s`` [s].
     """
@@ -572,5 +573,6 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
     (out / "report.html").write_text(to_html(r.blocks, f"rocketflex report: {vehicle.name}"))
     summary = {"vehicle": vehicle.name, "source": source, "quick": quick, "numbers": r.numbers,
                "sections_not_computed": errors, "timings_s": r.timings}
+    summary = metadata.with_metadata(summary, metadata.build("report", vehicle=vehicle, source=source, quick=quick))
     (out / "report.json").write_text(json.dumps(_plain(summary), indent=2, allow_nan=False))
     return summary

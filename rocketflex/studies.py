@@ -76,7 +76,8 @@ def run_study(name: str, vehicle=None, out=".", quick: bool = False) -> dict:
     Returns
     -------
     dict
-        The study's summary (as written to ``summary.json``; units in the key names).
+        The study's summary (as written to ``summary.json``; units in the key names), with ``metadata``
+        (docs/file-formats.md).
 
     Raises
     ------
@@ -90,7 +91,21 @@ def run_study(name: str, vehicle=None, out=".", quick: bool = False) -> dict:
         vehicle = load_vehicle("default" if vehicle is None else str(vehicle))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    return module.run(vehicle, out, bool(quick))
+    summary = module.run(vehicle, out, bool(quick))
+    return _stamp(out / "summary.json", summary, name, vehicle, bool(quick))
+
+
+def _stamp(path: Path, summary: dict, name: str, vehicle, quick: bool) -> dict:
+    """Add the ``metadata`` key (:mod:`rocketflex.metadata`: format version, rocketflex version, vehicle name and
+    hash, study, quick) to the study's summary and to its ``summary.json`` (the file as the study wrote it, the key
+    added); the study's own keys are unchanged."""
+    from rocketflex import metadata
+
+    info = metadata.build("study_summary", vehicle=vehicle, study=name, quick=quick)
+    if path.is_file():
+        written = json.loads(path.read_text())
+        path.write_text(json.dumps(metadata.with_metadata(written, info), indent=2))
+    return metadata.with_metadata(summary, info) if isinstance(summary, dict) else summary
 
 
 def cmd_study(args) -> int:

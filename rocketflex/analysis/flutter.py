@@ -296,6 +296,12 @@ class FlutterSweep:
     frequency_label: str = "frequency [Hz]"
     resolution: np.ndarray | None = field(default=None, repr=False)
 
+    def __repr__(self) -> str:
+        v = self.speeds
+        return "\n".join([f"FlutterSweep over {self.speed_label} from {v[0]:g} to {v[-1]:g} ({len(v)} points), "
+                          f"{len(self.coordinate_names)} states", "  " + summary_line(self),
+                          "  boundaries(), crossings(), to_dataframe(), frequencies_hz, damping_ratios"])
+
     def __post_init__(self):
         if self.resolution is None:
             self.resolution = np.zeros(self.eigenvalues.shape)
@@ -498,6 +504,18 @@ class FlutterSweep:
         return Boundary(label=self.labels[j], kind="divergence" if real else "flutter", speed=float(root),
                         frequency_hz=0.0 if real else abs(lam.imag) / (2 * np.pi), mode_index=j, onset=c.onset,
                         eigenvalue=lam, bracket=(a, b))
+
+
+def summary_line(fs) -> str:
+    """One line on a sweep's tracked roots: how many, how many unstable somewhere, the least damped."""
+    zeta = fs.damping_ratios
+    distinct = fs.distinct_modes
+    unstable = [j for j in distinct if np.any(fs.unstable()[:, j])]
+    text = f"{len(distinct)} tracked modes (of {fs.eigenvalues.shape[1]} roots), {len(unstable)} unstable somewhere"
+    if distinct:
+        j = min(distinct, key=lambda j: float(np.min(zeta[:, j])))
+        text += f"; least damped {fs.labels[j]} (zeta min {float(np.min(zeta[:, j])):.3g})"
+    return text
 
 
 def flutter_sweep(model, speeds, n_q: int | None = None, *, coordinate_names: Sequence[str] | None = None,

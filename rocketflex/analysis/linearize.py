@@ -313,11 +313,8 @@ class LinearModel:
     def signal_tables(self) -> dict:
         """``{"states", "inputs", "outputs"}``: each ``{"names", "units", "stations_m"}``, from the signal layout's
         records (:mod:`rocketflex.eom.layout`; the outputs' units and stations as the model gave them)."""
-        known = (self.metadata or {}).get("signals", {}).get("outputs")
-        if known is not None and list(known["names"]) == list(self.outputs):
-            outputs = {k: list(known[k]) for k in ("names", "units", "stations_m")}
-        else:
-            outputs = meta_.signal_table(lay.output_record(n) for n in self.outputs)
+        outputs = meta_.select_table((self.metadata or {}).get("signals", {}).get("outputs"), self.outputs,
+                                     lay.output_record)
         return {"states": meta_.signal_table(lay.state_record(n) for n in self.states),
                 "inputs": meta_.signal_table(lay.input_record(n) for n in self.inputs), "outputs": outputs}
 

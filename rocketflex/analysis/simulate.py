@@ -30,7 +30,9 @@ import numpy as np
 import scipy.linalg
 from tqdm import tqdm
 
+from rocketflex import metadata as meta_
 from rocketflex.casadi_tools import CompileError, compiled, resolve_backend, vm_fallback
+from rocketflex.eom import layout as lay
 from rocketflex.eom.model import CoupledModel
 from rocketflex.runtime import limit_blas_threads
 
@@ -76,6 +78,9 @@ class SimulationResult:
     info : dict
         What ran (from :func:`simulate`): ``backend``, ``max_step``, ``build_seconds``, ``build_cpu_seconds``,
         ``integrator_calls``, ``integrator_steps``.
+    metadata : dict
+        What the files written carry (:mod:`rocketflex.metadata`, docs/file-formats.md): vehicle name and hash,
+        variant, and the outputs' units and stations (set by :func:`simulate`).
     """
 
     times: np.ndarray
@@ -91,6 +96,41 @@ class SimulationResult:
     status: str = "ok"
     variant: str = ""
     info: dict = field(default_factory=dict)
+    metadata: dict = field(default_factory=dict, repr=False)
+
+    def __repr__(self) -> str:
+        n = len(self.times)
+        span = f"t = {self.times[0]:g} to {self.times[-1]:g} s, {n} samples" if n else "no samples"
+        who = self.metadata.get("vehicle", {}).get("name")
+        lines = [f"SimulationResult {self.variant or '(no variant)'}" + (f" of {who}" if who else "")
+                 + f": {self.status}, {span}",
+                 f"  {len(self.state_names)} states, {len(self.acceleration_names)} accelerations, "
+                 f"{len(self.input_names)} inputs, {len(self.output_names)} outputs",
+                 "  signal(name), signals(prefix), to_dataframe(), summary(), write(folder)"]
+        if self.info:
+            lines.insert(2, "  " + ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}"
+                                           for k, v in self.info.items() if not isinstance(v, dict)))
+        return "\n".join(lines)
+
+    def signal_tables(self) -> dict:
+        """``{"states", "accelerations", "inputs", "outputs"}``, each ``{"names", "units", "stations_m"}``, from
+        the signal layout's records (the outputs' units and stations as the model gave them)."""
+        units = dict(zip(self.output_names, self.output_units, strict=True))
+        outputs = meta_.select_table(self.metadata.get("signals", {}).get("outputs"), self.output_names,
+                                     lambda n: lay.output_record(n, units[n]))
+        return {"states": meta_.signal_table(lay.state_record(n) for n in self.state_names),
+                "accelerations": meta_.signal_table(lay.state_record(n) for n in self.acceleration_names),
+                "inputs": meta_.signal_table(lay.input_record(n) for n in self.input_names), "outputs": outputs}
+
+    def file_metadata(self, fmt: str = "simulation_history") -> dict:
+        """The metadata of a file written from this result (:func:`rocketflex.metadata.build`)."""
+        m = meta_.restamp(self.metadata, fmt) if self.metadata else meta_.build(fmt, variant=self.variant)
+        m = {**m, "status": self.status, "alpha_gate_airspeed_mps": ALPHA_GATE_AIRSPEED}
+        if fmt == "simulation_history":
+            m["signals"] = self.signal_tables()
+        else:
+            m.pop("signals", None)
+        return m
 
     @property
     def ok(self) -> bool:
@@ -188,7 +228,11 @@ class SimulationResult:
         return pd.DataFrame(cols)
 
     def to_csv(self, path) -> None:
-        """Write :meth:`to_dataframe` as CSV (``NaN`` for the gated samples).
+        """Write :meth:`to_dataframe` as CSV (``NaN`` for the gated samples) and its metadata sidecar.
+
+        The CSV is plain (``pandas.read_csv(path)`` reads it); the sidecar ``<path>.json``
+        (:func:`rocketflex.metadata.sidecar_path`) has the format version, vehicle, variant and status under
+        ``metadata`` and the unit and station of every column, in order, under ``columns`` (docs/file-formats.md).
 
         Parameters
         ----------
@@ -196,20 +240,36 @@ class SimulationResult:
             The CSV file to write.
         """
         self.to_dataframe().to_csv(path, index=False, na_rep="NaN")
+        tables = self.signal_tables()
+        cols = {"names": ["time"], "units": ["s"], "stations_m": [None]}
+        for group in ("states", "accelerations", "inputs", "outputs"):
+            for n, u, st in zip(*(tables[group][k] for k in ("names", "units", "stations_m")), strict=True):
+                if n not in cols["names"]:                      # a name once, as in to_dataframe
+                    cols["names"].append(n)
+                    cols["units"].append(u)
+                    cols["stations_m"].append(st)
+        meta = self.file_metadata()
+        meta.pop("signals")
+        meta_.write_sidecar(path, meta, cols)
 
     def to_npz(self, path) -> None:
         """Write the arrays, names, units, status and the gate airspeed as a NumPy ``.npz`` archive.
+
+        Beside them: ``metadata`` (a JSON string: format version, vehicle, variant, status and the signal tables),
+        ``state_units``, ``acceleration_units``, ``input_units``, ``output_units`` and the ``*_stations_m``
+        arrays (NaN: no station); docs/file-formats.md.
 
         Parameters
         ----------
         path : str or Path
             The file to write (outputs gated as :meth:`gated_outputs`).
         """
-        np.savez(path, times=self.times, states=self.states, accelerations=self.accelerations, inputs=self.inputs,
-                 outputs=self.gated_outputs(), state_names=np.array(self.state_names),
-                 acceleration_names=np.array(self.acceleration_names), input_names=np.array(self.input_names),
-                 output_names=np.array(self.output_names), output_units=np.array(self.output_units),
-                 status=np.array(self.status), alpha_gate_airspeed_mps=np.array(ALPHA_GATE_AIRSPEED))
+        data = dict(times=self.times, states=self.states, accelerations=self.accelerations, inputs=self.inputs,
+                    outputs=self.gated_outputs(), state_names=np.array(self.state_names),
+                    acceleration_names=np.array(self.acceleration_names), input_names=np.array(self.input_names),
+                    output_names=np.array(self.output_names), output_units=np.array(self.output_units),
+                    status=np.array(self.status), alpha_gate_airspeed_mps=np.array(ALPHA_GATE_AIRSPEED))
+        np.savez(path, **(meta_.array_entries(self.file_metadata()) | data))     # the keys above as they were
 
     def summary(self) -> dict:
         """The key numbers (the CLI's JSON).
@@ -280,7 +340,8 @@ class SimulationResult:
         folder.mkdir(parents=True, exist_ok=True)
         self.to_csv(folder / "history.csv")
         self.to_npz(folder / "history.npz")
-        (folder / "summary.json").write_text(json.dumps(self.summary(), indent=2, allow_nan=False))
+        summary = meta_.with_metadata(self.summary(), self.file_metadata("simulation_summary"))
+        (folder / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False))
         return folder
 
 
@@ -342,8 +403,11 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
     """
     t_final = t_final if t_final is not None else float(model.trajectory.times[-1])
     with limit_blas_threads():
-        return _simulate(model, t_final, t0, dt, x0, inputs, feedback, rtol, atol, stop or {}, max_step, progress,
-                         chunk, resolve_backend(backend), integrator_options or {})
+        result = _simulate(model, t_final, t0, dt, x0, inputs, feedback, rtol, atol, stop or {}, max_step, progress,
+                           chunk, resolve_backend(backend), integrator_options or {})
+    result.metadata = meta_.build("simulation_history", model=model, signals={
+        "outputs": meta_.signal_table(lay.model_output_records(model))})
+    return result
 
 
 def _simulate(model, t_final, t0, dt, x0, inputs, feedback, rtol, atol, stop, max_step, progress, chunk, backend,

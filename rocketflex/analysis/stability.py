@@ -42,7 +42,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rocketflex.analysis.flutter import FirstOrderModel, FlutterSweep, flutter_sweep, is_real_root
+from rocketflex import metadata as meta_
+from rocketflex.analysis.flutter import FirstOrderModel, FlutterSweep, flutter_sweep, is_real_root, summary_line
 from rocketflex.analysis.labels import (  # noqa: F401  (the labels, re-exported for this module's callers)
     RIGID,
     Eigenmode,
@@ -119,6 +120,10 @@ class StabilitySweep:
         Whether the rigid attitude hold closes the loop.
     labeller : callable or None
         ``(value, roots, eigenvectors) -> labels`` of all roots of one sweep point; None: the column labels.
+    op : OperatingPoint or None
+        The frozen condition the sweep holds (for ``time`` and ``fill``: the one of :attr:`time`).
+    metadata : dict
+        What files written from the sweep carry (:mod:`rocketflex.metadata`, docs/file-formats.md).
     """
 
     parameter: str
@@ -129,6 +134,19 @@ class StabilitySweep:
     closed: bool
     # labels of all roots of one sweep point: (value, roots, eigenvectors) -> labels (default: the column labels)
     labeller: Callable | None = field(default=None, repr=False, compare=False)
+    op: OperatingPoint | None = field(default=None, repr=False, compare=False)
+    metadata: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def __repr__(self) -> str:
+        v = self.values
+        unit = PARAMETER_UNITS.get(self.parameter, "")
+        who = self.metadata.get("vehicle", {}).get("name")
+        lines = [f"StabilitySweep of {self.parameter} from {v[0]:g} to {v[-1]:g} {unit} ({len(v)} points) at "
+                 f"t = {self.time:g} s, {'closed' if self.closed else 'open'} loop" + (f", {who}" if who else ""),
+                 f"  holds: {self.holds}",
+                 "  " + summary_line(self.flutter),
+                 "  boundaries(), to_dataframe(), flutter (the tracked roots)"]
+        return "\n".join(lines)
 
     def to_dataframe(self):
         """Long table of the tracked roots (:meth:`FlutterSweep.to_dataframe`), named for the parameter.
@@ -292,8 +310,18 @@ def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = N
     k_ref = int(np.argmin(np.abs(values - _nominal_value(model, parameter, op, time))))
     labels = pts.labeller(float(values[k_ref]), fs.eigenvalues[k_ref], fs.eigenvectors[k_ref])
     fs = dataclasses.replace(fs, labels=tuple(labels))
-    return StabilitySweep(parameter, values, time, _holds(model, parameter), fs, closed_loop_gains is not None,
-                          pts.labeller)
+    holds = _holds(model, parameter)
+    info = meta_.build("sweep", model=model, op=op, parameter=parameter,
+                       parameter_unit=PARAMETER_UNITS[parameter], holds=holds,
+                       closed_loop=closed_loop_gains is not None)
+    return StabilitySweep(parameter, values, time, holds, fs, closed_loop_gains is not None, pts.labeller, op, info)
+
+
+#: unit of each sweep parameter's values
+PARAMETER_UNITS = {"speed": "m/s", "dynamic_pressure": "Pa", "time": "s", "fill": "-", "stiffness_scale": "-",
+                   "slosh_damping_scale": "-"}
+
+
 
 
 #: what each sweep holds fixed (``StabilitySweep.holds``)

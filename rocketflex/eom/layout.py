@@ -289,7 +289,8 @@ def state_record(name: str, unit: str | None = None) -> Record:
     rec = None
     if head == "acc" and len(f) > 1:
         r = state_record(name[4:])
-        rec = dataclasses.replace(r, name=name, unit=r.unit + "/s", kind=ACCELERATION)
+        unit = r.unit[:-2] + "/s^2" if r.unit.endswith("/s") else r.unit + "/s"      # the speed's unit per s
+        rec = dataclasses.replace(r, name=name, unit=unit, kind=ACCELERATION)
     elif head in _RIGID_COORDS and len(f) == 2 and f[1] in AXES:
         u, kind, angular = _RIGID_COORDS[head]
         label = _RIGID_LABEL.get((head, f[1]), "rigid.position")
