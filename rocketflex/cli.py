@@ -150,7 +150,7 @@ def cmd_simulate(args) -> int:
     model = build_model(v, args.variant)
     feedback = None if args.open_loop else attitude_hold(model)
     result = simulate(model, t_final, dt=args.dt, feedback=feedback, rtol=args.rtol, atol=args.atol,
-                      progress=not args.json, backend=args.backend)
+                      backend=args.backend)           # progress: rocketflex.progress (silenced by --json)
     if args.out:
         result.write(args.out)
     summary = result.summary()
@@ -251,8 +251,8 @@ def cmd_sweep(args) -> int:
     model = _model(args, v)
     t = _time_or_max_q(model, args.time)
     lo, hi = args.range
-    sw = sweep(model, args.param, np.linspace(lo, hi, args.points), time=t, closed_loop_gains=_gains(args, model),
-               progress=not args.json)               # an ArgumentError names its flag in main() (OPTION_OF)
+    # an ArgumentError names its flag in main() (OPTION_OF); progress bars: rocketflex.progress
+    sw = sweep(model, args.param, np.linspace(lo, hi, args.points), time=t, closed_loop_gains=_gains(args, model))
     bounds = sw.boundaries()
     fs = sw.flutter
     out = {"time": t, "parameter": args.param, "holds": sw.holds, "closed_loop": bool(args.closed_loop),
@@ -311,8 +311,7 @@ def cmd_flutter(args) -> int:
     t = _time_or_max_q(model, args.time)
     nominal = float(np.interp(t, model.trajectory.times, model.trajectory.speed))
     vmax = args.max_speed if args.max_speed is not None else 3 * max(nominal, 50.0)
-    sw = sweep(model, "speed", np.linspace(1.0, vmax, args.points), time=t, closed_loop_gains=_gains(args, model),
-               progress=not args.json)
+    sw = sweep(model, "speed", np.linspace(1.0, vmax, args.points), time=t, closed_loop_gains=_gains(args, model))
     rho = _density(model, t)
     # a mode unstable from 1 m/s is listed at 1 m/s and flagged (unstable_from_start / unstable_throughout)
     found = [b for b in sw.boundaries() if b.get("unstable_side", "above") == "above"]
@@ -605,7 +604,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         configure_runtime()                # BLAS in one thread (ROCKETFLEX_BLAS_THREADS), rocketflex/runtime.py
         validate(args)
-        return args.func(args)
+        from rocketflex import progress
+
+        with progress.silenced(bool(getattr(args, "json", False))):      # --json: no progress bar at all
+            return args.func(args)
     except ArgumentError as err:          # said in the library's terms: name the flag instead
         flag = OPTION_OF.get(err.argument)
         print(f"rocketflex {args.command}: error: {err.named(flag) if flag else err}", file=sys.stderr)

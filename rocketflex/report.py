@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rocketflex import metadata, plots
+from rocketflex import metadata, plots, progress
 from rocketflex.analysis.simulate import ALPHA_GATE_AIRSPEED
 from rocketflex.eom.model import VARIANTS
 from rocketflex.errors import RocketflexError
@@ -332,7 +332,7 @@ def _eigen_section(r: _Report, vehicle) -> None:
         "modes of its `slosh-masses-removed` basis with the slosh, aerodynamic, axial-load and thrust couplings), "
         "so their frequencies differ from the free-free ones of the modes section.")
     record, roots = {}, {}
-    for name, t in _key_times(model).items():
+    for name, t in progress.bar(_key_times(model).items(), desc="eigenvalues: key times", unit="time", total=3):
         op = operating_point(model, t)
         lm = linearize(model, op)
         modes = eigenmodes(lm)
@@ -404,11 +404,12 @@ def _margins_section(r: _Report, vehicle, quick: bool) -> None:
     t_cut = max((e.cutoff_time for e in vehicle.engines if e.gimballed), default=float(model.trajectory.times[-1]))
     times = np.linspace(10.0, min(t_cut, float(model.trajectory.times[-1])) - 2.0, 2 if quick else MARGIN_TIMES)
     times = np.unique(np.append(times, model.trajectory.time_of_max_q))
-    lms = [linearize(model, float(t)) for t in times]
+    lms = [linearize(model, float(t)) for t in progress.bar(times, desc="margins: linear models", unit="time")]
     classical = reference_design(model, lms)
     designs = {"hold": lambda lm: loop_margins(lm, law, channel="pitch"),
                "classical": lambda lm: classical.margins(lm, channel="pitch")}
-    rec = {k: [fn(lm).to_dict() for lm in lms] for k, fn in designs.items()}
+    rec = {k: [fn(lm).to_dict() for lm in progress.bar(lms, desc=f"margins: {k}", unit="time")]
+           for k, fn in designs.items()}
 
     def least(m):
         worst = min((md for md in m["modes"] if md["stabilisation"] == "gain" and md["gain_margin_db"] is not None
@@ -550,8 +551,10 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
                 ("flutter", lambda: _flutter_section(r, vehicle, quick)),
                 ("margins", lambda: _margins_section(r, vehicle, quick))]
     errors = {}
+    bar = progress.bar(total=len(sections), desc="report", unit="section")
     for name, fn in sections:
         t0 = time.perf_counter()
+        bar.set_postfix_str(name)
         if log:
             log(f"report: {name} ...")
         n_blocks = len(r.blocks)
@@ -565,6 +568,8 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
             if log:
                 log(f"report: {name}: not computed: {err}")
         r.timings[name] = time.perf_counter() - t0
+        bar.update(1)
+    bar.close()                      # (a failure other than RocketflexError ends the run: main() closes no bar)
     total = time.perf_counter() - start
     r.timings["total"] = total
     r.h(2, "Run time")

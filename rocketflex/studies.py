@@ -91,7 +91,10 @@ def run_study(name: str, vehicle=None, out=".", quick: bool = False) -> dict:
         vehicle = load_vehicle("default" if vehicle is None else str(vehicle))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    summary = module.run(vehicle, out, bool(quick))
+    from rocketflex import progress
+
+    with progress.step(f"study {name}{' (quick)' if quick else ''}"):
+        summary = module.run(vehicle, out, bool(quick))
     return _stamp(out / "summary.json", summary, name, vehicle, bool(quick))
 
 
@@ -182,17 +185,29 @@ def _flight_task(vehicle, variant: str, quick: bool, dt: float):
 def prefetch_flights(vehicle, variants, quick: bool, *, dt: float = STUDY_DT, workers: int = 2) -> None:
     """Simulate the study flights of ``variants`` in ``workers`` processes (the slowest first) and keep them in
     :func:`nominal_flight`'s cache (models rebuilt here: a few seconds each); ``workers <= 1`` runs them here."""
+    from concurrent.futures import as_completed
+
+    from rocketflex import progress
     from rocketflex.analysis.parallel import executor
     from rocketflex.eom.model import build_model
 
     todo = [v for v in variants if (vehicle, v, bool(quick), float(dt)) not in _FLIGHTS]
     if workers <= 1 or len(todo) <= 1:
-        for v in todo:
-            nominal_flight(vehicle, v, quick, dt=dt)
+        with progress.bar(total=len(todo), desc="flights", unit="flight") as bar:
+            for v in todo:
+                bar.set_postfix_str(v)
+                nominal_flight(vehicle, v, quick, dt=dt)
+                bar.update(1)
         return
     cost = {"rigid-elastic-slosh": 4, "rigid-elastic": 3, "rigid-slosh": 2, "rigid": 1}
     todo.sort(key=lambda v: -cost.get(v, 0))
     with executor(min(workers, len(todo))) as pool:          # spawned, single-threaded BLAS
         futures = {v: pool.submit(_flight_task, vehicle, v, quick, dt) for v in todo}
+        # the parent shows the progress: one bar over the flights as they finish (the workers show none)
+        with progress.bar(total=len(todo), desc=f"flights ({min(workers, len(todo))} processes)",
+                          unit="flight") as bar:
+            for fut in as_completed(futures.values()):
+                fut.result()
+                bar.update(1)
         for v, fut in futures.items():
             _FLIGHTS[(vehicle, v, bool(quick), float(dt))] = (vehicle, build_model(vehicle, v), fut.result())

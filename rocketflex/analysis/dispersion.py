@@ -450,7 +450,7 @@ class MonteCarloResult:
 def monte_carlo(vehicle, n: int, *, seed: int = 0, dispersion: Dispersion | None = None, executor=None,
                 variant: str = "rigid-elastic-slosh", time: float | None = None, n_modes: dict | None = None,
                 channel: str = "pitch", flutter_speeds: int = 0, flutter_max_factor: float = 3.0,
-                progress: bool = False) -> MonteCarloResult:
+                progress: bool | None = None) -> MonteCarloResult:
     """``n`` dispersed samples of ``vehicle`` at ``time`` (default max q), evaluated on ``executor``.
 
     ``executor`` is any ``concurrent.futures.Executor`` (see :func:`rocketflex.analysis.parallel.executor`; default
@@ -481,8 +481,8 @@ def monte_carlo(vehicle, n: int, *, seed: int = 0, dispersion: Dispersion | None
         one).
     flutter_max_factor : float
         Top of the flutter-speed grid, as a factor on the nominal air speed [-].
-    progress : bool
-        Show a progress bar.
+    progress : bool or None
+        Show a progress bar on stderr; None (default): on a terminal (:func:`rocketflex.progress.active`).
 
     Returns
     -------

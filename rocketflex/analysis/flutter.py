@@ -39,8 +39,8 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import eig
 from scipy.optimize import brentq
-from tqdm import tqdm
 
+from rocketflex import progress as progress_
 from rocketflex.analysis.eigen import (
     first_order,
     label_eigenvectors,
@@ -519,7 +519,7 @@ def summary_line(fs) -> str:
 
 
 def flutter_sweep(model, speeds, n_q: int | None = None, *, coordinate_names: Sequence[str] | None = None,
-                  groups=None, executor: Executor | None = None, progress: bool = False, tol: float = 1e-9,
+                  groups=None, executor: Executor | None = None, progress: bool | None = None, tol: float = 1e-9,
                   ambiguity: float = 0.1, speed_label: str = "speed [m/s]",
                   frequency_label: str = "frequency [Hz]") -> FlutterSweep:
     """Solve and track the roots of ``M(V) q'' + C(V) q' + K(V) q = 0`` over a speed grid.
@@ -540,8 +540,9 @@ def flutter_sweep(model, speeds, n_q: int | None = None, *, coordinate_names: Se
     executor : concurrent.futures.Executor, optional
         Maps the per-point eigen solves (``executor.map``); default serial. A process pool needs a
         picklable model: CasADi Functions and module-level functions are, lambdas are not.
-    progress : bool, optional
-        Show a tqdm progress bar over the per-point solves.
+    progress : bool or None, optional
+        Show a progress bar over the per-point solves on stderr; None (default): on a terminal
+        (:func:`rocketflex.progress.active`).
     tol : float, optional
         Default damping-ratio tolerance of :meth:`FlutterSweep.boundaries`.
     ambiguity : float, optional
@@ -559,7 +560,9 @@ def flutter_sweep(model, speeds, n_q: int | None = None, *, coordinate_names: Se
         raise ValueError(f"speeds: expected at least 2 finite, strictly increasing values, got {V.size} values")
     solve = functools.partial(_solve_point, fm, n_q)
     results = executor.map(solve, V) if executor is not None else map(solve, V)
-    results = list(tqdm(results, total=V.size, disable=not progress, desc="flutter sweep", unit="point"))
+    what = speed_label.split(" [")[0]
+    results = list(progress_.bar(results, total=V.size, desc=f"{what} sweep: eigenvalues", unit="point",
+                                 progress=progress))
     eigs = [r[0] for r in results]
     vecs = [r[1] for r in results]
     res = [r[2] for r in results]

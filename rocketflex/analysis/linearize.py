@@ -31,6 +31,7 @@ import casadi as ca
 import numpy as np
 
 from rocketflex import metadata as meta_
+from rocketflex import progress
 from rocketflex.analysis.labels import mode_labels_at
 from rocketflex.casadi_tools import quat_multiply
 from rocketflex.eom import layout as lay
@@ -130,7 +131,8 @@ def operating_point(model: CoupledModel, time: float | None = None, *, speed: fl
     if p.size != model.packer.size:
         raise VehicleError("p", f"{p.size} values", f"a data vector of the model's {model.packer.size}")
     if trim:
-        x, a, u = _trim(model, time, x, u, p, tol)
+        with progress.step(f"trim at t = {time:g} s"):
+            x, a, u = _trim(model, time, x, u, p, tol)
     else:
         a = accelerations(model, time, x, u, p)
     y = np.array(model.outputs_p(time, x, a, u, p)).ravel()
@@ -488,12 +490,15 @@ def linearize(model: CoupledModel, op: OperatingPoint | float | None = None, *, 
     ArgumentError
         For ``p`` given with an operating point.
     """
-    if not isinstance(op, OperatingPoint):
-        op = operating_point(model, op, p=p)
-    elif p is not None:
+    if isinstance(op, OperatingPoint) and p is not None:
         raise ArgumentError("p", "a data vector", "none with an operating point (it carries its own, op.p)")
-    f = linear_function(model, select_outputs(model, outputs))
-    blocks = [np.array(b) for b in f(op.time, op.x, op.a, op.u, op.p)]
+    t_desc = op.time if isinstance(op, OperatingPoint) else (model.trajectory.time_of_max_q if op is None else op)
+    at = f" at t = {t_desc:g} s" if isinstance(t_desc, (int, float)) else ""
+    with progress.step(f"linearise{at} (trim, exact Jacobians)"):
+        if not isinstance(op, OperatingPoint):
+            op = operating_point(model, op, p=p)
+        f = linear_function(model, select_outputs(model, outputs))
+        blocks = [np.array(b) for b in f(op.time, op.x, op.a, op.u, op.p)]
     A, B, C, D = assemble(blocks)
     so = None
     if second_order:

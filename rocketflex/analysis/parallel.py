@@ -143,7 +143,7 @@ def executor(workers: int | None = None, scheduler: str | None = None, *, proces
             pool.shutdown(wait=True, cancel_futures=True)
 
 
-def map_ordered(fn: Callable, items: Iterable, executor: Executor | None = None, *, progress: bool = False,
+def map_ordered(fn: Callable, items: Iterable, executor: Executor | None = None, *, progress: bool | None = False,
                 description: str = "tasks") -> list:
     """``[fn(item) for item in items]`` on ``executor`` (default in-process), results in input order.
 
@@ -155,14 +155,9 @@ def map_ordered(fn: Callable, items: Iterable, executor: Executor | None = None,
     futures = [ex.submit(fn, item) for item in items]
     index = {id(f): i for i, f in enumerate(futures)}
     results: list = [None] * len(futures)
-    bar = None
-    if progress:
-        try:
-            from tqdm import tqdm
+    from rocketflex import progress as progress_
 
-            bar = tqdm(total=len(futures), desc=description, leave=False)
-        except ImportError:
-            bar = None
+    bar = progress_.bar(total=len(futures), desc=description, unit="task", progress=progress)
     from concurrent.futures import as_completed
 
     try:

@@ -28,9 +28,9 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import scipy.linalg
-from tqdm import tqdm
 
 from rocketflex import metadata as meta_
+from rocketflex import progress as progress_
 from rocketflex.casadi_tools import CompileError, compiled, resolve_backend, vm_fallback
 from rocketflex.eom import layout as lay
 from rocketflex.eom.model import CoupledModel
@@ -348,7 +348,7 @@ class SimulationResult:
 def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0.0, dt: float = 0.1,
              x0: np.ndarray | None = None, inputs: ca.Function | Callable | None = None,
              feedback=None, rtol: float = 1e-6, atol: float = 1e-6, stop: dict[str, float] | None = None,
-             max_step: float | str | None = "auto", progress: bool = False, chunk: int | None = None,
+             max_step: float | str | None = "auto", progress: bool | None = None, chunk: int | None = None,
              backend: str | None = None, integrator_options: dict | None = None) -> SimulationResult:
     """Integrate ``model`` from ``t0`` to ``t_final`` on an output grid of step ``dt``.
 
@@ -379,8 +379,8 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
     max_step : float, "auto" or None
         Largest IDAS step [s]. ``"auto"`` (default) caps it below the BDF5 instability band of the model's fastest
         elastic mode over the flown time (:func:`step_cap`; it binds only at loose tolerances); None: no cap.
-    progress : bool
-        Show a progress bar.
+    progress : bool or None
+        Show a progress bar on stderr; None (default): on a terminal (:func:`rocketflex.progress.active`).
     chunk : int, optional
         Output intervals per IDAS call; default :data:`CHUNK_TIME` s of flight. The integrator is not restarted
         inside a call; between calls the run checks the stop conditions, updates the progress bar and can be
@@ -418,7 +418,8 @@ def _simulate(model, t_final, t0, dt, x0, inputs, feedback, rtol, atol, stop, ma
     run.opts = _integrator_options(run.fns.backend, rtol, atol, cap) | dict(extra_options)
     status = run.start()
     build = {"build_seconds": time.perf_counter() - t_build, "build_cpu_seconds": time.process_time() - c_build}
-    with tqdm(total=len(run.grid) - 1, disable=not progress, desc=f"simulate {model.variant}", unit="step") as bar:
+    with progress_.bar(total=len(run.grid) - 1, desc=f"simulate {model.variant}", unit="step",
+                       progress=progress) as bar:
         run.bar = bar
         while run.k < len(run.grid) - 1 and status == "ok":
             status = run.next_call() or "ok"

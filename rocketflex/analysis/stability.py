@@ -43,6 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rocketflex import metadata as meta_
+from rocketflex import progress as progress_
 from rocketflex.analysis.flutter import FirstOrderModel, FlutterSweep, flutter_sweep, is_real_root, summary_line
 from rocketflex.analysis.labels import (  # noqa: F401  (the labels, re-exported for this module's callers)
     RIGID,
@@ -258,7 +259,7 @@ def _kind(label: str, lam: complex, roots: np.ndarray) -> str:
 
 
 def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = None, closed_loop_gains=None,
-          executor: Executor | None = None, progress: bool = False, op: OperatingPoint | None = None
+          executor: Executor | None = None, progress: bool | None = None, op: OperatingPoint | None = None
           ) -> StabilitySweep:
     """Sweep ``parameter`` (one of ``SWEEP_PARAMETERS``) at the frozen condition of ``time``.
 
@@ -278,8 +279,9 @@ def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = N
         Close the rigid attitude hold (``times``, ``kp``, ``kd``, ``tau``) around each linear model.
     executor : concurrent.futures.Executor, optional
         Runs the tracking's extra points (:func:`rocketflex.executor`).
-    progress : bool
-        Show a progress bar.
+    progress : bool or None
+        Show progress bars on stderr (the linearisation points, then the eigenvalues); None (default): on a
+        terminal (:func:`rocketflex.progress.active`).
     op : OperatingPoint, optional
         The frozen condition itself (default: the trimmed ``operating_point(model, time)``), e.g. one at
         dispersed vehicle data (:mod:`rocketflex.analysis.dispersion`); every point is linearised at its data ``op.p``.
@@ -301,7 +303,7 @@ def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = N
     values = np.asarray(values, dtype=float)
     op, time = _frozen_condition(model, parameter, time, op)
     pts = _SweepPoints(model, parameter, op, time, closed_loop_gains)
-    pts.solve_grid(values)
+    pts.solve_grid(values, progress)
     fo = FirstOrderModel(pts.A_of, pts.state_names)
     fs = flutter_sweep(fo, values, coordinate_names=pts.state_names, groups=group_of, executor=executor,
                        progress=progress, speed_label=_label(parameter))
@@ -425,10 +427,12 @@ class _SweepPoints:
             lm = closed_loop(_full_outputs(lm, self.model, self.fn), self.model, self.gains)
         return lm.A
 
-    def solve_grid(self, values) -> None:
+    def solve_grid(self, values, progress: bool | None = None) -> None:
         """Every grid point's exact Jacobian blocks in one CasADi map call."""
         fn = self.fn
-        pts = [self.point(float(v)) for v in values]
+        what = "re-trimmed points" if self.parameter in ("time", "fill") else "points"
+        desc = f"{_label(self.parameter).split(' [')[0]} sweep: {what}"
+        pts = [self.point(float(v)) for v in progress_.bar(values, desc=desc, unit="point", progress=progress)]
         cols = [np.stack([np.atleast_1d(np.asarray(pt[i], dtype=float)) for pt in pts], axis=1) for i in range(5)]
         out = fn.map(len(values))(*cols)
         for k, v in enumerate(values):

@@ -42,6 +42,7 @@ import casadi as ca
 import control
 import numpy as np
 
+from rocketflex import progress
 from rocketflex.analysis.linearize import LinearModel
 from rocketflex.casadi_tools import function
 from rocketflex.eom import layout as lay
@@ -529,6 +530,7 @@ def _blkdiag(mats):
     return out
 
 
+@progress.timed(lambda model, **k: "classical design")
 def classical_design(model, *, omega_c: float = 1.5, zeta: float = 0.7, omega_roll: float = 2.0, tau: float = 0.1,
                      rate_sensors=None, filters=(), roll_filters=(), delay: float = 0.0,
                      sample_rate: float | None = None, pade_order: int = 2) -> ClassicalDesign:
@@ -613,6 +615,7 @@ REFERENCE = {"omega_c": 1.5, "zeta": 0.7, "rate_sensors": {"gyro_iu": 0.5, "gyro
              "notch_width": 0.3, "lowpass_hz": 5.0, "lowpass_zeta": 0.7}
 
 
+@progress.timed(lambda model, lms, **k: f"classical reference design ({len(lms)} linear models)")
 def reference_design(model, lms, **changes) -> ClassicalDesign:
     """The study's design: :data:`REFERENCE` (with ``changes``) and a notch on the first pitch bending mode.
 

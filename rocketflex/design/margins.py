@@ -37,6 +37,7 @@ import numpy as np
 import scipy.linalg
 from scipy.optimize import brentq
 
+from rocketflex import progress
 from rocketflex.analysis.labels import eigenmodes
 from rocketflex.analysis.linearize import LinearModel
 from rocketflex.eom import layout as lay
@@ -339,6 +340,7 @@ def _loop_function(Pfrd: _Frd, Kfrd: _Frd, delay: float, delay_model: str, pade_
     return fun
 
 
+@progress.timed(lambda lm, *a, channel="pitch", **k: f"margins of the {channel} loop at t = {lm.time:g} s")
 def loop_margins(lm: LinearModel, controller, *, channel: str = "pitch", sensors=None, delay: float = 0.0,
                  delay_model: str = "exact", pade_order: int = 4, sample_rate: float | None = None, filters=(),
                  w_min: float = 1e-2, w_max: float | None = None, modes=None) -> Margins:
