@@ -313,8 +313,14 @@ class LinearModel:
         return _linear_repr(self)
 
     def signal_tables(self) -> dict:
-        """``{"states", "inputs", "outputs"}``: each ``{"names", "units", "stations_m"}``, from the signal layout's
-        records (:mod:`rocketflex.eom.layout`; the outputs' units and stations as the model gave them)."""
+        """The unit and station of every signal, from the signal layout's records (:mod:`rocketflex.eom.layout`).
+
+        Returns
+        -------
+        dict
+            ``{"states", "inputs", "outputs"}``, each ``{"names", "units", "stations_m"}`` (the outputs' units and
+            stations as the model gave them; a station [m] or None).
+        """
         outputs = meta_.select_table((self.metadata or {}).get("signals", {}).get("outputs"), self.outputs,
                                      lay.output_record)
         return {"states": meta_.signal_table(lay.state_record(n) for n in self.states),
@@ -322,7 +328,13 @@ class LinearModel:
 
     @property
     def units(self) -> dict[str, str]:
-        """Unit of every state, input and output by name (:meth:`signal_tables`)."""
+        """Unit of every state, input and output by name (:meth:`signal_tables`).
+
+        Returns
+        -------
+        dict of str to str
+            Signal name -> unit.
+        """
         return {n: u for t in self.signal_tables().values() for n, u in zip(t["names"], t["units"], strict=True)}
 
     def to_statespace(self):

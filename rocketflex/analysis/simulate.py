@@ -113,8 +113,14 @@ class SimulationResult:
         return "\n".join(lines)
 
     def signal_tables(self) -> dict:
-        """``{"states", "accelerations", "inputs", "outputs"}``, each ``{"names", "units", "stations_m"}``, from
-        the signal layout's records (the outputs' units and stations as the model gave them)."""
+        """The unit and station of every signal, from the signal layout's records (:mod:`rocketflex.eom.layout`).
+
+        Returns
+        -------
+        dict
+            ``{"states", "accelerations", "inputs", "outputs"}``, each ``{"names", "units", "stations_m"}`` (a
+            station [m] for the outputs along the body and the sensors, None elsewhere).
+        """
         units = dict(zip(self.output_names, self.output_units, strict=True))
         outputs = meta_.select_table(self.metadata.get("signals", {}).get("outputs"), self.output_names,
                                      lambda n: lay.output_record(n, units[n]))
@@ -123,7 +129,18 @@ class SimulationResult:
                 "inputs": meta_.signal_table(lay.input_record(n) for n in self.input_names), "outputs": outputs}
 
     def file_metadata(self, fmt: str = "simulation_history") -> dict:
-        """The metadata of a file written from this result (:func:`rocketflex.metadata.build`)."""
+        """The metadata of a file written from this result (:func:`rocketflex.metadata.build`).
+
+        Parameters
+        ----------
+        fmt : str
+            ``"simulation_history"`` (with the signal tables) or ``"simulation_summary"``.
+
+        Returns
+        -------
+        dict
+            Format, versions, vehicle name and hash, variant, status, gate airspeed [m/s] (docs/file-formats.md).
+        """
         m = meta_.restamp(self.metadata, fmt) if self.metadata else meta_.build(fmt, variant=self.variant)
         m = {**m, "status": self.status, "alpha_gate_airspeed_mps": ALPHA_GATE_AIRSPEED}
         if fmt == "simulation_history":
