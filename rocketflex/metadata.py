@@ -111,10 +111,10 @@ def operating_point_info(op, model=None) -> dict:
         units |= {k: recs[k].unit for k in out["conditions"] if k in recs}
         L = model.layout
         trim = {}
-        for i, name in enumerate(L.inputs.names):
-            if name.startswith("delta_cmd."):
-                trim[name] = float(op.u[i])
-                units[name] = L.inputs.records[i].unit
+        sl = L.sl("delta_cmd")
+        for i in range(sl.start, sl.stop):                        # the trimmed commands
+            trim[L.inputs.names[i]] = float(op.u[i])
+            units[L.inputs.names[i]] = L.inputs.records[i].unit
         for i in range(L.sl_delta.start, L.sl_delta.stop):        # the trimmed gimbal angles
             trim[L.coords.names[i]] = float(op.x[i])
             units[L.coords.names[i]] = L.coords.records[i].unit
@@ -192,13 +192,17 @@ def _finite(obj):
     return obj
 
 
+#: the array-name stem of each signal group (``states`` -> ``state_units``)
+_STEMS = {"states": "state", "accelerations": "acceleration", "inputs": "input", "outputs": "output"}
+
+
 def array_entries(meta: dict) -> dict:
     """Entries of an ``.npz`` or ``.mat`` file: ``metadata`` (the JSON string), ``format_version`` and the unit
     and station arrays of every signal group (``<group>_units``, ``<group>_stations_m``, NaN without a
     station). Group ``states`` gives ``state_units``, ``inputs`` -> ``input_units`` and so on (singular)."""
     out = {"metadata": np.array(dumps(meta)), "format_version": np.array(meta["format_version"])}
     for group, table in meta.get("signals", {}).items():
-        stem = group[:-1] if group.endswith("s") else group
+        stem = _STEMS.get(group, group)
         out[f"{stem}_units"] = np.array(table["units"], dtype=str)
         out[f"{stem}_stations_m"] = np.array([np.nan if s is None else s for s in table["stations_m"]], dtype=float)
     return out
