@@ -53,6 +53,14 @@ def test_report_sections_figures_and_numbers(report):
     # the same cached flight object: measured identical (0); rel 1e-12 is a round-off allowance only
     assert res.summary()["max_abs_alpha_deg"] == pytest.approx(rows["rigid"]["max_alpha_deg"], rel=1e-12)
     assert json.loads((report / "report.json").read_text())["sections_not_computed"] == {}
+    # report.json describes itself (docs/file-formats.md): format, versions, the vehicle's name and data hash
+    from rocketflex import __version__, metadata
+
+    meta = metadata.read(report / "report.json")
+    assert (meta["format"], meta["format_version"], meta["rocketflex_version"]) == ("report", 1, __version__)
+    assert meta["vehicle"]["sha256"] == metadata.vehicle_sha256(load_vehicle("default")) and meta["quick"]
+    study = metadata.read(report / "variants" / "summary.json")
+    assert study["format"] == "study_summary" and study["study"] == "variants"
     margins = numbers["margins"]
     assert margins and all(m["rigid"]["phase_margin_deg"] > 30 for m in margins)
 

@@ -19,6 +19,7 @@ def _run(name, vehicle, tmp_path, pngs):
     summary = run_study(name, vehicle, tmp_path, quick=True)
     on_disk = json.loads((tmp_path / "summary.json").read_text())
     assert on_disk == json.loads(json.dumps(summary))
+    assert on_disk["metadata"]["format"] == "study_summary" and on_disk["metadata"]["vehicle"]["name"] == vehicle.name
     for png in pngs:
         assert (tmp_path / png).stat().st_size > 10_000
     return on_disk
