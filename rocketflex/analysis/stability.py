@@ -92,7 +92,7 @@ def closed_loop(lm: LinearModel, model: CoupledModel, gains) -> LinearModel:
     C = np.hstack([lm.C, lm.D[:, :3]])
     D = lm.D[:, 3:]
     return LinearModel(A, B, C, D, lm.states + _hold_states(), lm.inputs[3:], lm.outputs, lm.time, lm.op,
-                       mode_labels=lm.mode_labels)
+                       mode_labels=lm.mode_labels, metadata=lm.metadata)
 
 
 def _hold_states() -> tuple[str, ...]:

@@ -408,7 +408,7 @@ class ClassicalDesign:
         C = np.hstack([lm.C + lm.D[:, iu] @ Uz, lm.D[:, iu] @ Ux])
         D = lm.D[:, iw] + lm.D[:, iu] @ Uw
         return LinearModel(A, B, C, D, tuple(lm.states) + tuple(names), tuple(lm.inputs[i] for i in iw),
-                           tuple(lm.outputs), lm.time, lm.op, mode_labels=lm.mode_labels)
+                           tuple(lm.outputs), lm.time, lm.op, mode_labels=lm.mode_labels, metadata=lm.metadata)
 
     def steady_state(self, t: float, command) -> np.ndarray:
         """Controller states of the nonlinear law (its ordering) that hold the command ``command`` at time t.

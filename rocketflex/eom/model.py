@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import numpy as np
 
+from rocketflex import progress
 from rocketflex.aero.strips import AeroStrips, aero_strips
 from rocketflex.casadi_tools import function, time_interpolant
 from rocketflex.eom.assemble import model_functions
@@ -238,6 +239,7 @@ class CoupledModel:
         return x
 
 
+@progress.timed(lambda vehicle, variant="rigid-elastic-slosh", **k: f"build the {variant} model of {vehicle.name}")
 def build_model(vehicle: Vehicle, variant: str = "rigid-elastic-slosh", *, n_modes: dict[str, int] | None = None,
                 times=None, n_slices: int = 16, output_stations=None, slosh_axial_accel: float | None = None,
                 reference: bool = False, slice_index: int = 0, trajectory: NominalTrajectory | None = None
