@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -55,12 +56,26 @@ def rocketflex_version() -> str:
     return __version__
 
 
+#: hashes of the vehicles seen, by object (vehicles are frozen: an object's hash never changes)
+_HASHES: dict[int, tuple] = {}
+
+
 def vehicle_sha256(vehicle) -> str:
     """SHA-256 (hex) of the vehicle's data: the canonical JSON of :func:`rocketflex.vehicle.io.to_dict`."""
     from rocketflex.vehicle.io import to_dict
 
+    hit = _HASHES.get(id(vehicle))
+    if hit is not None and hit[0]() is vehicle:
+        return hit[1]
     text = json.dumps(to_dict(vehicle), sort_keys=True, separators=(",", ":"), default=_json_default)
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+    digest = hashlib.sha256(text.encode("utf-8")).hexdigest()
+    if len(_HASHES) > 256:
+        _HASHES.clear()
+    try:
+        _HASHES[id(vehicle)] = (weakref.ref(vehicle), digest)
+    except TypeError:                 # not weak-referenceable: not cached
+        pass
+    return digest
 
 
 def vehicle_info(vehicle) -> dict:
@@ -107,8 +122,8 @@ def operating_point_info(op, model=None) -> dict:
            "conditions": {k: float(v) for k, v in op.conditions.items()}}
     units = {"time": "s"}
     if model is not None:
-        recs = {r.name: r for r in lay.model_output_records(model)}
-        units |= {k: recs[k].unit for k in out["conditions"] if k in recs}
+        units |= {k: lay.output_record(k, model.output_units[model.output_names.index(k)]).unit
+                  for k in out["conditions"] if k in model.output_names}
         L = model.layout
         trim = {}
         sl = L.sl("delta_cmd")
