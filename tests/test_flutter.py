@@ -211,7 +211,7 @@ def test_casadi_model_with_wrong_input_is_refused():
 
 def test_progress_bar_and_inputs(capsys):
     flutter_sweep(section(**HP), SPEEDS[:5], progress=True)
-    assert "flutter sweep" in capsys.readouterr().err
+    assert "speed sweep: eigenvalues" in capsys.readouterr().err        # named for its parameter (speed_label)
     with pytest.raises(ValueError, match="strictly increasing"):
         flutter_sweep(section(**HP), [1.0, 0.5])
     with pytest.raises(TypeError, match="expected a FlutterModel"):
