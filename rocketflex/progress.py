@@ -65,28 +65,33 @@ def silenced(on: bool = True) -> Iterator[None]:
 class _Bar(tqdm):
     """A tqdm bar that counts the nesting depth while it is open."""
 
-    def __init__(self, *args, **kwargs):
+    def __init__(self, *args, tick: bool = False, **kwargs):
         global _depth
         self._counted = not kwargs.get("disable", False)
         if self._counted:
             _depth += 1
         super().__init__(*args, **kwargs)
+        self._stop = threading.Event()
+        if tick and self._counted:       # redraw every second: the elapsed time moves between slow updates
+            threading.Thread(target=_tick, args=(self, self._stop), daemon=True).start()
 
     def close(self):
         global _depth
         if getattr(self, "_counted", False):
             self._counted = False
             _depth -= 1
+        if hasattr(self, "_stop"):
+            self._stop.set()
         super().close()
 
 
 def bar(iterable: Iterable | None = None, *, desc: str, total: int | None = None, unit: str = "it",
-        progress: bool | None = None, **kwargs) -> tqdm:
+        progress: bool | None = None, tick: bool = False, **kwargs) -> tqdm:
     """A tqdm bar on stderr over a loop (``iterable`` or ``total`` updates); disabled per :func:`active` and
-    beyond :data:`MAX_DEPTH` nested bars."""
+    beyond :data:`MAX_DEPTH` nested bars. ``tick``: redraw every second (for loops of slow items)."""
     show = active(progress) and _depth < MAX_DEPTH
     return _Bar(iterable, desc=desc, total=total, unit=unit, disable=not show, leave=_depth == 0, file=sys.stderr,
-                dynamic_ncols=True, **kwargs)
+                dynamic_ncols=True, tick=tick, **kwargs)
 
 
 @contextlib.contextmanager
@@ -95,15 +100,9 @@ def step(desc: str, progress: bool | None = None) -> Iterator[None]:
     nothing else is (depth 0)."""
     show = active(progress) and _depth == 0
     with _Bar(total=1, desc=desc, unit="step", disable=not show, leave=True, file=sys.stderr,
-              bar_format="{desc}: {elapsed}", dynamic_ncols=True) as b:
-        stop = threading.Event()
-        if show:                     # the elapsed time ticks while the step runs (tqdm redraws only on updates)
-            threading.Thread(target=_tick, args=(b, stop), daemon=True).start()
-        try:
-            yield
-            b.update(1)
-        finally:
-            stop.set()
+              bar_format="{desc}: {elapsed}", dynamic_ncols=True, tick=True) as b:
+        yield
+        b.update(1)
 
 
 def _tick(b: tqdm, stop: threading.Event) -> None:
@@ -116,7 +115,11 @@ def timed(describe: Callable[..., str]):
     def decorate(fn):
         @functools.wraps(fn)
         def wrapper(*args, **kwargs):
-            with step(describe(*args, **kwargs)):
+            try:
+                desc = describe(*args, **kwargs)
+            except Exception:          # odd arguments: the function itself says what is wrong with them
+                desc = fn.__name__
+            with step(desc):
                 return fn(*args, **kwargs)
         return wrapper
     return decorate

@@ -551,7 +551,7 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
                 ("flutter", lambda: _flutter_section(r, vehicle, quick)),
                 ("margins", lambda: _margins_section(r, vehicle, quick))]
     errors = {}
-    bar = progress.bar(total=len(sections), desc="report", unit="section")
+    bar = progress.bar(total=len(sections), desc="report", unit="section", tick=True)
     for name, fn in sections:
         t0 = time.perf_counter()
         bar.set_postfix_str(name)

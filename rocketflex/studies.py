@@ -193,7 +193,7 @@ def prefetch_flights(vehicle, variants, quick: bool, *, dt: float = STUDY_DT, wo
 
     todo = [v for v in variants if (vehicle, v, bool(quick), float(dt)) not in _FLIGHTS]
     if workers <= 1 or len(todo) <= 1:
-        with progress.bar(total=len(todo), desc="flights", unit="flight") as bar:
+        with progress.bar(total=len(todo), desc="flights", unit="flight", tick=True) as bar:
             for v in todo:
                 bar.set_postfix_str(v)
                 nominal_flight(vehicle, v, quick, dt=dt)
@@ -205,7 +205,7 @@ def prefetch_flights(vehicle, variants, quick: bool, *, dt: float = STUDY_DT, wo
         futures = {v: pool.submit(_flight_task, vehicle, v, quick, dt) for v in todo}
         # the parent shows the progress: one bar over the flights as they finish (the workers show none)
         with progress.bar(total=len(todo), desc=f"flights ({min(workers, len(todo))} processes)",
-                          unit="flight") as bar:
+                          unit="flight", tick=True) as bar:
             for fut in as_completed(futures.values()):
                 fut.result()
                 bar.update(1)
