@@ -569,7 +569,7 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
                 log(f"report: {name}: not computed: {err}")
         r.timings[name] = time.perf_counter() - t0
         bar.update(1)
-    bar.close()                      # (a failure other than RocketflexError ends the run: main() closes no bar)
+    bar.close()         # (after a failure other than RocketflexError, tqdm closes the bar when it is collected)
     total = time.perf_counter() - start
     r.timings["total"] = total
     r.h(2, "Run time")
