@@ -160,7 +160,7 @@ def cmd_simulate(args) -> int:
         for k, val in summary.items():
             print(f"{k:>28}: {val}")
         if args.out:
-            print(f"wrote {Path(args.out) / 'history.csv'}, history.npz and summary.json")
+            print(f"wrote {Path(args.out) / 'history.csv'} (units: history.csv.json), history.npz and summary.json")
     return 0 if result.ok else 1
 
 
