@@ -150,7 +150,7 @@ def cmd_simulate(args) -> int:
     model = build_model(v, args.variant)
     feedback = None if args.open_loop else attitude_hold(model)
     result = simulate(model, t_final, dt=args.dt, feedback=feedback, rtol=args.rtol, atol=args.atol,
-                      progress=not args.json, backend=args.backend)
+                      backend=args.backend)           # progress: rocketflex.progress (silenced by --json)
     if args.out:
         result.write(args.out)
     summary = result.summary()
@@ -160,7 +160,7 @@ def cmd_simulate(args) -> int:
         for k, val in summary.items():
             print(f"{k:>28}: {val}")
         if args.out:
-            print(f"wrote {Path(args.out) / 'history.csv'}, history.npz and summary.json")
+            print(f"wrote {Path(args.out) / 'history.csv'} (units: history.csv.json), history.npz and summary.json")
     return 0 if result.ok else 1
 
 
@@ -251,8 +251,8 @@ def cmd_sweep(args) -> int:
     model = _model(args, v)
     t = _time_or_max_q(model, args.time)
     lo, hi = args.range
-    sw = sweep(model, args.param, np.linspace(lo, hi, args.points), time=t, closed_loop_gains=_gains(args, model),
-               progress=not args.json)               # an ArgumentError names its flag in main() (OPTION_OF)
+    # an ArgumentError names its flag in main() (OPTION_OF); progress bars: rocketflex.progress
+    sw = sweep(model, args.param, np.linspace(lo, hi, args.points), time=t, closed_loop_gains=_gains(args, model))
     bounds = sw.boundaries()
     fs = sw.flutter
     out = {"time": t, "parameter": args.param, "holds": sw.holds, "closed_loop": bool(args.closed_loop),
@@ -263,7 +263,7 @@ def cmd_sweep(args) -> int:
                      for j in fs.distinct_modes],
            "boundaries": bounds}
     if args.out:
-        _write_sweep(args.out, sw, bounds)
+        _write_sweep(args.out, sw, bounds, out)
     if args.json:
         _dump(out)
         return 0
@@ -278,12 +278,22 @@ def cmd_sweep(args) -> int:
     return 0
 
 
-def _write_sweep(folder, sw, bounds) -> None:
+def _write_sweep(folder, sw, bounds, document) -> None:
+    from rocketflex import metadata
+    from rocketflex.analysis.stability import PARAMETER_UNITS
     from rocketflex.plots import vg_vf
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    sw.to_dataframe().to_csv(folder / "sweep.csv", index=False)
+    table = sw.to_dataframe()
+    table.to_csv(folder / "sweep.csv", index=False)
+    # the columns of FlutterSweep.to_dataframe, the first renamed to the parameter (docs/file-formats.md)
+    units = {sw.parameter: PARAMETER_UNITS[sw.parameter], "mode": "-", "label": "", "distinct": "-",
+             "eig_real": "1/s", "eig_imag": "1/s", "frequency_hz": "Hz", "damping_ratio": "-", "correlation": "-"}
+    metadata.write_sidecar(folder / "sweep.csv", sw.metadata, {"names": list(table.columns), "units": [
+        units.get(c, "") for c in table.columns], "stations_m": [None] * len(table.columns)})
+    (folder / "sweep.json").write_text(json.dumps(metadata.with_metadata(document, sw.metadata), indent=2,
+                                                  allow_nan=False))
     # draw the roots that matter: lightly damped or unstable somewhere in the sweep (not the well-damped
     # actuator and stable real rigid roots)
     zeta = sw.flutter.damping_ratios
@@ -301,8 +311,7 @@ def cmd_flutter(args) -> int:
     t = _time_or_max_q(model, args.time)
     nominal = float(np.interp(t, model.trajectory.times, model.trajectory.speed))
     vmax = args.max_speed if args.max_speed is not None else 3 * max(nominal, 50.0)
-    sw = sweep(model, "speed", np.linspace(1.0, vmax, args.points), time=t, closed_loop_gains=_gains(args, model),
-               progress=not args.json)
+    sw = sweep(model, "speed", np.linspace(1.0, vmax, args.points), time=t, closed_loop_gains=_gains(args, model))
     rho = _density(model, t)
     # a mode unstable from 1 m/s is listed at 1 m/s and flagged (unstable_from_start / unstable_throughout)
     found = [b for b in sw.boundaries() if b.get("unstable_side", "above") == "above"]
@@ -537,7 +546,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="end time [s], in (0, end of the burn] (default: end of the burn)")
     sim.add_argument("--open-loop", action="store_true", help="gimbals held at zero (no attitude hold)")
     sim.add_argument("--out", default=None, metavar="DIR",
-                     help="folder for history.csv, history.npz and summary.json (created if missing)")
+                     help="folder for history.csv (with its sidecar history.csv.json: the unit and station of every "
+                     "column), history.npz and summary.json (created if missing; formats: docs/file-formats.md)")
     sim.add_argument("--dt", type=float, default=0.1, help="output time step [s] (default 0.1)")
     for kind in ("relative", "absolute"):
         sim.add_argument(f"--{kind[0]}tol", type=float, default=1e-6, help=f"IDAS {kind} tolerance (default 1e-6)")
@@ -559,7 +569,9 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--points", type=int, default=40, metavar="N", help="number of sweep points, >= 2 (default 40)")
     sw.add_argument("--closed-loop", action="store_true", help="rigid-body DOFs under the attitude hold")
     sw.add_argument("--out", default=None, metavar="DIR",
-                    help="folder for sweep.csv, vg_vf.png and boundaries.json (created if missing)")
+                    help="folder for sweep.csv (with its sidecar sweep.csv.json: units, vehicle, operating point), "
+                    "sweep.json (the --json document with its metadata), vg_vf.png and boundaries.json (created if "
+                    "missing)")
     sw.add_argument("--variant", default="rigid-elastic-slosh", metavar="V", help=variant_help)
     fl = add("flutter", cmd_flutter, "flutter and divergence boundaries against flight speed at a frozen time")
     fl.add_argument("--time", type=float, default=None, metavar="T", help=time_help)
@@ -592,7 +604,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         configure_runtime()                # BLAS in one thread (ROCKETFLEX_BLAS_THREADS), rocketflex/runtime.py
         validate(args)
-        return args.func(args)
+        from rocketflex import progress
+
+        with progress.silenced(bool(getattr(args, "json", False))):      # --json: no progress bar at all
+            return args.func(args)
     except ArgumentError as err:          # said in the library's terms: name the flag instead
         flag = OPTION_OF.get(err.argument)
         print(f"rocketflex {args.command}: error: {err.named(flag) if flag else err}", file=sys.stderr)

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rocketflex import plots
+from rocketflex import metadata, plots, progress
 from rocketflex.analysis.simulate import ALPHA_GATE_AIRSPEED
 from rocketflex.eom import layout as lay
 from rocketflex.eom.model import VARIANTS
@@ -333,7 +333,7 @@ def _eigen_section(r: _Report, vehicle) -> None:
         "modes of its `slosh-masses-removed` basis with the slosh, aerodynamic, axial-load and thrust couplings), "
         "so their frequencies differ from the free-free ones of the modes section.")
     record, roots = {}, {}
-    for name, t in _key_times(model).items():
+    for name, t in progress.bar(_key_times(model).items(), desc="eigenvalues: key times", unit="time", total=3):
         op = operating_point(model, t)
         lm = linearize(model, op)
         modes = eigenmodes(lm)
@@ -405,11 +405,12 @@ def _margins_section(r: _Report, vehicle, quick: bool) -> None:
     t_cut = max((e.cutoff_time for e in vehicle.engines if e.gimballed), default=float(model.trajectory.times[-1]))
     times = np.linspace(10.0, min(t_cut, float(model.trajectory.times[-1])) - 2.0, 2 if quick else MARGIN_TIMES)
     times = np.unique(np.append(times, model.trajectory.time_of_max_q))
-    lms = [linearize(model, float(t)) for t in times]
+    lms = [linearize(model, float(t)) for t in progress.bar(times, desc="margins: linear models", unit="time")]
     classical = reference_design(model, lms)
     designs = {"hold": lambda lm: loop_margins(lm, law, channel="pitch"),
                "classical": lambda lm: classical.margins(lm, channel="pitch")}
-    rec = {k: [fn(lm).to_dict() for lm in lms] for k, fn in designs.items()}
+    rec = {k: [fn(lm).to_dict() for lm in progress.bar(lms, desc=f"margins: {k}", unit="time")]
+           for k, fn in designs.items()}
 
     def least(m):
         worst = min((md for md in m["modes"] if md["stabilisation"] == "gain" and md["gain_margin_db"] is not None
@@ -518,7 +519,8 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
     Returns
     -------
     dict
-        The content of ``report.json``: ``vehicle``, ``source``, ``quick``, ``numbers`` (per section; units in
+        The content of ``report.json``: ``metadata`` (format version, rocketflex version, vehicle name and hash;
+        docs/file-formats.md), ``vehicle``, ``source``, ``quick``, ``numbers`` (per section; units in
         the key names where they have one, e.g. ``max_q_pa``), ``sections_not_computed`` (section -> reason) and
         ``timings_s`` [s].
     """
@@ -550,8 +552,10 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
                 ("flutter", lambda: _flutter_section(r, vehicle, quick)),
                 ("margins", lambda: _margins_section(r, vehicle, quick))]
     errors = {}
+    bar = progress.bar(total=len(sections), desc="report", unit="section", tick=True)
     for name, fn in sections:
         t0 = time.perf_counter()
+        bar.set_postfix_str(name)
         if log:
             log(f"report: {name} ...")
         n_blocks = len(r.blocks)
@@ -565,6 +569,8 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
             if log:
                 log(f"report: {name}: not computed: {err}")
         r.timings[name] = time.perf_counter() - t0
+        bar.update(1)
+    bar.close()         # (after a failure other than RocketflexError, tqdm closes the bar when it is collected)
     total = time.perf_counter() - start
     r.timings["total"] = total
     r.h(2, "Run time")
@@ -573,5 +579,6 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
     (out / "report.html").write_text(to_html(r.blocks, f"rocketflex report: {vehicle.name}"))
     summary = {"vehicle": vehicle.name, "source": source, "quick": quick, "numbers": r.numbers,
                "sections_not_computed": errors, "timings_s": r.timings}
+    summary = metadata.with_metadata(summary, metadata.build("report", vehicle=vehicle, source=source, quick=quick))
     (out / "report.json").write_text(json.dumps(_plain(summary), indent=2, allow_nan=False))
     return summary

@@ -28,8 +28,9 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import scipy.linalg
-from tqdm import tqdm
 
+from rocketflex import metadata as meta_
+from rocketflex import progress as progress_
 from rocketflex.casadi_tools import CompileError, compiled, resolve_backend, vm_fallback
 from rocketflex.eom import layout as lay
 from rocketflex.eom.model import CoupledModel
@@ -77,6 +78,9 @@ class SimulationResult:
     info : dict
         What ran (from :func:`simulate`): ``backend``, ``max_step``, ``build_seconds``, ``build_cpu_seconds``,
         ``integrator_calls``, ``integrator_steps``.
+    metadata : dict
+        What the files written carry (:mod:`rocketflex.metadata`, docs/file-formats.md): vehicle name and hash,
+        variant, and the outputs' units and stations (set by :func:`simulate`).
     """
 
     times: np.ndarray
@@ -92,6 +96,58 @@ class SimulationResult:
     status: str = "ok"
     variant: str = ""
     info: dict = field(default_factory=dict)
+    metadata: dict = field(default_factory=dict, repr=False)
+
+    def __repr__(self) -> str:
+        n = len(self.times)
+        span = f"t = {self.times[0]:g} to {self.times[-1]:g} s, {n} samples" if n else "no samples"
+        who = self.metadata.get("vehicle", {}).get("name")
+        lines = [f"SimulationResult {self.variant or '(no variant)'}" + (f" of {who}" if who else "")
+                 + f": {self.status}, {span}",
+                 f"  {len(self.state_names)} states, {len(self.acceleration_names)} accelerations, "
+                 f"{len(self.input_names)} inputs, {len(self.output_names)} outputs",
+                 "  signal(name), signals(prefix), to_dataframe(), summary(), write(folder)"]
+        if self.info:
+            lines.insert(2, "  " + ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}"
+                                           for k, v in self.info.items() if not isinstance(v, dict)))
+        return "\n".join(lines)
+
+    def signal_tables(self) -> dict:
+        """The unit and station of every signal, from the signal layout's records (:mod:`rocketflex.eom.layout`).
+
+        Returns
+        -------
+        dict
+            ``{"states", "accelerations", "inputs", "outputs"}``, each ``{"names", "units", "stations_m"}`` (a
+            station [m] for the outputs along the body and the sensors, None elsewhere).
+        """
+        units = dict(zip(self.output_names, self.output_units, strict=True))
+        outputs = meta_.select_table(self.metadata.get("signals", {}).get("outputs"), self.output_names,
+                                     lambda n: lay.output_record(n, units[n]))
+        return {"states": meta_.signal_table(lay.state_record(n) for n in self.state_names),
+                "accelerations": meta_.signal_table(lay.state_record(n) for n in self.acceleration_names),
+                "inputs": meta_.signal_table(lay.input_record(n) for n in self.input_names), "outputs": outputs}
+
+    def file_metadata(self, fmt: str = "simulation_history") -> dict:
+        """The metadata of a file written from this result (:func:`rocketflex.metadata.build`).
+
+        Parameters
+        ----------
+        fmt : str
+            ``"simulation_history"`` (with the signal tables) or ``"simulation_summary"``.
+
+        Returns
+        -------
+        dict
+            Format, versions, vehicle name and hash, variant, status, gate airspeed [m/s] (docs/file-formats.md).
+        """
+        m = meta_.restamp(self.metadata, fmt) if self.metadata else meta_.build(fmt, variant=self.variant)
+        m = {**m, "status": self.status, "alpha_gate_airspeed_mps": ALPHA_GATE_AIRSPEED}
+        if fmt == "simulation_history":
+            m["signals"] = self.signal_tables()
+        else:
+            m.pop("signals", None)
+        return m
 
     @property
     def ok(self) -> bool:
@@ -190,7 +246,11 @@ class SimulationResult:
         return pd.DataFrame(cols)
 
     def to_csv(self, path) -> None:
-        """Write :meth:`to_dataframe` as CSV (``NaN`` for the gated samples).
+        """Write :meth:`to_dataframe` as CSV (``NaN`` for the gated samples) and its metadata sidecar.
+
+        The CSV is plain (``pandas.read_csv(path)`` reads it); the sidecar ``<path>.json``
+        (:func:`rocketflex.metadata.sidecar_path`) has the format version, vehicle, variant and status under
+        ``metadata`` and the unit and station of every column, in order, under ``columns`` (docs/file-formats.md).
 
         Parameters
         ----------
@@ -198,20 +258,36 @@ class SimulationResult:
             The CSV file to write.
         """
         self.to_dataframe().to_csv(path, index=False, na_rep="NaN")
+        tables = self.signal_tables()
+        cols = {"names": ["time"], "units": ["s"], "stations_m": [None]}
+        for group in ("states", "accelerations", "inputs", "outputs"):
+            for n, u, st in zip(*(tables[group][k] for k in ("names", "units", "stations_m")), strict=True):
+                if n not in cols["names"]:                      # a name once, as in to_dataframe
+                    cols["names"].append(n)
+                    cols["units"].append(u)
+                    cols["stations_m"].append(st)
+        meta = self.file_metadata()
+        meta.pop("signals")
+        meta_.write_sidecar(path, meta, cols)
 
     def to_npz(self, path) -> None:
         """Write the arrays, names, units, status and the gate airspeed as a NumPy ``.npz`` archive.
+
+        Beside them: ``metadata`` (a JSON string: format version, vehicle, variant, status and the signal tables),
+        ``state_units``, ``acceleration_units``, ``input_units``, ``output_units`` and the ``*_stations_m``
+        arrays (NaN: no station); docs/file-formats.md.
 
         Parameters
         ----------
         path : str or Path
             The file to write (outputs gated as :meth:`gated_outputs`).
         """
-        np.savez(path, times=self.times, states=self.states, accelerations=self.accelerations, inputs=self.inputs,
-                 outputs=self.gated_outputs(), state_names=np.array(self.state_names),
-                 acceleration_names=np.array(self.acceleration_names), input_names=np.array(self.input_names),
-                 output_names=np.array(self.output_names), output_units=np.array(self.output_units),
-                 status=np.array(self.status), alpha_gate_airspeed_mps=np.array(ALPHA_GATE_AIRSPEED))
+        data = dict(times=self.times, states=self.states, accelerations=self.accelerations, inputs=self.inputs,
+                    outputs=self.gated_outputs(), state_names=np.array(self.state_names),
+                    acceleration_names=np.array(self.acceleration_names), input_names=np.array(self.input_names),
+                    output_names=np.array(self.output_names), output_units=np.array(self.output_units),
+                    status=np.array(self.status), alpha_gate_airspeed_mps=np.array(ALPHA_GATE_AIRSPEED))
+        np.savez(path, **(meta_.array_entries(self.file_metadata()) | data))     # the keys above as they were
 
     def summary(self) -> dict:
         """The key numbers (the CLI's JSON).
@@ -284,14 +360,15 @@ class SimulationResult:
         folder.mkdir(parents=True, exist_ok=True)
         self.to_csv(folder / "history.csv")
         self.to_npz(folder / "history.npz")
-        (folder / "summary.json").write_text(json.dumps(self.summary(), indent=2, allow_nan=False))
+        summary = meta_.with_metadata(self.summary(), self.file_metadata("simulation_summary"))
+        (folder / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False))
         return folder
 
 
 def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0.0, dt: float = 0.1,
              x0: np.ndarray | None = None, inputs: ca.Function | Callable | None = None,
              feedback=None, rtol: float = 1e-6, atol: float = 1e-6, stop: dict[str, float] | None = None,
-             max_step: float | str | None = "auto", progress: bool = False, chunk: int | None = None,
+             max_step: float | str | None = "auto", progress: bool | None = None, chunk: int | None = None,
              backend: str | None = None, integrator_options: dict | None = None) -> SimulationResult:
     """Integrate ``model`` from ``t0`` to ``t_final`` on an output grid of step ``dt``.
 
@@ -322,8 +399,8 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
     max_step : float, "auto" or None
         Largest IDAS step [s]. ``"auto"`` (default) caps it below the BDF5 instability band of the model's fastest
         elastic mode over the flown time (:func:`step_cap`; it binds only at loose tolerances); None: no cap.
-    progress : bool
-        Show a progress bar.
+    progress : bool or None
+        Show a progress bar on stderr; None (default): on a terminal (:func:`rocketflex.progress.active`).
     chunk : int, optional
         Output intervals per IDAS call; default :data:`CHUNK_TIME` s of flight. The integrator is not restarted
         inside a call; between calls the run checks the stop conditions, updates the progress bar and can be
@@ -346,8 +423,11 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
     """
     t_final = t_final if t_final is not None else float(model.trajectory.times[-1])
     with limit_blas_threads():
-        return _simulate(model, t_final, t0, dt, x0, inputs, feedback, rtol, atol, stop or {}, max_step, progress,
-                         chunk, resolve_backend(backend), integrator_options or {})
+        result = _simulate(model, t_final, t0, dt, x0, inputs, feedback, rtol, atol, stop or {}, max_step, progress,
+                           chunk, resolve_backend(backend), integrator_options or {})
+    result.metadata = meta_.build("simulation_history", model=model, signals={
+        "outputs": meta_.signal_table(lay.model_output_records(model))})
+    return result
 
 
 def _simulate(model, t_final, t0, dt, x0, inputs, feedback, rtol, atol, stop, max_step, progress, chunk, backend,
@@ -358,7 +438,8 @@ def _simulate(model, t_final, t0, dt, x0, inputs, feedback, rtol, atol, stop, ma
     run.opts = _integrator_options(run.fns.backend, rtol, atol, cap) | dict(extra_options)
     status = run.start()
     build = {"build_seconds": time.perf_counter() - t_build, "build_cpu_seconds": time.process_time() - c_build}
-    with tqdm(total=len(run.grid) - 1, disable=not progress, desc=f"simulate {model.variant}", unit="step") as bar:
+    with progress_.bar(total=len(run.grid) - 1, desc=f"simulate {model.variant}", unit="step",
+                       progress=progress) as bar:
         run.bar = bar
         while run.k < len(run.grid) - 1 and status == "ok":
             status = run.next_call() or "ok"

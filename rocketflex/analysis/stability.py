@@ -42,7 +42,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rocketflex.analysis.flutter import FirstOrderModel, FlutterSweep, flutter_sweep, is_real_root
+from rocketflex import metadata as meta_
+from rocketflex import progress as progress_
+from rocketflex.analysis.flutter import FirstOrderModel, FlutterSweep, flutter_sweep, is_real_root, summary_line
 from rocketflex.analysis.labels import (  # noqa: F401  (the labels, re-exported for this module's callers)
     RIGID,
     Eigenmode,
@@ -90,7 +92,7 @@ def closed_loop(lm: LinearModel, model: CoupledModel, gains) -> LinearModel:
     C = np.hstack([lm.C, lm.D[:, :3]])
     D = lm.D[:, 3:]
     return LinearModel(A, B, C, D, lm.states + _hold_states(), lm.inputs[3:], lm.outputs, lm.time, lm.op,
-                       mode_labels=lm.mode_labels)
+                       mode_labels=lm.mode_labels, metadata=lm.metadata)
 
 
 def _hold_states() -> tuple[str, ...]:
@@ -119,6 +121,10 @@ class StabilitySweep:
         Whether the rigid attitude hold closes the loop.
     labeller : callable or None
         ``(value, roots, eigenvectors) -> labels`` of all roots of one sweep point; None: the column labels.
+    op : OperatingPoint or None
+        The frozen condition the sweep holds (for ``time`` and ``fill``: the one of :attr:`time`).
+    metadata : dict
+        What files written from the sweep carry (:mod:`rocketflex.metadata`, docs/file-formats.md).
     """
 
     parameter: str
@@ -129,6 +135,19 @@ class StabilitySweep:
     closed: bool
     # labels of all roots of one sweep point: (value, roots, eigenvectors) -> labels (default: the column labels)
     labeller: Callable | None = field(default=None, repr=False, compare=False)
+    op: OperatingPoint | None = field(default=None, repr=False, compare=False)
+    metadata: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def __repr__(self) -> str:
+        v = self.values
+        unit = PARAMETER_UNITS.get(self.parameter, "")
+        who = self.metadata.get("vehicle", {}).get("name")
+        lines = [f"StabilitySweep of {self.parameter} from {v[0]:g} to {v[-1]:g} {unit} ({len(v)} points) at "
+                 f"t = {self.time:g} s, {'closed' if self.closed else 'open'} loop" + (f", {who}" if who else ""),
+                 f"  holds: {self.holds}",
+                 "  " + summary_line(self.flutter),
+                 "  boundaries(), to_dataframe(), flutter (the tracked roots)"]
+        return "\n".join(lines)
 
     def to_dataframe(self):
         """Long table of the tracked roots (:meth:`FlutterSweep.to_dataframe`), named for the parameter.
@@ -240,7 +259,7 @@ def _kind(label: str, lam: complex, roots: np.ndarray) -> str:
 
 
 def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = None, closed_loop_gains=None,
-          executor: Executor | None = None, progress: bool = False, op: OperatingPoint | None = None
+          executor: Executor | None = None, progress: bool | None = None, op: OperatingPoint | None = None
           ) -> StabilitySweep:
     """Sweep ``parameter`` (one of ``SWEEP_PARAMETERS``) at the frozen condition of ``time``.
 
@@ -260,8 +279,9 @@ def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = N
         Close the rigid attitude hold (``times``, ``kp``, ``kd``, ``tau``) around each linear model.
     executor : concurrent.futures.Executor, optional
         Runs the tracking's extra points (:func:`rocketflex.executor`).
-    progress : bool
-        Show a progress bar.
+    progress : bool or None
+        Show progress bars on stderr (the linearisation points, then the eigenvalues); None (default): on a
+        terminal (:func:`rocketflex.progress.active`).
     op : OperatingPoint, optional
         The frozen condition itself (default: the trimmed ``operating_point(model, time)``), e.g. one at
         dispersed vehicle data (:mod:`rocketflex.analysis.dispersion`); every point is linearised at its data ``op.p``.
@@ -283,7 +303,7 @@ def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = N
     values = np.asarray(values, dtype=float)
     op, time = _frozen_condition(model, parameter, time, op)
     pts = _SweepPoints(model, parameter, op, time, closed_loop_gains)
-    pts.solve_grid(values)
+    pts.solve_grid(values, progress)
     fo = FirstOrderModel(pts.A_of, pts.state_names)
     fs = flutter_sweep(fo, values, coordinate_names=pts.state_names, groups=group_of, executor=executor,
                        progress=progress, speed_label=_label(parameter))
@@ -292,8 +312,18 @@ def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = N
     k_ref = int(np.argmin(np.abs(values - _nominal_value(model, parameter, op, time))))
     labels = pts.labeller(float(values[k_ref]), fs.eigenvalues[k_ref], fs.eigenvectors[k_ref])
     fs = dataclasses.replace(fs, labels=tuple(labels))
-    return StabilitySweep(parameter, values, time, _holds(model, parameter), fs, closed_loop_gains is not None,
-                          pts.labeller)
+    holds = _holds(model, parameter)
+    info = meta_.build("sweep", model=model, op=op, parameter=parameter,
+                       parameter_unit=PARAMETER_UNITS[parameter], holds=holds,
+                       closed_loop=closed_loop_gains is not None)
+    return StabilitySweep(parameter, values, time, holds, fs, closed_loop_gains is not None, pts.labeller, op, info)
+
+
+#: unit of each sweep parameter's values
+PARAMETER_UNITS = {"speed": "m/s", "dynamic_pressure": "Pa", "time": "s", "fill": "-", "stiffness_scale": "-",
+                   "slosh_damping_scale": "-"}
+
+
 
 
 #: what each sweep holds fixed (``StabilitySweep.holds``)
@@ -398,10 +428,12 @@ class _SweepPoints:
             lm = closed_loop(_full_outputs(lm, self.model, self.fn), self.model, self.gains)
         return lm.A
 
-    def solve_grid(self, values) -> None:
+    def solve_grid(self, values, progress: bool | None = None) -> None:
         """Every grid point's exact Jacobian blocks in one CasADi map call."""
         fn = self.fn
-        pts = [self.point(float(v)) for v in values]
+        what = "re-trimmed points" if self.parameter in ("time", "fill") else "points"
+        desc = f"{_label(self.parameter).split(' [')[0]} sweep: {what}"
+        pts = [self.point(float(v)) for v in progress_.bar(values, desc=desc, unit="point", progress=progress)]
         cols = [np.stack([np.atleast_1d(np.asarray(pt[i], dtype=float)) for pt in pts], axis=1) for i in range(5)]
         out = fn.map(len(values))(*cols)
         for k, v in enumerate(values):
