@@ -217,6 +217,7 @@ def slice_arrays(vehicle: Vehicle, beam: BeamFE, basis: ModalBasis, tanks: tuple
         arr[f"{name}.A"] = column_major_rows(As)
         arr[f"{name}.B"] = column_major_rows(Bs)
     arr["out.loads"] = column_major_rows(modal_loads(vehicle, basis, output_stations))
+    arr.update(force_summation_arrays(vehicle, beam, basis, parts, output_stations, arr))
     arr.update(geometric_stiffness(vehicle, beam, basis, tanks))
     arr["m_total"] = np.array([parts.mass.sum() + sum(e.mass for e in vehicle.engines if e.gimballed)
                                + sum(ts.model.slosh_masses.sum() for ts in tanks if slosh)])
@@ -325,3 +326,51 @@ def _mass_forward(beam: BeamFE, st: np.ndarray, ms: np.ndarray, s: np.ndarray) -
     distributed = np.interp(s, nodes, cum_nodes)
     lumped = np.array([ms[st < x].sum() for x in s])
     return distributed + lumped
+
+
+def force_summation_arrays(vehicle: Vehicle, beam: BeamFE, basis: ModalBasis, parts: Particles,
+                           stations: np.ndarray, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Data of the force-summation loads (rocketflex.eom.contributions.loads, docs/loads.md).
+
+    Per output station k, the inertia invariants of the core structure particles forward of it (station
+    s_i < s_k, booster bodies excluded): ``fs.m`` (ns,), ``fs.S0`` (ns, 3), ``fs.P0`` (ns, 9, index a + 3 b),
+    ``fs.Seta`` (ns, 3 n), ``fs.C1`` (ns, 9 n), ``fs.Jr`` (ns, 9), ``fs.Hr`` (ns, 3 n), each row column-major as
+    ``ca.reshape`` reads it; the booster rigid bodies (``fs.booster.<k>.{m,c,A,J,B}``) and the core-axis points of
+    the booster attachments (``fs.att.c`` (n_att, 3), ``fs.att.A``: two rows per booster, forward then aft);
+    per slosh particle (data ``slosh.<name>.c`` of ``arrays``), ``fs.slosh.<name>`` (ns,): 1 where its station
+    (which moves as the tank drains) is forward of output station k, else 0 (interpolated between slices).
+    """
+    stations = np.atleast_1d(np.asarray(stations, dtype=float))
+    n_b = len(beam.boosters)
+    N = len(parts.mass) - n_b
+    n = parts.A.shape[2]
+    m, c, A, J, B = parts.mass[:N], parts.c[:N], parts.A[:N], parts.J[:N], parts.B[:N]
+    s_i = beam.s_ref - c[:, 0]
+    fwd = (s_i[None, :] < stations[:, None]).astype(float)            # (ns, N)
+    w = fwd * m[None, :]
+    out = {"fs.m": w.sum(axis=1), "fs.S0": w @ c}
+    out["fs.P0"] = np.einsum("ki,ia,ib->kba", w, c, c).reshape(len(stations), 9)
+    out["fs.Seta"] = column_major_rows(np.einsum("ki,iaj->kaj", w, A))
+    out["fs.C1"] = column_major_rows(np.einsum("ki,ia,ibj->kabj", w, c, A).reshape(len(stations), 9, n,
+                                                                                  order="F"))
+    out["fs.Jr"] = np.einsum("ki,iab->kba", fwd, J).reshape(len(stations), 9)
+    out["fs.Hr"] = column_major_rows(np.einsum("ki,iab,ibj->kaj", fwd, J, B))
+    for key, value in arrays.items():
+        if key.startswith("slosh.") and key.endswith(".c"):
+            s_p = beam.s_ref - float(value[0])
+            out["fs." + key[:-2]] = (s_p < stations).astype(float)
+    att = []
+    for k, rb in enumerate(beam.boosters):
+        i = N + k
+        out[f"fs.booster.{k}.m"] = parts.mass[i:i + 1]
+        out[f"fs.booster.{k}.c"] = parts.c[i]
+        out[f"fs.booster.{k}.A"] = parts.A[i]
+        out[f"fs.booster.{k}.J"] = parts.J[i]
+        out[f"fs.booster.{k}.B"] = parts.B[i]
+        att += [rb.attachments[0].station, rb.attachments[-1].station]
+    if att:
+        att = np.array(att, dtype=float)
+        As, _ = _shape_at(basis, att)
+        out["fs.att.c"] = np.stack([_x(beam.s_ref, att), 0 * att, 0 * att], axis=1)
+        out["fs.att.A"] = column_major_rows(As)
+    return out

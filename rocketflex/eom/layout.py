@@ -34,6 +34,10 @@ CHANNEL_AXIS = {"pitch": "z", "yaw": "y", "roll": "x"}
 CHANNEL_PLANE = {"pitch": "y", "yaw": "z", "roll": None}
 FAMILY_PLANE = {"bend_y": "y", "bend_z": "z"}
 LOAD_COMPONENTS = ("Mx", "My", "Mz", "N")
+#: components of the force-summation loads ``load_fs.<component>.<k>`` (docs/loads.md)
+LOAD_FS_COMPONENTS = ("Mx", "My", "Mz", "Vy", "Vz", "N")
+#: plane of a load component: a moment about z_b and a shear along y_b lie in the pitch plane x-y
+LOAD_PLANE = {"My": "z", "Mz": "y", "Vy": "y", "Vz": "z"}
 
 # record kinds
 COORDINATE, SPEED, ACCELERATION = "coordinate", "speed", "acceleration"
@@ -202,6 +206,11 @@ def load_name(component: str, k: int) -> str:
     return f"load.{component}.{int(k)}"
 
 
+def load_fs_name(component: str, k: int) -> str:
+    """Force-summation internal load ``component`` (LOAD_FS_COMPONENTS) at output station k (docs/loads.md)."""
+    return f"load_fs.{component}.{int(k)}"
+
+
 def sensor_name(sensor: str, axis: str) -> str:
     return f"sensor.{sensor}.{axis}"
 
@@ -362,6 +371,10 @@ def output_record(name: str, unit: str = "", stations=None, sensor_stations: Map
         k = int(f[2])
         plane = {"My": "z", "Mz": "y"}.get(f[1])
         return Record(name, unit, OUTPUT, "structure", plane, station(k), None, "load." + f[1], None, k)
+    if head == "load_fs" and n == 3 and f[1] in LOAD_FS_COMPONENTS and f[2].isdigit():
+        k = int(f[2])
+        return Record(name, unit, OUTPUT, "structure", LOAD_PLANE.get(f[1]), station(k), None, "load_fs." + f[1],
+                      None, k)
     if head == "sensor" and n >= 3 and f[-1] in AXES:
         sensor = ".".join(f[1:-1])
         angular = unit == "rad/s"

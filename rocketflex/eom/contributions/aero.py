@@ -59,7 +59,8 @@ def axial_force(ctx: Context) -> AxialForce:
 
 
 def _strips(ctx: Context):
-    """Generalized force of the strip loads and their sums (force, moment about the origin) per variant."""
+    """Generalized force of the strip loads, their sums (force, moment about the origin) per variant and the
+    force of each strip (station, point, force) of the full variant (read by the force-summation loads)."""
     n, L, P, v, om, wind_b = ctx.n, ctx.layout, ctx.P, ctx.v, ctx.om, ctx.env.wind_b
     strips = ctx.strips
     mach = ctx.once(flight_condition).mach
@@ -75,6 +76,7 @@ def _strips(ctx: Context):
 
     Q = ctx.zeros_q()
     sums = {k: [ca.SX.zeros(3), ca.SX.zeros(3)] for k in _VARIANTS}
+    per_strip = []
 
     def add(variant, point, f):
         sums[variant][0] += f
@@ -98,12 +100,18 @@ def _strips(ctx: Context):
         if n:
             Q[L.sl("eta_dot")] += ca.mtimes(Aj.T, f)
         add("full", pj, f)
-    return Q, sums
+        per_strip.append((float(strips.stations[j]), pj, f))
+    return Q, sums, per_strip
+
+
+def strip_forces(ctx: Context) -> list:
+    """(station [m], point, force [N]) of every aerodynamic strip, body axes (module docstring)."""
+    return ctx.once(_strips)[2]
 
 
 def aero(ctx: Context) -> Contribution:
     """Strip and axial aerodynamic forces (module docstring), and their parts for the outputs."""
-    Q, sums = _strips(ctx)
+    Q, sums, _ = ctx.once(_strips)
     ax = ctx.once(axial_force)
     Q += ctx.generalized(ax.nose, ax.force)
     m_nose = ca.cross(ax.nose, ax.force)

@@ -12,7 +12,9 @@ r"""Every output signal of the coupled model (name, unit, expression), in a fixe
 - sensors: rate gyros omega + B eta_dot, accelerometers (specific force a_P - g_b of their point);
 - attitude error against the nominal pitch program theta_ref(t) (body axes, small-angle vector
   2 sign(q_err,0) q_err,1:3 / |q|, q_err = q_ref^* (x) q), theta_ref, body rates, quaternion norm error,
-  kinetic and potential energy.
+  kinetic and potential energy;
+- internal loads by force summation at the output stations, ``load_fs.<Mx|My|Mz|Vy|Vz|N>.<k>`` (module
+  rocketflex.eom.contributions.loads, docs/loads.md), last, so that the earlier outputs keep their indices.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from rocketflex.eom.contributions.aero import flight_condition
 from rocketflex.eom.contributions.axial import axial_accel
 from rocketflex.eom.contributions.engines import engine_masses
 from rocketflex.eom.contributions.gravity import center_of_mass
+from rocketflex.eom.contributions.loads import force_summation_outputs
 from rocketflex.eom.contributions.slosh import slosh_masses
 
 if TYPE_CHECKING:
@@ -173,5 +176,5 @@ def attitude_outputs(ctx: Context, eq: Equations) -> list:
 def outputs(ctx: Context, eq: Equations) -> list[tuple[str, str, object]]:
     """Every output (name, unit, expression), in the order of the module docstring."""
     groups = (flight_outputs, load_outputs, generalized_force_outputs, station_outputs, sensor_outputs,
-              attitude_outputs)
+              attitude_outputs, lambda c, e: force_summation_outputs(c))
     return [o for g in groups for o in g(ctx, eq)]
