@@ -332,8 +332,10 @@ def force_summation_arrays(vehicle: Vehicle, beam: BeamFE, basis: ModalBasis, pa
                            stations: np.ndarray, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """Data of the force-summation loads (rocketflex.eom.contributions.loads, docs/loads.md).
 
-    Per output station k, the inertia invariants of the core structure particles forward of it (station
-    s_i < s_k, booster bodies excluded): ``fs.m`` (ns,), ``fs.S0`` (ns, 3), ``fs.P0`` (ns, 9, index a + 3 b),
+    Per output station k, the inertia invariants (as :meth:`Particles.invariants`) of the core structure
+    forward of it: the lumped particles at stations s_i < s_k (booster bodies excluded) and the beam on [0, s_k]
+    (the element cut by s_k integrated on its forward part, so the distributed mass is summed exactly):
+    ``fs.m`` (ns,), ``fs.S0`` (ns, 3), ``fs.P0`` (ns, 9, index a + 3 b),
     ``fs.Seta`` (ns, 3 n), ``fs.C1`` (ns, 9 n), ``fs.Jr`` (ns, 9), ``fs.Hr`` (ns, 3 n), each row column-major as
     ``ca.reshape`` reads it; the booster rigid bodies (``fs.booster.<k>.{m,c,A,J,B}``) and the core-axis points of
     the booster attachments (``fs.att.c`` (n_att, 3), ``fs.att.A``: two rows per booster, forward then aft);
@@ -342,19 +344,43 @@ def force_summation_arrays(vehicle: Vehicle, beam: BeamFE, basis: ModalBasis, pa
     """
     stations = np.atleast_1d(np.asarray(stations, dtype=float))
     n_b = len(beam.boosters)
-    N = len(parts.mass) - n_b
     n = parts.A.shape[2]
-    m, c, A, J, B = parts.mass[:N], parts.c[:N], parts.A[:N], parts.J[:N], parts.B[:N]
-    s_i = beam.s_ref - c[:, 0]
-    fwd = (s_i[None, :] < stations[:, None]).astype(float)            # (ns, N)
-    w = fwd * m[None, :]
-    out = {"fs.m": w.sum(axis=1), "fs.S0": w @ c}
-    out["fs.P0"] = np.einsum("ki,ia,ib->kba", w, c, c).reshape(len(stations), 9)
-    out["fs.Seta"] = column_major_rows(np.einsum("ki,iaj->kaj", w, A))
-    out["fs.C1"] = column_major_rows(np.einsum("ki,ia,ibj->kabj", w, c, A).reshape(len(stations), 9, n,
-                                                                                  order="F"))
-    out["fs.Jr"] = np.einsum("ki,iab->kba", fwd, J).reshape(len(stations), 9)
-    out["fs.Hr"] = column_major_rows(np.einsum("ki,iab,ibj->kaj", fwd, J, B))
+    nodes = beam.nodes
+    n_gauss = 4 * (len(nodes) - 1)                     # the beam's Gauss-point particles come first (above)
+    N = len(parts.mass) - n_b
+    ns = len(stations)
+    keys = ("fs.m", "fs.S0", "fs.P0", "fs.Seta", "fs.C1", "fs.Jr", "fs.Hr")
+    rows = {key: [] for key in keys}
+    for s_k in stations:
+        # the lumped particles forward of the station, and the beam forward of it integrated exactly: whole
+        # elements by their Gauss points, the element cut by s_k on [node, s_k] by 4 Gauss points of its own
+        lumped = np.arange(n_gauss, N)
+        sel = lumped[beam.s_ref - parts.c[lumped, 0] < s_k]
+        whole = np.flatnonzero(nodes[1:] <= s_k)
+        sel = np.concatenate([(4 * whole[:, None] + np.arange(4)[None, :]).ravel(), sel]).astype(int)
+        m, c, A, J, B = parts.mass[sel], parts.c[sel], parts.A[sel], parts.J[sel], parts.B[sel]
+        e = np.searchsorted(nodes, s_k, side="right") - 1
+        if 0 <= e < len(nodes) - 1 and s_k > nodes[e]:
+            lo, le = nodes[e], s_k - nodes[e]
+            sg = lo + 0.5 * le * (1 + GAUSS_X)
+            wg = 0.5 * le * GAUSS_W
+            Ag, Bg = _shape_at(basis, sg)
+            jg = np.zeros((4, 3, 3))
+            jg[:, 0, 0] = beam.polar_inertia_per_length[e] * wg
+            jg[:, 1, 1] = jg[:, 2, 2] = beam.rotary_inertia_per_length[e] * wg
+            m = np.concatenate([m, beam.mass_per_length[e] * wg])
+            c = np.concatenate([c, np.stack([_x(beam.s_ref, sg), 0 * sg, 0 * sg], axis=1)])
+            A, J, B = np.concatenate([A, Ag]), np.concatenate([J, jg]), np.concatenate([B, Bg])
+        inv = Particles(m, c, A.reshape(len(m), 3, n), J, B.reshape(len(m), 3, n)).invariants()
+        rows["fs.m"].append(inv["m"][0])
+        rows["fs.S0"].append(inv["S0"])
+        rows["fs.P0"].append(inv["P0"].ravel(order="F"))
+        rows["fs.Seta"].append(inv["Seta"].ravel(order="F"))
+        rows["fs.C1"].append(inv["C1"].ravel(order="F"))
+        rows["fs.Jr"].append(inv["Jr"].ravel(order="F"))
+        rows["fs.Hr"].append(inv["Hr"].ravel(order="F"))
+    out = {key: np.array(v, dtype=float).reshape(ns, -1) for key, v in rows.items()}
+    out["fs.m"] = out["fs.m"].ravel()
     for key, value in arrays.items():
         if key.startswith("slosh.") and key.endswith(".c"):
             s_p = beam.s_ref - float(value[0])
