@@ -44,6 +44,7 @@ _LAZY = {
     "reference_design": "rocketflex.design.classical", "lqr_design": "rocketflex.design.lqr",
     "pitch_manoeuvre": "rocketflex.design.optimal", "monte_carlo": "rocketflex.analysis.dispersion",
     "executor": "rocketflex.analysis.parallel", "run_study": "rocketflex.studies", "build_report": "rocketflex.report",
+    "loads_envelope": "rocketflex.analysis.loads", "LoadsEnvelope": "rocketflex.analysis.loads",
 }
 
 try:

@@ -152,7 +152,7 @@ def cmd_simulate(args) -> int:
     result = simulate(model, t_final, dt=args.dt, feedback=feedback, rtol=args.rtol, atol=args.atol,
                       progress=not args.json, backend=args.backend)
     if args.out:
-        result.write(args.out)
+        result.write(args.out, stations=model.output_stations)
     summary = result.summary()
     if args.json:
         _dump(summary)
@@ -160,7 +160,8 @@ def cmd_simulate(args) -> int:
         for k, val in summary.items():
             print(f"{k:>28}: {val}")
         if args.out:
-            print(f"wrote {Path(args.out) / 'history.csv'}, history.npz and summary.json")
+            print(f"wrote {Path(args.out) / 'history.csv'}, history.npz, summary.json and the loads envelope "
+                  "(loads_envelope.csv, loads_envelope.json, q_alpha.csv, loads_envelope.png)")
     return 0 if result.ok else 1
 
 

@@ -263,13 +263,17 @@ class SimulationResult:
                 "time_of_max_alpha_s": alpha_stats["time_of_max_alpha_s"],
                 "airspeed_at_max_alpha_mps": alpha_stats["airspeed_at_max_alpha_mps"]}
 
-    def write(self, folder) -> Path:
-        """Write ``history.csv``, ``history.npz`` and ``summary.json`` into ``folder``.
+    def write(self, folder, stations=None) -> Path:
+        """Write ``history.csv``, ``history.npz`` and ``summary.json`` into ``folder``; with ``stations``, also
+        the loads envelope (``loads_envelope.csv``, ``q_alpha.csv``, ``loads_envelope.json`` and the figure
+        ``loads_envelope.png``, module rocketflex.analysis.loads).
 
         Parameters
         ----------
         folder : str or Path
             Output folder (created if missing).
+        stations : array_like, optional
+            The model's output stations [m] (``model.output_stations``) for the loads envelope.
 
         Returns
         -------
@@ -281,6 +285,10 @@ class SimulationResult:
         self.to_csv(folder / "history.csv")
         self.to_npz(folder / "history.npz")
         (folder / "summary.json").write_text(json.dumps(self.summary(), indent=2, allow_nan=False))
+        if stations is not None:
+            from rocketflex.analysis.loads import write_envelope
+
+            write_envelope(self, stations, folder)
         return folder
 
 
