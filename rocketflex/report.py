@@ -281,6 +281,44 @@ def _flight_section(r: _Report, vehicle, quick: bool, workers: int) -> None:
             r.figure(png, f"{name}: {png.stem.replace('_', ' ')}")
 
 
+LOADS_VARIANT = "rigid-elastic-slosh"      # the flight whose loads envelope the report shows
+
+
+def _loads_section(r: _Report, vehicle, quick: bool) -> None:
+    """Loads envelope of the coupled flight (rocketflex.analysis.loads, docs/loads.md)."""
+    from rocketflex.analysis.loads import loads_envelope
+    from rocketflex.studies import nominal_flight
+
+    model, result = nominal_flight(vehicle, LOADS_VARIANT, quick)
+    env = loads_envelope(result, model.output_stations)
+    r.h(2, "Loads along the vehicle")
+    r.p(f"Envelope over the `{LOADS_VARIANT}` flight of the section above"
+        + (" (quick: the cold-started window, not flight values)" if quick else "")
+        + ": at each of the model's output stations the largest resultant bending moment hypot(M_y, M_z), shear "
+        "hypot(V_y, V_z) and axial compression, by force summation (applied plus inertial forces on the part "
+        "forward of the station, docs/loads.md), with the time of each maximum; the mode-displacement moment "
+        "(Σ EI φ'' η) beside it. q·α is the dynamic pressure times the total angle of attack.")
+    d = env.to_dict()
+    mark = QUICK_MARK if quick else ""
+    step = max(1, len(env.stations) // 13)
+    rows = [[_fmt(s, ".1f"), _fmt(m / 1e3, ".4g"), _fmt(tm, ".1f"), _fmt(mm / 1e3, ".4g"), _fmt(v / 1e3, ".4g"),
+             _fmt(tv, ".1f"), _fmt(c / 1e3, ".4g"), _fmt(tc, ".1f")]
+            for s, m, tm, mm, v, tv, c, tc in list(zip(env.stations, env.max_moment, env.time_max_moment,
+                                                       env.max_moment_modal, env.max_shear, env.time_max_shear,
+                                                       env.max_compression, env.time_max_compression,
+                                                       strict=True))[::step]]
+    r.table(["station [m]", f"max |M| [kN m]{mark}", "at t [s]", f"mode-displacement max |M| [kN m]{mark}",
+             f"max |V| [kN]{mark}", "at t [s]", f"max compression [kN]{mark}", "at t [s]"], rows)
+    fig = plots.loads_envelope(env, title=f"Loads envelope, {LOADS_VARIANT} flight" + (" (quick)" if quick else ""))
+    path = r.out / "loads_envelope.png"
+    fig.savefig(path, dpi=110)
+    r.figure(path, "Largest bending moment (force summation, solid; mode displacement, dashed), shear and axial "
+             "compression against station, with the time of each maximum (dots, right axis); q·α against time.")
+    r.numbers["loads"] = {k: d[k] for k in ("variant", "max_moment_nm", "station_of_max_moment_m",
+                                            "time_of_max_moment_s", "max_shear_n", "max_compression_n",
+                                            "max_q_alpha_pa_rad", "time_of_max_q_alpha_s")}
+
+
 def _at(summary: dict) -> str:
     t, v = summary.get("time_of_max_alpha_s"), summary.get("airspeed_at_max_alpha_mps")
     return "n/a" if t is None else f"{t:.1f} / {v:.0f}"
@@ -545,6 +583,7 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
                 ("modes", lambda: _modes_section(r, vehicle, rigid)),
                 ("slosh", lambda: _slosh_section(r, vehicle, rigid)),
                 ("flights", lambda: _flight_section(r, vehicle, quick, workers)),
+                ("loads", lambda: _loads_section(r, vehicle, quick)),
                 ("eigenvalues", lambda: _eigen_section(r, vehicle)),
                 ("flutter", lambda: _flutter_section(r, vehicle, quick)),
                 ("margins", lambda: _margins_section(r, vehicle, quick))]

@@ -205,3 +205,60 @@ def test_force_summation_jacobian_matches_finite_differences():
     scale = np.abs(J).max(axis=1, keepdims=True) + 1.0
     assert np.abs(J - fd).max() / scale.max() < 1e-5
     assert np.all(np.abs(J - fd) <= 1e-5 * scale)
+
+
+def _synthetic_flight():
+    """A SimulationResult with known load histories at 3 stations: M_y, M_z, V_y, V_z, N as given functions
+    of time, so that the envelope's maxima and their times are known exactly."""
+    from rocketflex.analysis.simulate import SimulationResult
+
+    t = np.linspace(0.0, 10.0, 101)
+    names, cols = [], []
+    for k in range(3):
+        amp = 1e5 * (k + 1)
+        for comp, val in (("Mx", 0 * t), ("My", amp * np.sin(t)), ("Mz", amp * np.cos(t)),
+                          ("Vy", 1e3 * (k + 1) * np.exp(-(t - 2 * k - 3) ** 2)), ("Vz", 0 * t),
+                          ("N", -1e6 * (k + 1) * t / 10 + 1e4)):
+            names.append(f"load_fs.{comp}.{k}")
+            cols.append(val)
+        names += [f"load.My.{k}", f"load.Mz.{k}"]
+        cols += [0.5 * amp * np.sin(t), 0 * t]
+    names += ["dynamic_pressure", "alpha_total", "q_alpha"]
+    cols += [3e4 * np.exp(-(t - 6) ** 2), 0.05 + 0 * t, 0 * t]
+    y = np.stack(cols, axis=1)
+    z = np.zeros((len(t), 0))
+    return SimulationResult(t, z, z, z, y, (), (), (), tuple(names), tuple("" for _ in names), variant="synthetic")
+
+
+def test_envelope_holds_each_maximum_and_its_time(tmp_path):
+    """Resultant |M| = hypot(M_y, M_z) is amp at every time (first sample wins), |V| peaks at t = 2k + 3,
+    compression 1e6 (k + 1) - 1e4 at t = 10, tension 1e4 at t = 0, q alpha peaks at t = 6; the files the
+    simulate command writes read back with those numbers."""
+    import json
+
+    import pandas as pd
+
+    from rocketflex.analysis.loads import loads_envelope, write_envelope
+
+    res = _synthetic_flight()
+    env = loads_envelope(res, [0.0, 5.0, 10.0])
+    amp = 1e5 * np.arange(1, 4)
+    np.testing.assert_allclose(env.max_moment, amp, rtol=1e-12)
+    np.testing.assert_allclose(env.max_moment_modal, 0.5 * amp * np.sin(res.times).max(), rtol=1e-12)
+    np.testing.assert_allclose(env.time_max_shear, [3.0, 5.0, 7.0])
+    np.testing.assert_allclose(env.max_compression, 1e6 * np.arange(1, 4) - 1e4)
+    np.testing.assert_allclose(env.time_max_compression, 10.0)
+    np.testing.assert_allclose(env.max_tension, 1e4)
+    assert env.times[np.argmax(env.q_alpha)] == pytest.approx(6.0)
+    assert "LoadsEnvelope(synthetic, 3 stations" in repr(env)
+    write_envelope(res, [0.0, 5.0, 10.0], tmp_path)
+    df = pd.read_csv(tmp_path / "loads_envelope.csv")
+    np.testing.assert_allclose(df["max_compression_n"], env.max_compression)
+    np.testing.assert_allclose(df["station_m"], [0.0, 5.0, 10.0])
+    q = pd.read_csv(tmp_path / "q_alpha.csv")
+    assert q["q_alpha_pa_rad"].max() == pytest.approx(3e4 * 0.05)
+    d = json.loads((tmp_path / "loads_envelope.json").read_text())
+    assert d["units"]["max_moment_nm"] == "N m" and d["station_of_max_moment_m"] == 10.0
+    assert (tmp_path / "loads_envelope.png").stat().st_size > 10_000
+    with pytest.raises(ValueError, match="4 output stations"):
+        loads_envelope(res, [0.0, 1.0, 2.0, 3.0])
