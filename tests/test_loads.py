@@ -244,7 +244,7 @@ def test_envelope_holds_each_maximum_and_its_time(tmp_path):
     env = loads_envelope(res, [0.0, 5.0, 10.0])
     amp = 1e5 * np.arange(1, 4)
     np.testing.assert_allclose(env.max_moment, amp, rtol=1e-12)
-    np.testing.assert_allclose(env.max_moment_modal, 0.5 * amp * np.sin(res.times).max(), rtol=1e-12)
+    np.testing.assert_allclose(env.max_moment_modal, 0.5 * amp * np.abs(np.sin(res.times)).max(), rtol=1e-12)
     np.testing.assert_allclose(env.time_max_shear, [3.0, 5.0, 7.0])
     np.testing.assert_allclose(env.max_compression, 1e6 * np.arange(1, 4) - 1e4)
     np.testing.assert_allclose(env.time_max_compression, 10.0)
