@@ -537,8 +537,8 @@ def margins_against_time(times, margins, *, mark_time: float | None = None, mark
 
 def loads_envelope(envelope, *, title: str | None = None) -> Figure:
     """The loads envelope of a flight (rocketflex.analysis.loads.LoadsEnvelope): against station, the largest
-    bending moment (force summation, and mode displacement dashed), shear and axial compression with the time
-    of each maximum; and q alpha against time.
+    bending moment (force summation, and mode displacement dashed), shear and axial compression, each with the
+    time of its maximum in a strip below; and q alpha against time.
 
     Parameters
     ----------
@@ -551,33 +551,36 @@ def loads_envelope(envelope, *, title: str | None = None) -> Figure:
     -------
     matplotlib.figure.Figure
     """
-    fig = Figure(figsize=(10.0, 7.5))
-    axes = fig.subplots(2, 2)
+    fig = Figure(figsize=(11.0, 8.5))
+    grid = fig.add_gridspec(5, 2, height_ratios=(3, 1.2, 0.15, 3, 1.2))
     s = envelope.stations
-    panels = ((axes[0, 0], envelope.max_moment / 1e3, envelope.time_max_moment, "max |M| [kN m]",
-               "bending moment hypot(M_y, M_z)"),
-              (axes[0, 1], envelope.max_shear / 1e3, envelope.time_max_shear, "max |V| [kN]",
-               "shear hypot(V_y, V_z)"),
-              (axes[1, 0], envelope.max_compression / 1e3, envelope.time_max_compression, "max compression [kN]",
-               "axial compression (-N)"))
-    for ax, val, when, ylabel, what in panels:
-        ax.plot(s, val, "C0-", lw=1.8, label=f"{what}, force summation")
-        if ax is axes[0, 0] and np.isfinite(envelope.max_moment_modal).any():
-            ax.plot(s, envelope.max_moment_modal / 1e3, "C1--", lw=1.4, label="mode displacement")
-        ax.set_xlabel("station from the nose [m]")
+    t_top = float(np.nanmax(envelope.times)) if len(envelope.times) else 1.0
+    panels = ((0, 0, envelope.max_moment / 1e3, envelope.time_max_moment, "max |M| [kN m]",
+               "|M| = hypot(M_y, M_z), force summation"),
+              (0, 1, envelope.max_shear / 1e3, envelope.time_max_shear, "max |V| [kN]",
+               "|V| = hypot(V_y, V_z), force summation"),
+              (3, 0, envelope.max_compression / 1e3, envelope.time_max_compression, "max compression [kN]",
+               "compression -N, force summation"))
+    for row, col, val, when, ylabel, what in panels:
+        ax = fig.add_subplot(grid[row, col])
+        ax.plot(s, val, "C0-o", lw=1.8, ms=3, label=what)
+        if row == 0 and col == 0 and np.isfinite(envelope.max_moment_modal).any():
+            ax.plot(s, envelope.max_moment_modal / 1e3, "C1--", lw=1.4, label="|M|, mode displacement")
         ax.set_ylabel(ylabel)
+        ax.legend(fontsize=8, loc="best")
         _grid(ax)
-        tw = ax.twinx()
-        tw.plot(s, when, "k.", ms=4, label="time of the maximum")
-        tw.set_ylabel("time of the maximum [s]")
-        lines = ax.get_legend_handles_labels()
-        extra = tw.get_legend_handles_labels()
-        ax.legend(lines[0] + extra[0], lines[1] + extra[1], fontsize=7, loc="upper left")
-    ax = axes[1, 1]
+        ax.tick_params(labelbottom=False)
+        at = fig.add_subplot(grid[row + 1, col], sharex=ax)
+        at.plot(s, when, "k.", ms=5)
+        at.set_ylim(-0.05 * t_top, 1.1 * t_top)
+        at.set_ylabel("at t [s]")
+        at.set_xlabel("station from the nose [m]")
+        _grid(at)
+    ax = fig.add_subplot(grid[3:5, 1])
     ax.plot(envelope.times, envelope.q_alpha / 1e3, "C2-", lw=1.5, label="q alpha (total angle of attack)")
     ax.set_xlabel("time of flight [s]")
     ax.set_ylabel("q alpha [kPa rad]")
-    ax.legend(fontsize=7, loc="upper left")
+    ax.legend(fontsize=8, loc="best")
     _grid(ax)
     fig.suptitle(title or f"Loads envelope over the flight ({envelope.variant or 'flight'})")
     fig.tight_layout()
