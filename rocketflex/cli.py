@@ -538,7 +538,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="end time [s], in (0, end of the burn] (default: end of the burn)")
     sim.add_argument("--open-loop", action="store_true", help="gimbals held at zero (no attitude hold)")
     sim.add_argument("--out", default=None, metavar="DIR",
-                     help="folder for history.csv, history.npz and summary.json (created if missing)")
+                     help="folder for history.csv, history.npz, summary.json and the loads envelope "
+                          "(loads_envelope.csv|json|png, q_alpha.csv; created if missing)")
     sim.add_argument("--dt", type=float, default=0.1, help="output time step [s] (default 0.1)")
     for kind in ("relative", "absolute"):
         sim.add_argument(f"--{kind[0]}tol", type=float, default=1e-6, help=f"IDAS {kind} tolerance (default 1e-6)")

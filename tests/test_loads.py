@@ -223,8 +223,8 @@ def _synthetic_flight():
             cols.append(val)
         names += [f"load.My.{k}", f"load.Mz.{k}"]
         cols += [0.5 * amp * np.sin(t), 0 * t]
-    names += ["dynamic_pressure", "alpha_total", "q_alpha"]
-    cols += [3e4 * np.exp(-(t - 6) ** 2), 0.05 + 0 * t, 0 * t]
+    names += ["dynamic_pressure", "alpha_total", "q_alpha", "airspeed"]
+    cols += [3e4 * np.exp(-(t - 6) ** 2), 0.05 + 0 * t, 0 * t, np.where(t < 1.0, 0.0, 300.0)]
     y = np.stack(cols, axis=1)
     z = np.zeros((len(t), 0))
     return SimulationResult(t, z, z, z, y, (), (), (), tuple(names), tuple("" for _ in names), variant="synthetic")
@@ -232,7 +232,8 @@ def _synthetic_flight():
 
 def test_envelope_holds_each_maximum_and_its_time(tmp_path):
     """Resultant |M| = hypot(M_y, M_z) is amp at every time (first sample wins), |V| peaks at t = 2k + 3,
-    compression 1e6 (k + 1) - 1e4 at t = 10, tension 1e4 at t = 0, q alpha peaks at t = 6; the files the
+    compression 1e6 (k + 1) - 1e4 at t = 10, tension 1e4 at t = 0, q alpha peaks at t = 6 and is NaN below the
+    angle-of-attack airspeed gate (the first second, at zero airspeed); the files the
     simulate command writes read back with those numbers."""
     import json
 
@@ -249,7 +250,8 @@ def test_envelope_holds_each_maximum_and_its_time(tmp_path):
     np.testing.assert_allclose(env.max_compression, 1e6 * np.arange(1, 4) - 1e4)
     np.testing.assert_allclose(env.time_max_compression, 10.0)
     np.testing.assert_allclose(env.max_tension, 1e4)
-    assert env.times[np.argmax(env.q_alpha)] == pytest.approx(6.0)
+    assert env.times[np.nanargmax(env.q_alpha)] == pytest.approx(6.0)
+    assert np.isnan(env.q_alpha[env.times < 1.0]).all() and np.isfinite(env.q_alpha[env.times >= 1.0]).all()
     assert "LoadsEnvelope(synthetic, 3 stations" in repr(env)
     write_envelope(res, [0.0, 5.0, 10.0], tmp_path)
     df = pd.read_csv(tmp_path / "loads_envelope.csv")

@@ -4,7 +4,8 @@ From a :class:`rocketflex.analysis.simulate.SimulationResult` whose outputs hold
 ``load_fs.<Mx|My|Mz|Vy|Vz|N>.<k>`` (and the mode-displacement ``load.<My|Mz>.<k>``) at the model's output
 stations: per station the maximum over time of the resultant bending moment |M| = hypot(M_y, M_z), the
 resultant shear |V| = hypot(V_y, V_z), the largest compression and tension N, and the time of each maximum;
-and q alpha (total angle of attack) against time.
+and q alpha (total angle of attack) against time, NaN below the airspeed gate of the angle of attack
+(``rocketflex.analysis.simulate.ALPHA_GATE_AIRSPEED``), as in ``SimulationResult.summary``.
 """
 
 from __future__ import annotations
@@ -68,9 +69,10 @@ class LoadsEnvelope:
 
     def __repr__(self) -> str:
         k = int(np.argmax(self.max_moment))
+        finite = self.q_alpha[np.isfinite(self.q_alpha)]
         return (f"LoadsEnvelope({self.variant or 'flight'}, {len(self.stations)} stations, max |M| "
                 f"{self.max_moment[k]:.3g} N m at {self.stations[k]:.1f} m, t = {self.time_max_moment[k]:.1f} s; "
-                f"max q alpha {np.nanmax(self.q_alpha) if len(self.q_alpha) else float('nan'):.3g} Pa rad)")
+                f"max q alpha {finite.max() if len(finite) else float('nan'):.3g} Pa rad)")
 
     def to_dict(self) -> dict:
         """Plain JSON-ready dict: the per-station columns (as :meth:`to_dataframe`), the peaks and their units.
@@ -177,8 +179,10 @@ def loads_envelope(result, stations) -> LoadsEnvelope:
     tension = np.maximum(np.nanmax(axial, axis=0), 0.0)
     modal = np.hypot(cols("My", load_name), cols("Mz", load_name))
     modal_max = np.nanmax(modal, axis=0) if np.isfinite(modal).any() else np.full(ns, np.nan)
-    if "q_alpha" in names:
+    if "alpha_total" in names:
         q = result.outputs[:, names["dynamic_pressure"]] * np.abs(result.outputs[:, names["alpha_total"]])
+        if "airspeed" in names:               # the angle-of-attack gate of SimulationResult.summary
+            q = np.where(result.above_alpha_gate, q, np.nan)
     else:
         q = np.full(len(t), np.nan)
     return LoadsEnvelope(stations, moment, t_m, modal_max, shear, t_v, np.maximum(comp, 0.0), t_c, tension, t, q,

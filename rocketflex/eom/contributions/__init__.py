@@ -11,5 +11,6 @@ output source); :mod:`rocketflex.eom.assemble` sums them into Lagrange's equatio
 - ``axial``: the rigid specific force of the applied loads (geometric stiffness, slosh stiffness);
 - ``gravity``: gravity on every mass element and its potential;
 - ``actuators``: the gimbal rows (driven coordinates) and the command mixing;
+- ``loads``: the internal loads by force summation at the output stations (docs/loads.md);
 - ``outputs``: every output signal.
 """
