@@ -40,7 +40,7 @@ RESULT_OBJECTS = (
     # propellant and trajectory
     "TankState", "SloshSummary", "NominalTrajectory", "MaxQ",
     # equations of motion and analyses
-    "CoupledModel", "SimulationResult", "OperatingPoint", "LinearModel",
+    "CoupledModel", "SimulationResult", "LoadsEnvelope", "OperatingPoint", "LinearModel",
     "StabilitySweep", "Eigenmode", "LabelRecord", "FlutterSweep", "Boundary", "Crossing", "Flutter4Params",
     # control design
     "AttitudeHold", "Margins", "ClassicalDesign", "Filter", "ManoeuvreSolution",

@@ -264,9 +264,10 @@ class SimulationResult:
                 "airspeed_at_max_alpha_mps": alpha_stats["airspeed_at_max_alpha_mps"]}
 
     def write(self, folder, stations=None) -> Path:
-        """Write ``history.csv``, ``history.npz`` and ``summary.json`` into ``folder``; with ``stations``, also
-        the loads envelope (``loads_envelope.csv``, ``q_alpha.csv``, ``loads_envelope.json`` and the figure
-        ``loads_envelope.png``, module rocketflex.analysis.loads).
+        """Write ``history.csv``, ``history.npz`` and ``summary.json`` (and the loads envelope) into ``folder``.
+
+        With ``stations``, also the loads envelope: ``loads_envelope.csv``, ``q_alpha.csv``,
+        ``loads_envelope.json`` and the figure ``loads_envelope.png`` (module rocketflex.analysis.loads).
 
         Parameters
         ----------

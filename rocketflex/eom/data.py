@@ -217,7 +217,7 @@ def slice_arrays(vehicle: Vehicle, beam: BeamFE, basis: ModalBasis, tanks: tuple
         arr[f"{name}.A"] = column_major_rows(As)
         arr[f"{name}.B"] = column_major_rows(Bs)
     arr["out.loads"] = column_major_rows(modal_loads(vehicle, basis, output_stations))
-    arr.update(force_summation_arrays(vehicle, beam, basis, parts, output_stations, arr))
+    arr.update(force_summation_arrays(vehicle, beam, basis, parts, output_stations, tanks))
     arr.update(geometric_stiffness(vehicle, beam, basis, tanks))
     arr["m_total"] = np.array([parts.mass.sum() + sum(e.mass for e in vehicle.engines if e.gimballed)
                                + sum(ts.model.slosh_masses.sum() for ts in tanks if slosh)])
@@ -329,7 +329,7 @@ def _mass_forward(beam: BeamFE, st: np.ndarray, ms: np.ndarray, s: np.ndarray) -
 
 
 def force_summation_arrays(vehicle: Vehicle, beam: BeamFE, basis: ModalBasis, parts: Particles,
-                           stations: np.ndarray, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+                           stations: np.ndarray, tanks: tuple[TankState, ...]) -> dict[str, np.ndarray]:
     """Data of the force-summation loads (rocketflex.eom.contributions.loads, docs/loads.md).
 
     Per output station k, the inertia invariants (as :meth:`Particles.invariants`) of the core structure
@@ -339,8 +339,8 @@ def force_summation_arrays(vehicle: Vehicle, beam: BeamFE, basis: ModalBasis, pa
     ``fs.Seta`` (ns, 3 n), ``fs.C1`` (ns, 9 n), ``fs.Jr`` (ns, 9), ``fs.Hr`` (ns, 3 n), each row column-major as
     ``ca.reshape`` reads it; the booster rigid bodies (``fs.booster.<k>.{m,c,A,J,B}``) and the core-axis points of
     the booster attachments (``fs.att.c`` (n_att, 3), ``fs.att.A``: two rows per booster, forward then aft);
-    per slosh particle (data ``slosh.<name>.c`` of ``arrays``), ``fs.slosh.<name>`` (ns,): 1 where its station
-    (which moves as the tank drains) is forward of output station k, else 0 (interpolated between slices).
+    per slosh particle of ``tanks`` (as ``slosh.<tank>.<k>`` above), ``fs.slosh.<tank>.<k>`` (ns,): 1 where its
+    station (which moves as the tank drains) is forward of output station k, else 0 (interpolated between slices).
     """
     stations = np.atleast_1d(np.asarray(stations, dtype=float))
     n_b = len(beam.boosters)
@@ -381,10 +381,10 @@ def force_summation_arrays(vehicle: Vehicle, beam: BeamFE, basis: ModalBasis, pa
         rows["fs.Hr"].append(inv["Hr"].ravel(order="F"))
     out = {key: np.array(v, dtype=float).reshape(ns, -1) for key, v in rows.items()}
     out["fs.m"] = out["fs.m"].ravel()
-    for key, value in arrays.items():
-        if key.startswith("slosh.") and key.endswith(".c"):
-            s_p = beam.s_ref - float(value[0])
-            out["fs." + key[:-2]] = (s_p < stations).astype(float)
+    for ts in tanks:
+        for k in range(len(ts.model.slosh_masses)):
+            s_p = ts.slosh_stations[k] if ts.model.kind == "spring-mass" else ts.hinge_stations[k]
+            out[f"fs.slosh.{ts.name}.{k + 1}"] = (s_p < stations).astype(float)
     att = []
     for k, rb in enumerate(beam.boosters):
         i = N + k
