@@ -311,8 +311,11 @@ def cmd_flutter(args) -> int:
                "dynamic_pressure_pa": 0.5 * rho * b["speed"] ** 2, "frequency_hz": b["frequency_hz"],
                "unstable_from_start": bool(b["unstable_from_start"]),
                "unstable_throughout": bool(b.get("unstable_throughout", False))} for b in found]
+    from rocketflex.design.requirements import check_flutter
+
+    req = check_flutter(bounds, model.trajectory.max_q.dynamic_pressure, v.requirements)
     if args.json:
-        _dump({"time": t, "boundaries": bounds})
+        _dump({"time": t, "boundaries": bounds, "requirements": req})
         return 0
     print(f"{v.name}: flutter/divergence search at the frozen condition of t = {t:.2f} s, speed 1 to {vmax:.0f} m/s "
           f"({'closed loop' if args.closed_loop else 'open loop'})")
@@ -325,7 +328,19 @@ def cmd_flutter(args) -> int:
                   f"q = {b['dynamic_pressure_pa']:10.1f} Pa  {b['frequency_hz']:.4f} Hz")
     if not any(not b["unstable_from_start"] for b in found):
         print("  no flutter or divergence boundary up to the maximum speed")
+    _print_requirements(req)
     return 0
+
+
+def _print_requirements(req: dict) -> None:
+    """One line per requirement check (docs/requirements.md), then the verdict."""
+    print("requirements (vehicle [requirements], docs/requirements.md):")
+    for c in req["checks"]:
+        value = "n/a (no crossing)" if c["value"] is None else f"{c['value']:.4g} {c['unit']}"
+        sense = "<=" if c["requirement"].startswith("max_") else ">="
+        print(f"  {'PASS' if c['passed'] else 'FAIL'}  {c['what']}: {value} (required {sense} {c['limit']:.4g} "
+              f"{c['unit']})")
+    print(f"  {'all requirements met' if req['passed'] else 'requirements NOT met'}")
 
 
 def cmd_margins(args) -> int:
@@ -346,12 +361,16 @@ def cmd_margins(args) -> int:
     else:
         m = loop_margins(lm, attitude_hold(model), channel=args.channel)
     out = m.to_dict()
+    from rocketflex.design.requirements import check_margins
+
+    out["requirements"] = check_margins(out, v.requirements)
     if args.json:
         _dump(out)
         return 0
     design = "shipped attitude hold" if args.design == "hold" else "classical reference design (docs/control-design.md)"
     print(f"{v.name} ({args.variant}): {args.channel} loop broken at the actuator command, {design}, t = {t:.2f} s")
     print(m.table())
+    _print_requirements(out["requirements"])
     return 0
 
 

@@ -13,7 +13,7 @@ from rocketflex.studies import nominal_flight
 from rocketflex.vehicle.io import load_vehicle
 
 SECTIONS = ("Vehicle and nominal ascent", "Mass properties over the flight", "Free-free structural modes",
-            "Propellant slosh", "Nominal flight of the four model variants",
+            "Propellant slosh", "Nominal flight of the four model variants", "Loads along the vehicle",
             "Eigenvalues of the open-loop linear model", "Flutter and divergence boundaries", "Attitude-loop margins")
 
 
@@ -55,6 +55,11 @@ def test_report_sections_figures_and_numbers(report):
     assert json.loads((report / "report.json").read_text())["sections_not_computed"] == {}
     margins = numbers["margins"]
     assert margins and all(m["rigid"]["phase_margin_deg"] > 30 for m in margins)
+    # the loads envelope of the quick coupled flight: its peak moment is a station's and a time's of that window
+    loads = numbers["loads"]
+    assert loads["variant"] == "rigid-elastic-slosh" and loads["max_moment_nm"] > 0
+    assert 0 < loads["station_of_max_moment_m"] < 50.0 and abs(loads["time_of_max_moment_s"] - 63.5) <= 3.5
+    assert (report / "loads_envelope.png").stat().st_size > 10_000
 
 
 def test_report_says_where_its_numbers_come_from(report):

@@ -544,6 +544,27 @@ class Flight(_Validated):
     wind: Wind = _f("wind profile, shear and gust", None, Wind())
 
 
+@dataclass(frozen=True)
+class Requirements(_Validated):
+    """Design requirements that ``margins``, ``flutter`` and the report check (docs/requirements.md)."""
+
+    rigid_gain_margin_db: float = _f("rigid-body gain margin of the attitude loop, at least [dB]", "nonnegative",
+                                     6.0)
+    rigid_phase_margin_deg: float = _f("rigid-body phase margin of the attitude loop, at least [deg]",
+                                       "nonnegative", 30.0)
+    aero_gain_margin_db: float = _f("aerodynamic (low-frequency) gain margin, at least [dB]", "nonnegative", 6.0)
+    flex_gain_attenuation_db: float = _f("gain margin of a gain-stabilised elastic or slosh mode, at least [dB]",
+                                         "nonnegative", 6.0)
+    flex_phase_margin_deg: float = _f("phase margin of a phase-stabilised elastic or slosh mode, at least [deg]",
+                                      "nonnegative", 30.0)
+    flutter_q_factor: float = _f("no elastic flutter or divergence below this factor times the nominal maximum "
+                                 "dynamic pressure", "positive", 1.5)
+    max_slosh_displacement_m: float | None = _f("largest slosh displacement in the nominal flight [m] (none: "
+                                                "not checked)", "positive", None)
+    max_bending_moment_nm: float | None = _f("largest bending moment along the body in the nominal flight [N m] "
+                                             "(none: not checked)", "positive", None)
+
+
 # ----------------------------------------------------------------------------------------------- vehicle
 @dataclass(frozen=True)
 class Vehicle(_Validated):
@@ -581,6 +602,8 @@ class Vehicle(_Validated):
         Reference station of the body frame [m]; None: the lift-off CG.
     beam_elements : int
         Number of beam finite elements of the core (before refinement).
+    requirements : Requirements
+        Design requirements checked by ``margins``, ``flutter`` and the report (defaults: docs/requirements.md).
     """
 
     name: str = _f("vehicle name", None)
@@ -596,6 +619,7 @@ class Vehicle(_Validated):
     description: str = _f("free text: sources of the numbers", None, "")
     s_ref: float | None = _f("reference station of the body frame [m]; default: lift-off CG", "nonnegative", None)
     beam_elements: int = _f("number of beam finite elements of the core (before refinement)", "positive", 120)
+    requirements: Requirements = _f("design requirements (docs/requirements.md)", None, Requirements())
 
     @property
     def length(self) -> float:
