@@ -428,7 +428,11 @@ def _flutter_section(r: _Report, vehicle, quick: bool) -> None:
     for png in sorted((r.out / "flutter_boundary").glob("*.png")):
         r.figure(png, f"flutter_boundary: {png.stem.replace('_', ' ')}")
     r.numbers["flutter_boundary"] = {"elastic_flutter_speed_mps": flutter,
-                                     "elastic_boundary_found": s["elastic_boundary_found"]}
+                                     "elastic_boundary_found": s["elastic_boundary_found"],
+                                     "nominal_speed_mps": s["nominal_speed_mps"],
+                                     "elastic_speed_boundaries": [
+                                         {k: b.get(k) for k in ("label", "kind", "value", "unstable_side")}
+                                         for b in sp["elastic_boundaries"]]}
 
 
 def _margins_section(r: _Report, vehicle, quick: bool) -> None:
@@ -481,6 +485,53 @@ def _margins_section(r: _Report, vehicle, quick: bool) -> None:
 
 
 # ------------------------------------------------------------------------------------------------ rendering
+def _requirements_section(r: _Report, vehicle) -> None:
+    """Pass/fail of the vehicle's [requirements] against the margins, flutter and flight numbers above."""
+    from rocketflex.design.requirements import check_flight, check_flutter, check_margins
+
+    req = vehicle.requirements
+    groups = {}
+    if "margins" in r.numbers:
+        per_time = [check_margins(m, req) for m in r.numbers["margins"]]
+        checks = []
+        for m, g in zip(r.numbers["margins"], per_time, strict=True):
+            checks += [dict(c, what=f"{c['what']} at t = {m['time']:.1f} s") for c in g["checks"]]
+        groups["margins"] = {"passed": all(g["passed"] for g in per_time), "checks": checks}
+    if "flutter_boundary" in r.numbers:
+        fb = r.numbers["flutter_boundary"]
+        mq = r.model(vehicle, "rigid").trajectory.max_q
+        # the sweep holds the max-q density: q = q_max (V / V_nominal)^2
+        bounds = [{"label": b["label"], "kind": b["kind"], "unstable_from_start": False,
+                   "dynamic_pressure_pa": mq.dynamic_pressure * (b["value"] / fb["nominal_speed_mps"]) ** 2}
+                  for b in fb["elastic_speed_boundaries"] if b.get("unstable_side", "above") == "above"]
+        groups["flutter"] = check_flutter(bounds, mq.dynamic_pressure, req)
+    if "loads" in r.numbers and "variants" in r.numbers:
+        row = next((v for v in r.numbers["variants"] if v["variant"] == LOADS_VARIANT), None)
+        if row is not None:
+            groups["flight"] = check_flight({"max_slosh_displacement_m": row["max_slosh_displacement_m"],
+                                             "max_bending_moment_nm": r.numbers["loads"]["max_moment_nm"]}, req)
+    r.h(2, "Requirements")
+    r.p("The vehicle file's `[requirements]` (defaults in docs/requirements.md) against the numbers of the sections "
+        "above: margins of the shipped attitude hold at every time of the margins table, the lowest elastic flutter "
+        "or divergence boundary of the max-q speed sweep as a dynamic pressure (same density), and the flight limits "
+        f"against the `{LOADS_VARIANT}` flight (bending moment: force-summation envelope). An absent margin (no "
+        "crossing) passes.")
+    rows = []
+    for name, g in groups.items():
+        worst = {}
+        for c in g["checks"]:
+            key = c["requirement"]
+            if key not in worst or (worst[key]["passed"] and not c["passed"]):
+                worst[key] = c
+        for c in worst.values():
+            value = "n/a" if c["value"] is None else f"{c['value']:.4g} {c['unit']}"
+            sense = "≤" if c["requirement"].startswith("max_") else "≥"
+            rows.append([name, f"`{c['requirement']}`", f"{sense} {c['limit']:.4g} {c['unit']}", c["what"], value,
+                         "pass" if c["passed"] else "**FAIL**"])
+    r.table(["group", "requirement", "required", "deciding check", "value", "result"], rows)
+    r.numbers["requirements"] = {"passed": all(g["passed"] for g in groups.values()), **groups}
+
+
 def _inline_html(text: str) -> str:
     out, parts = [], html.escape(text).split("`")
     for i, part in enumerate(parts):
@@ -586,7 +637,8 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
                 ("loads", lambda: _loads_section(r, vehicle, quick)),
                 ("eigenvalues", lambda: _eigen_section(r, vehicle)),
                 ("flutter", lambda: _flutter_section(r, vehicle, quick)),
-                ("margins", lambda: _margins_section(r, vehicle, quick))]
+                ("margins", lambda: _margins_section(r, vehicle, quick)),
+                ("requirements", lambda: _requirements_section(r, vehicle))]
     errors = {}
     for name, fn in sections:
         t0 = time.perf_counter()

@@ -14,7 +14,8 @@ from rocketflex.vehicle.io import load_vehicle
 
 SECTIONS = ("Vehicle and nominal ascent", "Mass properties over the flight", "Free-free structural modes",
             "Propellant slosh", "Nominal flight of the four model variants", "Loads along the vehicle",
-            "Eigenvalues of the open-loop linear model", "Flutter and divergence boundaries", "Attitude-loop margins")
+            "Eigenvalues of the open-loop linear model", "Flutter and divergence boundaries", "Attitude-loop margins",
+            "Requirements")
 
 
 @pytest.fixture(scope="module")
@@ -60,6 +61,11 @@ def test_report_sections_figures_and_numbers(report):
     assert loads["variant"] == "rigid-elastic-slosh" and loads["max_moment_nm"] > 0
     assert 0 < loads["station_of_max_moment_m"] < 50.0 and abs(loads["time_of_max_moment_s"] - 63.5) <= 3.5
     assert (report / "loads_envelope.png").stat().st_size > 10_000
+    # the default requirements against the margins above (rigid PM > 30 deg asserted just above) and flutter
+    req = numbers["requirements"]
+    assert {"margins", "flutter", "flight"} <= set(req) and req["flight"]["checks"] == []
+    assert all(c["passed"] for c in req["margins"]["checks"] if c["requirement"] == "rigid_phase_margin_deg")
+    assert req["passed"] == all(g["passed"] for k, g in req.items() if k != "passed")
 
 
 def test_report_says_where_its_numbers_come_from(report):
