@@ -92,3 +92,14 @@ def test_margins_command_reports_pass_and_fail(tmp_path, capsys):
     assert main(["margins", str(path)]) == 0
     text = capsys.readouterr().out
     assert "FAIL  rigid phase margin" in text and "requirements NOT met" in text
+
+
+def test_flutter_command_reports_its_requirement(capsys):
+    """``flutter --json`` carries the flutter requirement: rigid-with-engine is in vacuum, so nothing depends on
+    the speed and no elastic boundary is found (docs/cli.md): one passing check without a value, whose limit is
+    the factor times the nominal max q (0 in vacuum)."""
+    assert main(["flutter", "rigid-with-engine", "--json", "--points", "3"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    req = out["requirements"]
+    assert req["passed"] and len(req["checks"]) == 1 and req["checks"][0]["value"] is None
+    assert req["checks"][0]["requirement"] == "flutter_q_factor"
