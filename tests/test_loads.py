@@ -143,7 +143,7 @@ def test_loads_vanish_aft_of_everything():
     balance of the whole vehicle. Forces: zero to round-off (the force terms are exact); moments: zero for the
     rigid vehicle, and for the elastic one a remainder of second order in the elastic coordinates (the products
     eta x eta_ddot that docs/loads.md leaves out): scaling eta, eta_dot, sigma by 1/10 must shrink it by more
-    than 30 (first order: 10, second order: 100; measured 127)."""
+    than 30 (first order: 10, second order: 100; measured 108)."""
     v = load_vehicle("rigid-with-engine")
     v = dc.replace(v, segments=tuple(dc.replace(s, ei_y=5e9, ei_z=5e9, gj=5e9, ea=1e11) for s in v.segments))
     thrust = v.engines[0].thrust_vac
