@@ -40,7 +40,7 @@ def test_uniform_beam_under_end_thrust_matches_closed_form():
     (a_0 = dv_y/dt + (omega x v)_y, w = d omega_z/dt) and mass per length mu, rotary inertia per length j:
     V_y = -mu int a_y dx, M_z = -mu int (x - x_c) a_y dx - j w (x_n - x_c), N = -mu (x_n - x_c) a_x
     (docs/loads.md). The engine (its gimbal at the aft end) is aft of every cut, the tank's 0.025 kg are left
-    out of the closed form: relative error bound 1e-6 (4e-7 of the mass, on a 2 m lever at most)."""
+    out of the closed form: relative error bound 1e-6 (the tank is 4e-7 of the mass; measured 4.2e-7)."""
     v = _beam_with_end_thrust()
     stations = np.linspace(0.0, 19.5, 14)
     model = build_model(v, "rigid", output_stations=stations, times=[0.0])
@@ -172,8 +172,9 @@ def test_loads_vanish_aft_of_everything():
 
 
 def test_force_summation_jacobian_matches_finite_differences():
-    """d load_fs / d(x, a) exactly (CasADi) against central differences (step 1e-6, relative agreement 1e-5:
-    the truncation error of the central difference of these smooth expressions, measured 1e-8)."""
+    """d load_fs / d(x, a) exactly (CasADi) against central differences (step 1e-6 relative): agreement within 1e-5
+    of each row's largest entry (measured 1.9e-7, the round-off of differencing loads of order 1e6 N with a small
+    step; a wrong derivative term would be of order 1)."""
     import casadi as ca
 
     v = load_vehicle("rigid-with-engine")
