@@ -337,8 +337,7 @@ def _print_requirements(req: dict) -> None:
     print("requirements (vehicle [requirements], docs/requirements.md):")
     for c in req["checks"]:
         value = "n/a (no crossing)" if c["value"] is None else f"{c['value']:.4g} {c['unit']}"
-        sense = "<=" if c["requirement"].startswith("max_") else ">="
-        print(f"  {'PASS' if c['passed'] else 'FAIL'}  {c['what']}: {value} (required {sense} {c['limit']:.4g} "
+        print(f"  {'PASS' if c['passed'] else 'FAIL'}  {c['what']}: {value} (required {c['sense']} {c['limit']:.4g} "
               f"{c['unit']})")
     print(f"  {'all requirements met' if req['passed'] else 'requirements NOT met'}")
 

@@ -518,14 +518,20 @@ def _requirements_section(r: _Report, vehicle) -> None:
         "crossing) passes.")
     rows = []
     for name, g in groups.items():
-        worst = {}
+        worst = {}           # per requirement, the check closest to (or furthest past) its limit
+
+        def slack(c):
+            if c["value"] is None:
+                return float("inf")
+            return c["value"] - c["limit"] if c["sense"] == ">=" else c["limit"] - c["value"]
+
         for c in g["checks"]:
             key = c["requirement"]
-            if key not in worst or (worst[key]["passed"] and not c["passed"]):
+            if key not in worst or slack(c) < slack(worst[key]):
                 worst[key] = c
         for c in worst.values():
             value = "n/a" if c["value"] is None else f"{c['value']:.4g} {c['unit']}"
-            sense = "≤" if c["requirement"].startswith("max_") else "≥"
+            sense = {"<=": "≤", ">=": "≥"}[c["sense"]]
             rows.append([name, f"`{c['requirement']}`", f"{sense} {c['limit']:.4g} {c['unit']}", c["what"], value,
                          "pass" if c["passed"] else "**FAIL**"])
     r.table(["group", "requirement", "required", "deciding check", "value", "result"], rows)

@@ -1,6 +1,7 @@
 """Checks of the vehicle's design requirements (``[requirements]`` of the vehicle file, docs/requirements.md).
 
-Each check is a dict ``{"requirement", "what", "value", "limit", "unit", "passed"}``; a group of checks is
+Each check is a dict ``{"requirement", "what", "value", "limit", "unit", "sense", "passed"}`` (``sense``: ">=" for a
+minimum, "<=" for a maximum); a group of checks is
 ``{"passed": all passed, "checks": [...]}``, the ``requirements`` entry of the ``margins`` and ``flutter`` JSON
 and of ``report.json``. An absent margin (``None``: the loop has no crossing there, so nothing limits it) passes.
 """
@@ -17,7 +18,7 @@ def _check(requirement: str, what: str, value, limit: float, unit: str, at_least
     else:
         passed = bool(value >= limit) if at_least else bool(value <= limit)
     return {"requirement": requirement, "what": what, "value": None if value is None else float(value),
-            "limit": float(limit), "unit": unit, "passed": passed}
+            "limit": float(limit), "unit": unit, "sense": ">=" if at_least else "<=", "passed": passed}
 
 
 def _group(checks: list[dict]) -> dict:
