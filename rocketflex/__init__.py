@@ -45,6 +45,7 @@ _LAZY = {
     "pitch_manoeuvre": "rocketflex.design.optimal", "duration_sweep": "rocketflex.design.optimal",
     "monte_carlo": "rocketflex.analysis.dispersion", "Dispersion": "rocketflex.analysis.dispersion",
     "executor": "rocketflex.analysis.parallel", "run_study": "rocketflex.studies", "build_report": "rocketflex.report",
+    "loads_envelope": "rocketflex.analysis.loads", "LoadsEnvelope": "rocketflex.analysis.loads",
 }
 
 try:

@@ -152,7 +152,7 @@ def cmd_simulate(args) -> int:
     result = simulate(model, t_final, dt=args.dt, feedback=feedback, rtol=args.rtol, atol=args.atol,
                       backend=args.backend)           # progress: rocketflex.progress (silenced by --json)
     if args.out:
-        result.write(args.out)
+        result.write(args.out, stations=model.output_stations)
     summary = result.summary()
     if args.json:
         _dump(summary)
@@ -160,7 +160,8 @@ def cmd_simulate(args) -> int:
         for k, val in summary.items():
             print(f"{k:>28}: {val}")
         if args.out:
-            print(f"wrote {Path(args.out) / 'history.csv'} (units: history.csv.json), history.npz and summary.json")
+            print(f"wrote {Path(args.out) / 'history.csv'} (units: history.csv.json), history.npz, summary.json and "
+                  "the loads envelope (loads_envelope.csv, loads_envelope.json, q_alpha.csv, loads_envelope.png)")
     return 0 if result.ok else 1
 
 
@@ -319,8 +320,11 @@ def cmd_flutter(args) -> int:
                "dynamic_pressure_pa": 0.5 * rho * b["speed"] ** 2, "frequency_hz": b["frequency_hz"],
                "unstable_from_start": bool(b["unstable_from_start"]),
                "unstable_throughout": bool(b.get("unstable_throughout", False))} for b in found]
+    from rocketflex.design.requirements import check_flutter
+
+    req = check_flutter(bounds, model.trajectory.max_q.dynamic_pressure, v.requirements)
     if args.json:
-        _dump({"time": t, "boundaries": bounds})
+        _dump({"time": t, "boundaries": bounds, "requirements": req})
         return 0
     print(f"{v.name}: flutter/divergence search at the frozen condition of t = {t:.2f} s, speed 1 to {vmax:.0f} m/s "
           f"({'closed loop' if args.closed_loop else 'open loop'})")
@@ -333,7 +337,18 @@ def cmd_flutter(args) -> int:
                   f"q = {b['dynamic_pressure_pa']:10.1f} Pa  {b['frequency_hz']:.4f} Hz")
     if not any(not b["unstable_from_start"] for b in found):
         print("  no flutter or divergence boundary up to the maximum speed")
+    _print_requirements(req)
     return 0
+
+
+def _print_requirements(req: dict) -> None:
+    """One line per requirement check (docs/requirements.md), then the verdict."""
+    print("requirements (vehicle [requirements], docs/requirements.md):")
+    for c in req["checks"]:
+        value = "n/a (no crossing)" if c["value"] is None else f"{c['value']:.4g} {c['unit']}"
+        print(f"  {'PASS' if c['passed'] else 'FAIL'}  {c['what']}: {value} (required {c['sense']} {c['limit']:.4g} "
+              f"{c['unit']})")
+    print(f"  {'all requirements met' if req['passed'] else 'requirements NOT met'}")
 
 
 def cmd_margins(args) -> int:
@@ -354,12 +369,16 @@ def cmd_margins(args) -> int:
     else:
         m = loop_margins(lm, attitude_hold(model), channel=args.channel)
     out = m.to_dict()
+    from rocketflex.design.requirements import check_margins
+
+    out["requirements"] = check_margins(out, v.requirements)
     if args.json:
         _dump(out)
         return 0
     design = "shipped attitude hold" if args.design == "hold" else "classical reference design (docs/control-design.md)"
     print(f"{v.name} ({args.variant}): {args.channel} loop broken at the actuator command, {design}, t = {t:.2f} s")
     print(m.table())
+    _print_requirements(out["requirements"])
     return 0
 
 
@@ -547,7 +566,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--open-loop", action="store_true", help="gimbals held at zero (no attitude hold)")
     sim.add_argument("--out", default=None, metavar="DIR",
                      help="folder for history.csv (with its sidecar history.csv.json: the unit and station of every "
-                     "column), history.npz and summary.json (created if missing; formats: docs/file-formats.md)")
+                     "column), history.npz, summary.json and the loads envelope (loads_envelope.csv|json|png, "
+                     "q_alpha.csv) (created if missing; formats: docs/file-formats.md)")
     sim.add_argument("--dt", type=float, default=0.1, help="output time step [s] (default 0.1)")
     for kind in ("relative", "absolute"):
         sim.add_argument(f"--{kind[0]}tol", type=float, default=1e-6, help=f"IDAS {kind} tolerance (default 1e-6)")

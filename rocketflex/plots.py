@@ -536,3 +536,55 @@ def margins_against_time(times, margins, *, mark_time: float | None = None, mark
         ax.legend(fontsize=7)
     fig.tight_layout()
     return fig
+
+
+def loads_envelope(envelope, *, title: str | None = None) -> Figure:
+    """The loads envelope of a flight (rocketflex.analysis.loads.LoadsEnvelope): against station, the largest
+    bending moment (force summation, and mode displacement dashed), shear and axial compression, each with the
+    time of its maximum in a strip below; and q alpha against time.
+
+    Parameters
+    ----------
+    envelope : LoadsEnvelope
+        From :func:`rocketflex.analysis.loads.loads_envelope`.
+    title : str, optional
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig = Figure(figsize=(11.0, 8.5))
+    grid = fig.add_gridspec(5, 2, height_ratios=(3, 1.2, 0.15, 3, 1.2))
+    s = envelope.stations
+    t_top = float(np.nanmax(envelope.times)) if len(envelope.times) else 1.0
+    panels = ((0, 0, envelope.max_moment / 1e3, envelope.time_max_moment, "max |M| [kN m]",
+               "|M| = hypot(M_y, M_z), force summation"),
+              (0, 1, envelope.max_shear / 1e3, envelope.time_max_shear, "max |V| [kN]",
+               "|V| = hypot(V_y, V_z), force summation"),
+              (3, 0, envelope.max_compression / 1e3, envelope.time_max_compression, "max compression [kN]",
+               "compression -N, force summation"))
+    for row, col, val, when, ylabel, what in panels:
+        ax = fig.add_subplot(grid[row, col])
+        ax.plot(s, val, "C0-o", lw=1.8, ms=3, label=what)
+        if row == 0 and col == 0 and np.isfinite(envelope.max_moment_modal).any():
+            ax.plot(s, envelope.max_moment_modal / 1e3, "C1--", lw=1.4, label="|M|, mode displacement")
+        ax.set_ylabel(ylabel)
+        ax.legend(fontsize=8, loc="best")
+        _grid(ax)
+        ax.tick_params(labelbottom=False)
+        at = fig.add_subplot(grid[row + 1, col], sharex=ax)
+        at.plot(s, when, "k.", ms=5)
+        at.set_ylim(-0.05 * t_top, 1.1 * t_top)
+        at.set_ylabel("at t [s]")
+        at.set_xlabel("station from the nose [m]")
+        _grid(at)
+    ax = fig.add_subplot(grid[3:5, 1])
+    ax.plot(envelope.times, envelope.q_alpha / 1e3, "C2-", lw=1.5, label="q alpha (total angle of attack)")
+    ax.set_xlabel("time of flight [s]")
+    ax.set_ylabel("q alpha [kPa rad]")
+    ax.legend(fontsize=8, loc="best")
+    _grid(ax)
+    fig.suptitle(title or f"Loads envelope over the flight ({envelope.variant or 'flight'})")
+    fig.tight_layout()
+    return fig

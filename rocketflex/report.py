@@ -282,6 +282,44 @@ def _flight_section(r: _Report, vehicle, quick: bool, workers: int) -> None:
             r.figure(png, f"{name}: {png.stem.replace('_', ' ')}")
 
 
+LOADS_VARIANT = "rigid-elastic-slosh"      # the flight whose loads envelope the report shows
+
+
+def _loads_section(r: _Report, vehicle, quick: bool) -> None:
+    """Loads envelope of the coupled flight (rocketflex.analysis.loads, docs/loads.md)."""
+    from rocketflex.analysis.loads import loads_envelope
+    from rocketflex.studies import nominal_flight
+
+    model, result = nominal_flight(vehicle, LOADS_VARIANT, quick)
+    env = loads_envelope(result, model.output_stations)
+    r.h(2, "Loads along the vehicle")
+    r.p(f"Envelope over the `{LOADS_VARIANT}` flight of the section above"
+        + (" (quick: the cold-started window, not flight values)" if quick else "")
+        + ": at each of the model's output stations the largest resultant bending moment hypot(M_y, M_z), shear "
+        "hypot(V_y, V_z) and axial compression, by force summation (applied plus inertial forces on the part "
+        "forward of the station, docs/loads.md), with the time of each maximum; the mode-displacement moment "
+        "(Σ EI φ'' η) beside it. q·α is the dynamic pressure times the total angle of attack.")
+    d = env.to_dict()
+    mark = QUICK_MARK if quick else ""
+    step = max(1, len(env.stations) // 13)
+    rows = [[_fmt(s, ".1f"), _fmt(m / 1e3, ".4g"), _fmt(tm, ".1f"), _fmt(mm / 1e3, ".4g"), _fmt(v / 1e3, ".4g"),
+             _fmt(tv, ".1f"), _fmt(c / 1e3, ".4g"), _fmt(tc, ".1f")]
+            for s, m, tm, mm, v, tv, c, tc in list(zip(env.stations, env.max_moment, env.time_max_moment,
+                                                       env.max_moment_modal, env.max_shear, env.time_max_shear,
+                                                       env.max_compression, env.time_max_compression,
+                                                       strict=True))[::step]]
+    r.table(["station [m]", f"max |M| [kN m]{mark}", "at t [s]", f"mode-displacement max |M| [kN m]{mark}",
+             f"max |V| [kN]{mark}", "at t [s]", f"max compression [kN]{mark}", "at t [s]"], rows)
+    fig = plots.loads_envelope(env, title=f"Loads envelope, {LOADS_VARIANT} flight" + (" (quick)" if quick else ""))
+    path = r.out / "loads_envelope.png"
+    fig.savefig(path, dpi=110)
+    r.figure(path, "Largest bending moment (force summation, solid; mode displacement, dashed), shear and axial "
+             "compression against station, with the time of each maximum (dots, right axis); q·α against time.")
+    r.numbers["loads"] = {k: d[k] for k in ("variant", "max_moment_nm", "station_of_max_moment_m",
+                                            "time_of_max_moment_s", "max_shear_n", "max_compression_n",
+                                            "max_q_alpha_pa_rad", "time_of_max_q_alpha_s")}
+
+
 def _at(summary: dict) -> str:
     t, v = summary.get("time_of_max_alpha_s"), summary.get("airspeed_at_max_alpha_mps")
     return "n/a" if t is None else f"{t:.1f} / {v:.0f}"
@@ -391,7 +429,11 @@ def _flutter_section(r: _Report, vehicle, quick: bool) -> None:
     for png in sorted((r.out / "flutter_boundary").glob("*.png")):
         r.figure(png, f"flutter_boundary: {png.stem.replace('_', ' ')}")
     r.numbers["flutter_boundary"] = {"elastic_flutter_speed_mps": flutter,
-                                     "elastic_boundary_found": s["elastic_boundary_found"]}
+                                     "elastic_boundary_found": s["elastic_boundary_found"],
+                                     "nominal_speed_mps": s["nominal_speed_mps"],
+                                     "elastic_speed_boundaries": [
+                                         {k: b.get(k) for k in ("label", "kind", "value", "unstable_side")}
+                                         for b in sp["elastic_boundaries"]]}
 
 
 def _margins_section(r: _Report, vehicle, quick: bool) -> None:
@@ -445,6 +487,59 @@ def _margins_section(r: _Report, vehicle, quick: bool) -> None:
 
 
 # ------------------------------------------------------------------------------------------------ rendering
+def _requirements_section(r: _Report, vehicle) -> None:
+    """Pass/fail of the vehicle's [requirements] against the margins, flutter and flight numbers above."""
+    from rocketflex.design.requirements import check_flight, check_flutter, check_margins
+
+    req = vehicle.requirements
+    groups = {}
+    if "margins" in r.numbers:
+        per_time = [check_margins(m, req) for m in r.numbers["margins"]]
+        checks = []
+        for m, g in zip(r.numbers["margins"], per_time, strict=True):
+            checks += [dict(c, what=f"{c['what']} at t = {m['time']:.1f} s") for c in g["checks"]]
+        groups["margins"] = {"passed": all(g["passed"] for g in per_time), "checks": checks}
+    if "flutter_boundary" in r.numbers:
+        fb = r.numbers["flutter_boundary"]
+        mq = r.model(vehicle, "rigid").trajectory.max_q
+        # the sweep holds the max-q density: q = q_max (V / V_nominal)^2
+        bounds = [{"label": b["label"], "kind": b["kind"], "unstable_from_start": False,
+                   "dynamic_pressure_pa": mq.dynamic_pressure * (b["value"] / fb["nominal_speed_mps"]) ** 2}
+                  for b in fb["elastic_speed_boundaries"] if b.get("unstable_side", "above") == "above"]
+        groups["flutter"] = check_flutter(bounds, mq.dynamic_pressure, req)
+    if "loads" in r.numbers and "variants" in r.numbers:
+        row = next((v for v in r.numbers["variants"] if v["variant"] == LOADS_VARIANT), None)
+        if row is not None:
+            groups["flight"] = check_flight({"max_slosh_displacement_m": row["max_slosh_displacement_m"],
+                                             "max_bending_moment_nm": r.numbers["loads"]["max_moment_nm"]}, req)
+    r.h(2, "Requirements")
+    r.p("The vehicle file's `[requirements]` (defaults in docs/requirements.md) against the numbers of the sections "
+        "above: margins of the shipped attitude hold at every time of the margins table, the lowest elastic flutter "
+        "or divergence boundary of the max-q speed sweep as a dynamic pressure (same density), and the flight limits "
+        f"against the `{LOADS_VARIANT}` flight (bending moment: force-summation envelope). An absent margin (no "
+        "crossing) passes.")
+    rows = []
+    for name, g in groups.items():
+        worst = {}           # per requirement, the check closest to (or furthest past) its limit
+
+        def slack(c):
+            if c["value"] is None:
+                return float("inf")
+            return c["value"] - c["limit"] if c["sense"] == ">=" else c["limit"] - c["value"]
+
+        for c in g["checks"]:
+            key = c["requirement"]
+            if key not in worst or slack(c) < slack(worst[key]):
+                worst[key] = c
+        for c in worst.values():
+            value = "n/a" if c["value"] is None else f"{c['value']:.4g} {c['unit']}"
+            sense = {"<=": "≤", ">=": "≥"}[c["sense"]]
+            rows.append([name, f"`{c['requirement']}`", f"{sense} {c['limit']:.4g} {c['unit']}", c["what"], value,
+                         "pass" if c["passed"] else "**FAIL**"])
+    r.table(["group", "requirement", "required", "deciding check", "value", "result"], rows)
+    r.numbers["requirements"] = {"passed": all(g["passed"] for g in groups.values()), **groups}
+
+
 def _inline_html(text: str) -> str:
     out, parts = [], html.escape(text).split("`")
     for i, part in enumerate(parts):
@@ -548,9 +643,11 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
                 ("modes", lambda: _modes_section(r, vehicle, rigid)),
                 ("slosh", lambda: _slosh_section(r, vehicle, rigid)),
                 ("flights", lambda: _flight_section(r, vehicle, quick, workers)),
+                ("loads", lambda: _loads_section(r, vehicle, quick)),
                 ("eigenvalues", lambda: _eigen_section(r, vehicle)),
                 ("flutter", lambda: _flutter_section(r, vehicle, quick)),
-                ("margins", lambda: _margins_section(r, vehicle, quick))]
+                ("margins", lambda: _margins_section(r, vehicle, quick)),
+                ("requirements", lambda: _requirements_section(r, vehicle))]
     errors = {}
     bar = progress.bar(total=len(sections), desc="report", unit="section", tick=True)
     for name, fn in sections:

@@ -217,6 +217,7 @@ def slice_arrays(vehicle: Vehicle, beam: BeamFE, basis: ModalBasis, tanks: tuple
         arr[f"{name}.A"] = column_major_rows(As)
         arr[f"{name}.B"] = column_major_rows(Bs)
     arr["out.loads"] = column_major_rows(modal_loads(vehicle, basis, output_stations))
+    arr.update(force_summation_arrays(vehicle, beam, basis, parts, output_stations, tanks))
     arr.update(geometric_stiffness(vehicle, beam, basis, tanks))
     arr["m_total"] = np.array([parts.mass.sum() + sum(e.mass for e in vehicle.engines if e.gimballed)
                                + sum(ts.model.slosh_masses.sum() for ts in tanks if slosh)])
@@ -325,3 +326,77 @@ def _mass_forward(beam: BeamFE, st: np.ndarray, ms: np.ndarray, s: np.ndarray) -
     distributed = np.interp(s, nodes, cum_nodes)
     lumped = np.array([ms[st < x].sum() for x in s])
     return distributed + lumped
+
+
+def force_summation_arrays(vehicle: Vehicle, beam: BeamFE, basis: ModalBasis, parts: Particles,
+                           stations: np.ndarray, tanks: tuple[TankState, ...]) -> dict[str, np.ndarray]:
+    """Data of the force-summation loads (rocketflex.eom.contributions.loads, docs/loads.md).
+
+    Per output station k, the inertia invariants (as :meth:`Particles.invariants`) of the core structure
+    forward of it: the lumped particles at stations s_i < s_k (booster bodies excluded) and the beam on [0, s_k]
+    (the element cut by s_k integrated on its forward part, so the distributed mass is summed exactly):
+    ``fs.m`` (ns,), ``fs.S0`` (ns, 3), ``fs.P0`` (ns, 9, index a + 3 b),
+    ``fs.Seta`` (ns, 3 n), ``fs.C1`` (ns, 9 n), ``fs.Jr`` (ns, 9), ``fs.Hr`` (ns, 3 n), each row column-major as
+    ``ca.reshape`` reads it; the booster rigid bodies (``fs.booster.<k>.{m,c,A,J,B}``) and the core-axis points of
+    the booster attachments (``fs.att.c`` (n_att, 3), ``fs.att.A``: two rows per booster, forward then aft);
+    per slosh particle of ``tanks`` (as ``slosh.<tank>.<k>`` above), ``fs.slosh.<tank>.<k>`` (ns,): 1 where its
+    station (which moves as the tank drains) is forward of output station k, else 0 (interpolated between slices).
+    """
+    stations = np.atleast_1d(np.asarray(stations, dtype=float))
+    n_b = len(beam.boosters)
+    n = parts.A.shape[2]
+    nodes = beam.nodes
+    n_gauss = 4 * (len(nodes) - 1)                     # the beam's Gauss-point particles come first (above)
+    N = len(parts.mass) - n_b
+    ns = len(stations)
+    keys = ("fs.m", "fs.S0", "fs.P0", "fs.Seta", "fs.C1", "fs.Jr", "fs.Hr")
+    rows = {key: [] for key in keys}
+    for s_k in stations:
+        # the lumped particles forward of the station, and the beam forward of it integrated exactly: whole
+        # elements by their Gauss points, the element cut by s_k on [node, s_k] by 4 Gauss points of its own
+        lumped = np.arange(n_gauss, N)
+        sel = lumped[beam.s_ref - parts.c[lumped, 0] < s_k]
+        whole = np.flatnonzero(nodes[1:] <= s_k)
+        sel = np.concatenate([(4 * whole[:, None] + np.arange(4)[None, :]).ravel(), sel]).astype(int)
+        m, c, A, J, B = parts.mass[sel], parts.c[sel], parts.A[sel], parts.J[sel], parts.B[sel]
+        e = np.searchsorted(nodes, s_k, side="right") - 1
+        if 0 <= e < len(nodes) - 1 and s_k > nodes[e]:
+            lo, le = nodes[e], s_k - nodes[e]
+            sg = lo + 0.5 * le * (1 + GAUSS_X)
+            wg = 0.5 * le * GAUSS_W
+            Ag, Bg = _shape_at(basis, sg)
+            jg = np.zeros((4, 3, 3))
+            jg[:, 0, 0] = beam.polar_inertia_per_length[e] * wg
+            jg[:, 1, 1] = jg[:, 2, 2] = beam.rotary_inertia_per_length[e] * wg
+            m = np.concatenate([m, beam.mass_per_length[e] * wg])
+            c = np.concatenate([c, np.stack([_x(beam.s_ref, sg), 0 * sg, 0 * sg], axis=1)])
+            A, J, B = np.concatenate([A, Ag]), np.concatenate([J, jg]), np.concatenate([B, Bg])
+        inv = Particles(m, c, A.reshape(len(m), 3, n), J, B.reshape(len(m), 3, n)).invariants()
+        rows["fs.m"].append(inv["m"][0])
+        rows["fs.S0"].append(inv["S0"])
+        rows["fs.P0"].append(inv["P0"].ravel(order="F"))
+        rows["fs.Seta"].append(inv["Seta"].ravel(order="F"))
+        rows["fs.C1"].append(inv["C1"].ravel(order="F"))
+        rows["fs.Jr"].append(inv["Jr"].ravel(order="F"))
+        rows["fs.Hr"].append(inv["Hr"].ravel(order="F"))
+    out = {key: np.array(v, dtype=float).reshape(ns, -1) for key, v in rows.items()}
+    out["fs.m"] = out["fs.m"].ravel()
+    for ts in tanks:
+        for k in range(len(ts.model.slosh_masses)):
+            s_p = ts.slosh_stations[k] if ts.model.kind == "spring-mass" else ts.hinge_stations[k]
+            out[f"fs.slosh.{ts.name}.{k + 1}"] = (s_p < stations).astype(float)
+    att = []
+    for k, rb in enumerate(beam.boosters):
+        i = N + k
+        out[f"fs.booster.{k}.m"] = parts.mass[i:i + 1]
+        out[f"fs.booster.{k}.c"] = parts.c[i]
+        out[f"fs.booster.{k}.A"] = parts.A[i]
+        out[f"fs.booster.{k}.J"] = parts.J[i]
+        out[f"fs.booster.{k}.B"] = parts.B[i]
+        att += [rb.attachments[0].station, rb.attachments[-1].station]
+    if att:
+        att = np.array(att, dtype=float)
+        As, _ = _shape_at(basis, att)
+        out["fs.att.c"] = np.stack([_x(beam.s_ref, att), 0 * att, 0 * att], axis=1)
+        out["fs.att.A"] = column_major_rows(As)
+    return out
