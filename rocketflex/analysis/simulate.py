@@ -17,7 +17,6 @@ controller states are integrated with the vehicle's.
 from __future__ import annotations
 
 import functools
-import json
 import math
 import time
 import weakref
@@ -30,8 +29,10 @@ import numpy as np
 import scipy.linalg
 from tqdm import tqdm
 
+from rocketflex import files, signals
 from rocketflex.casadi_tools import CompileError, compiled, resolve_backend, vm_fallback
 from rocketflex.eom.model import CoupledModel
+from rocketflex.errors import ArgumentError
 from rocketflex.runtime import limit_blas_threads
 
 #: m/s: the angle-of-attack gate. Below this airspeed the angles of attack are not reported: in the exports
@@ -44,6 +45,16 @@ from rocketflex.runtime import limit_blas_threads
 #: ``airspeed_at_max_alpha_mps`` say where it is (docs/conventions.md, "Angle-of-attack gate").
 ALPHA_GATE_AIRSPEED = 50.0
 GATED_ANGLES = ("alpha", "beta", "alpha_total")
+#: deg: the largest total angle of attack of the aerodynamic model's validity. The strip normal force is the
+#: slender-body one, linear in the cross-flow velocity with the slope C_N_alpha(M) of the tables at alpha -> 0
+#: (docs/aero.md); it leaves out the viscous cross-flow force, which grows as sin^2(alpha) and is no longer small
+#: beside the linear term past 10 to 15 deg on slender bodies (docs/simulation.md, "Validity"). Samples at or below
+#: the angle-of-attack gate are not counted (there alpha is large and the load small).
+ALPHA_VALIDITY_DEG = 15.0
+#: m: a flight is below the pad when its altitude falls this far under the launch altitude. 1000 times the
+#: default absolute tolerance of the states (1e-6 m); a vehicle that cannot lift off sinks by g t^2 / 2, 1 mm in
+#: 14 ms (there is no ground model: below the pad the flight means nothing).
+BELOW_PAD_M = 1e-3
 
 
 @dataclass
@@ -69,13 +80,19 @@ class SimulationResult:
     output_units : tuple of str
         Unit of each output.
     status : str
-        ``"ok"``, or ``"failed: ..."`` with the reason and time (stop condition, integrator error, non-finite
-        state); the arrays hold everything up to the last good output time.
+        ``"ok"``; ``"outside the model's validity: ..."`` (the run reached its end time but left the range the
+        model holds in, see :attr:`validity`); ``"failed: ..."`` with the reason and time (stop condition, below
+        the pad, integrator error, non-finite state or input, an exception of the inputs or feedback law, quoted);
+        ``"interrupted (SIGINT) at t = ..."``. The arrays hold everything up to the last good output time
+        (docs/simulation.md, "Statuses").
     variant : str
         The model's variant.
     info : dict
         What ran (from :func:`simulate`): ``backend``, ``max_step``, ``build_seconds``, ``build_cpu_seconds``,
         ``integrator_calls``, ``integrator_steps``.
+    validity : dict
+        Whether the history stays where the model holds (:func:`validity_checks`): ``valid`` and one entry per
+        check (``slosh_within_tank``, ``alpha_within_aero_model``) with its value, limit and ``ok``.
     """
 
     times: np.ndarray
@@ -91,11 +108,18 @@ class SimulationResult:
     status: str = "ok"
     variant: str = ""
     info: dict = field(default_factory=dict)
+    validity: dict = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
-        """Whether the run reached ``t_final`` (``status == "ok"``)."""
-        return self.status == "ok"
+        """Whether the run reached ``t_final`` (``status`` is ``"ok"``, or says that the history left the model's
+        validity: :attr:`valid` tells them apart)."""
+        return self.status == "ok" or self.status.startswith(INVALID_PREFIX)
+
+    @property
+    def valid(self) -> bool:
+        """Whether every validity check passed (:attr:`validity`; True when none was made)."""
+        return bool(self.validity.get("valid", True))
 
     @property
     def t_end(self) -> float:
@@ -195,7 +219,8 @@ class SimulationResult:
         path : str or Path
             The CSV file to write.
         """
-        self.to_dataframe().to_csv(path, index=False, na_rep="NaN")
+        with files.atomic_path(path) as tmp:
+            self.to_dataframe().to_csv(tmp, index=False, na_rep="NaN")
 
     def to_npz(self, path) -> None:
         """Write the arrays, names, units, status and the gate airspeed as a NumPy ``.npz`` archive.
@@ -205,6 +230,13 @@ class SimulationResult:
         path : str or Path
             The file to write (outputs gated as :meth:`gated_outputs`).
         """
+        path = Path(path)
+        if path.suffix != ".npz":        # np.savez appends .npz to any other name
+            path = path.with_name(path.name + ".npz")
+        with files.atomic_path(path) as tmp:
+            self._savez(tmp)
+
+    def _savez(self, path) -> None:
         np.savez(path, times=self.times, states=self.states, accelerations=self.accelerations, inputs=self.inputs,
                  outputs=self.gated_outputs(), state_names=np.array(self.state_names),
                  acceleration_names=np.array(self.acceleration_names), input_names=np.array(self.input_names),
@@ -223,7 +255,8 @@ class SimulationResult:
             ``variant``, ``t_final`` [s], ``status``, ``max_abs_alpha_deg`` [deg], ``max_q_alpha_pa_rad``
             [Pa rad], ``max_bending_deflection_m`` [m], ``max_bending_moment_nm`` [N m],
             ``max_slosh_displacement_m`` [m], ``max_quat_norm_error`` [-], ``alpha_gate_airspeed_mps`` [m/s],
-            ``time_of_max_alpha_s`` [s], ``airspeed_at_max_alpha_mps`` [m/s].
+            ``time_of_max_alpha_s`` [s], ``airspeed_at_max_alpha_mps`` [m/s], ``validity`` (:attr:`validity`).
+            A number that is not finite (a run started from a non-finite state) is None (JSON null).
         """
         def peak(prefix: str) -> float:
             cols = [i for i, n in enumerate(self.output_names) if n.startswith(prefix)]
@@ -253,7 +286,7 @@ class SimulationResult:
         sy = [i for i, n in enumerate(self.output_names) if n.startswith("slosh.") and n.endswith(".y")]
         sz = [i for i, n in enumerate(self.output_names) if n.startswith("slosh.") and n.endswith(".z")]
         slosh = float(np.max(np.hypot(self.outputs[:, sy], self.outputs[:, sz]))) if sy else 0.0
-        return {"variant": self.variant, "t_final": self.t_end, "status": self.status,
+        return _finite_or_none({"variant": self.variant, "t_final": self.t_end, "status": self.status,
                 "max_abs_alpha_deg": alpha_stats["max_abs_alpha_deg"],
                 "max_q_alpha_pa_rad": alpha_stats["max_q_alpha_pa_rad"],
                 "max_bending_deflection_m": bend, "max_bending_moment_nm": moment,
@@ -261,10 +294,16 @@ class SimulationResult:
                 "max_quat_norm_error": peak("quat_norm_error"),
                 "alpha_gate_airspeed_mps": ALPHA_GATE_AIRSPEED,
                 "time_of_max_alpha_s": alpha_stats["time_of_max_alpha_s"],
-                "airspeed_at_max_alpha_mps": alpha_stats["airspeed_at_max_alpha_mps"]}
+                "airspeed_at_max_alpha_mps": alpha_stats["airspeed_at_max_alpha_mps"],
+                "validity": self.validity})
 
     def write(self, folder) -> Path:
         """Write ``history.csv``, ``history.npz`` and ``summary.json`` into ``folder``.
+
+        Each file is written under a temporary name and renamed (:mod:`rocketflex.files`); the folder holds an
+        ``INCOMPLETE`` marker until the three are in place, the files an older run left there are removed first,
+        and two writers of one folder take turns (a lock), so the folder is always the complete output of one run
+        or says it is not.
 
         Parameters
         ----------
@@ -277,11 +316,37 @@ class SimulationResult:
             The folder.
         """
         folder = Path(folder)
-        folder.mkdir(parents=True, exist_ok=True)
-        self.to_csv(folder / "history.csv")
-        self.to_npz(folder / "history.npz")
-        (folder / "summary.json").write_text(json.dumps(self.summary(), indent=2, allow_nan=False))
+        with files.ResultFolder(folder, "rocketflex simulate", RESULT_FILES):
+            self.to_csv(folder / "history.csv")
+            self.to_npz(folder / "history.npz")
+            files.write_json(folder / "summary.json", self.summary())
         return folder
+
+
+#: the files :meth:`SimulationResult.write` writes
+RESULT_FILES = ("history.csv", "history.npz", "summary.json")
+#: status of a run that reached its end time outside the model's validity
+INVALID_PREFIX = "outside the model's validity: "
+
+
+def _finite_or_none(obj):
+    """``obj`` with every non-finite float replaced by None (strict JSON)."""
+    if isinstance(obj, dict):
+        return {k: _finite_or_none(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite_or_none(v) for v in obj]
+    if isinstance(obj, (float, np.floating)) and not math.isfinite(float(obj)):
+        return None
+    return obj
+
+
+class SimulationInterrupted(signals.Interrupted):
+    """:func:`simulate` was stopped by a signal (Ctrl-C, SIGTERM). ``result`` is the history up to the last
+    completed output time, with the status ``"interrupted (SIGINT) at t = ... s"``."""
+
+    def __init__(self, signum: int, result: SimulationResult):
+        super().__init__(signum)
+        self.result = result
 
 
 def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0.0, dt: float = 0.1,
@@ -341,26 +406,105 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
         ``integrator_calls`` and ``integrator_steps``.
     """
     t_final = t_final if t_final is not None else float(model.trajectory.times[-1])
-    with limit_blas_threads():
-        return _simulate(model, t_final, t0, dt, x0, inputs, feedback, rtol, atol, stop or {}, max_step, progress,
-                         chunk, resolve_backend(backend), integrator_options or {})
+    law = _check_arguments(model, t_final, t0, dt, x0, inputs, feedback, rtol, atol, stop or {}, max_step, chunk)
+    with limit_blas_threads(), signals.interruptible():
+        return _simulate(model, t_final, t0, dt, x0, inputs, feedback, law, rtol, atol, stop or {}, max_step,
+                         progress, chunk, resolve_backend(backend), integrator_options or {})
 
 
-def _simulate(model, t_final, t0, dt, x0, inputs, feedback, rtol, atol, stop, max_step, progress, chunk, backend,
-              extra_options) -> SimulationResult:
+def _real(name: str, value) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ArgumentError(name, value, "a number") from None
+    if not math.isfinite(v):
+        raise ArgumentError(name, value, "a finite number")
+    return v
+
+
+def _check_arguments(model, t_final, t0, dt, x0, inputs, feedback, rtol, atol, stop, max_step, chunk):
+    """Raise ArgumentError for an argument :func:`simulate` cannot run with; the feedback law (a Function) or None."""
+    real = _real
+    t0 = real("t0", t0)
+    if real("t_final", t_final) <= t0:
+        raise ArgumentError("t_final", t_final, f"an end time after t0 = {t0:g} s")
+    for name, value in (("dt", dt), ("rtol", rtol), ("atol", atol)):
+        if real(name, value) <= 0:
+            raise ArgumentError(name, value, "a positive finite number")
+    if max_step not in (None, "auto") and (isinstance(max_step, str) or real("max_step", max_step) <= 0):
+        raise ArgumentError("max_step", max_step, "a positive step [s], 'auto' or None")
+    if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1):
+        raise ArgumentError("chunk", chunk, "a positive whole number of output intervals")
+    if not isinstance(stop, dict):
+        raise ArgumentError("stop", stop, "a dict {output name: limit}")
+    for name, limit in stop.items():
+        if name not in model.output_names:
+            close = [n for n in model.output_names if name.lower() in n.lower()][:5]
+            raise ArgumentError("stop", name, "an output name of the model" + (
+                f" (such as {', '.join(close)})" if close else " (SimulationResult.output_names)"))
+        if real(f"stop[{name!r}]", limit) < 0:
+            raise ArgumentError(f"stop[{name!r}]", limit, "a limit >= 0")
+    return _check_signals(model, x0, inputs, feedback)
+
+
+def _check_signals(model, x0, inputs, feedback):
+    """The checks of :func:`_check_arguments` on the inputs, the feedback law and x0; the law or None."""
+    if inputs is not None and not isinstance(inputs, ca.Function) and not callable(inputs):
+        raise ArgumentError("inputs", inputs, "None, a CasADi Function u(t) or a Python callable u(t)")
+    if isinstance(inputs, ca.Function) and (inputs.n_in() != 1 or inputs.size1_out(0) != model.n_u):
+        raise ArgumentError("inputs", inputs, f"a Function of t alone with {model.n_u} outputs (the model's inputs)")
+    law = getattr(feedback, "law", feedback)
+    if law is not None and not isinstance(law, ca.Function):
+        raise ArgumentError("feedback", feedback, "a CasADi Function (t, xc, y) -> (xc_dot, u) or an object with "
+                            "such a 'law' (rocketflex.design.hold.attitude_hold); a Python function of t goes to "
+                            "'inputs'")
+    if law is not None and (law.n_in() != 3 or law.n_out() != 2 or law.size1_in(2) != len(model.output_names)):
+        raise ArgumentError("feedback", feedback, f"a Function (t, xc, y) -> (xc_dot, u), y the model's "
+                            f"{len(model.output_names)} outputs")
+    if x0 is not None:
+        nc = law.size1_in(1) if law is not None else 0
+        try:
+            x = np.asarray(x0, dtype=float).ravel()
+        except (TypeError, ValueError):
+            raise ArgumentError("x0", x0, "an array of numbers") from None
+        sizes = sorted({model.n_x, model.n_x + nc})
+        if len(x) not in sizes:
+            raise ArgumentError("x0", f"{len(x)} values", "the model's " + " or ".join(map(str, sizes)) +
+                                " states (SimulationResult.state_names)")
+        if not np.all(np.isfinite(x)):
+            bad = int(np.flatnonzero(~np.isfinite(x))[0])
+            raise ArgumentError("x0", f"{x[bad]} at index {bad}", "finite initial states")
+    return law
+
+
+def _simulate(model, t_final, t0, dt, x0, inputs, feedback, law, rtol, atol, stop, max_step, progress, chunk,
+              backend, extra_options) -> SimulationResult:
     t_build, c_build = time.perf_counter(), time.process_time()
     run = _Run(model, t_final, t0, dt, x0, inputs, feedback, stop, chunk, backend)
     cap = step_cap(model, (t0, t_final)) if max_step == "auto" else max_step
     run.opts = _integrator_options(run.fns.backend, rtol, atol, cap) | dict(extra_options)
-    status = run.start()
-    build = {"build_seconds": time.perf_counter() - t_build, "build_cpu_seconds": time.process_time() - c_build}
-    with tqdm(total=len(run.grid) - 1, disable=not progress, desc=f"simulate {model.variant}", unit="step") as bar:
-        run.bar = bar
-        while run.k < len(run.grid) - 1 and status == "ok":
-            status = run.next_call() or "ok"
-    info = {"backend": run.fns.backend, "max_step": cap, **build, "integrator_calls": run.calls,
-            "integrator_steps": run.steps}
-    return run.rec.result(status, run.nc, info)
+    build = {}
+
+    def result(status: str) -> SimulationResult:
+        info = {"backend": run.fns.backend, "max_step": cap, **build, "integrator_calls": run.calls,
+                "integrator_steps": run.steps}
+        return run.rec.result(status, run.nc, info)
+
+    try:
+        status = run.start()
+        build.update(build_seconds=time.perf_counter() - t_build, build_cpu_seconds=time.process_time() - c_build)
+        with tqdm(total=len(run.grid) - 1, disable=not progress, desc=f"simulate {model.variant}",
+                  unit="step") as bar:
+            run.bar = bar
+            while run.k < len(run.grid) - 1 and status == "ok":
+                status = run.next_call() or "ok"
+    except KeyboardInterrupt as err:          # Ctrl-C, SIGTERM (rocketflex.signals): keep what was computed
+        signum = signals.interrupt_signal(err)
+        if not run.rec.size:
+            raise
+        partial = result(f"interrupted ({signals.signal_name(signum)}) at t = {run.rec.rows['t'][-1]:.3f} s")
+        raise SimulationInterrupted(signum, partial) from None
+    return result(status)
 
 
 class _Run:
@@ -372,21 +516,61 @@ class _Run:
         law = getattr(feedback, "law", feedback)
         self.nc = law.size1_in(1) if law is not None else 0
         self.fns = _Evaluators.of(model, backend)
-        self.dae, self.u_fun, self.alg_fun = _dae(model, self.fns, inputs, law)
+        self.dae, self.u_fun, self.alg_fun, self.signal_fun = _dae(model, self.fns, inputs, law)
         self.chunk_n = max(1, int(round(CHUNK_TIME / dt))) if chunk is None else int(chunk)
         grid = np.arange(t0, t_final + 1e-9 * dt, dt)
         self.grid = np.append(grid, t_final) if grid[-1] < t_final - 1e-9 else grid
         x = model.initial_state(t0) if x0 is None else np.asarray(x0, dtype=float).copy()
         self.x = np.concatenate([x, np.zeros(self.nc)]) if len(x) == model.n_x else x
         self.rec = _Recorder(model, self.fns, self.u_fun, stop, feedback)
+        self.feedback, self.has_law = feedback, law is not None
         self.integrators: dict[tuple, ca.Function] = {}
         self.opts: dict = {}
         self.k, self.calls, self.steps, self.bar = 0, 0, 0, None
 
     def held_inputs(self, tk: float) -> np.ndarray:
+        """The Python inputs u(tk) (zeros for None or a Function); a user error becomes :class:`_UserError`."""
         if self.inputs is None or isinstance(self.inputs, ca.Function):
             return np.zeros(self.model.n_u)
-        return np.asarray(self.inputs(tk), dtype=float).reshape(self.model.n_u)
+        try:
+            u = self.inputs(tk)
+        except Exception as err:                 # the user's code: quote it in the status, keep the history
+            raise _UserError(f"failed: inputs(t) raised {type(err).__name__}: {_first_line(err)} at "
+                             f"t = {tk:.3f} s") from err
+        try:
+            u = np.asarray(u, dtype=float).reshape(self.model.n_u)
+        except (TypeError, ValueError):
+            raise _UserError(f"failed: inputs(t) returned {_short(u)} at t = {tk:.3f} s: expected "
+                             f"{self.model.n_u} numbers (the model's inputs)") from None
+        bad = np.flatnonzero(~np.isfinite(u))
+        if len(bad):
+            raise _UserError(f"failed: non-finite input {self.model.layout.inputs.names[bad[0]]} = {u[bad[0]]} "
+                             f"from inputs(t) at t = {tk:.3f} s")
+        return u
+
+    def check_signals(self, t: float, held: np.ndarray) -> str | None:
+        """The inputs (the Function inputs and the feedback commands) and the feedback law's state derivatives at
+        time t and the current state: a failure naming the first non-finite one or quoting the law's error, or
+        None. Run before every IDAS call and after a failed one, so that a NaN or an exception of the user's law
+        stops the run at once instead of making IDAS shrink its step for minutes."""
+        try:
+            u, xc_dot = (np.array(v, dtype=float).ravel()
+                         for v in self.signal_fun(0.0, t, held, self.x, self.a))
+        except RuntimeError as err:
+            signals.reraise_if_interrupted(err)
+            who = "the feedback law" if self.has_law else "the inputs Function"
+            return f"failed: {who} raised an error at t = {t:.3f} s: {_casadi_message(err)}"
+        bad = np.flatnonzero(~np.isfinite(u))
+        if len(bad):
+            src = "the feedback law" if self.has_law else "inputs"
+            return (f"failed: non-finite input {self.model.layout.inputs.names[bad[0]]} = {u[bad[0]]} from {src} "
+                    f"at t = {t:.3f} s")
+        bad = np.flatnonzero(~np.isfinite(xc_dot))
+        if len(bad):
+            name = _law_states(self.feedback, self.nc)[bad[0]]
+            return (f"failed: non-finite derivative of the feedback law's state {name} = {xc_dot[bad[0]]} at "
+                    f"t = {t:.3f} s")
+        return None
 
     def integrator(self, n_steps: int) -> ca.Function:
         """The IDAS integrator over the n_steps output intervals from the current index (built once per length)."""
@@ -400,7 +584,15 @@ class _Run:
     def start(self) -> str:
         """Consistent accelerations at t0 (once), the first record and the first integrator; the status."""
         t0 = self.grid[0]
-        held = self.held_inputs(t0)
+        try:
+            held = self.held_inputs(t0)
+        except _UserError as err:
+            raise ArgumentError("inputs", self.inputs, f"a callable u(t) that works at t0 ({err.status})") from None
+        self.a = np.zeros(self.model.n_a)
+        status = self.check_signals(t0, held)
+        if status is not None:
+            raise ArgumentError("feedback" if self.has_law else "inputs", self.feedback or self.inputs,
+                                f"a law that works at t0 ({status})")
         self.a = _consistent_accelerations(self.model, self.alg_fun, self.u_fun, t0, self.x, held)
         status = self.rec.first(t0, self.x, self.a, held)
         if status == "ok" and len(self.grid) > 1:     # built before the clock of the flight starts
@@ -427,12 +619,29 @@ class _Run:
     def advance(self, n_steps: int) -> str | None:
         """Integrate n_steps output intervals in one IDAS call and record them; None, "retry" or a failure."""
         k, tk = self.k, self.grid[self.k]
-        u_seq = np.array([self.held_inputs(self.grid[k + i]) for i in range(n_steps)]).T
+        try:
+            u_seq = np.array([self.held_inputs(self.grid[k + i]) for i in range(n_steps)]).T
+        except _UserError as err:
+            # stop where the inputs failed: integrate the intervals before it (their inputs were good), then stop
+            bad = next(i for i in range(n_steps) if not self._inputs_ok(self.grid[k + i]))
+            outcome = self.advance(bad) if bad else None
+            return outcome or err.status
+        failure = self.check_signals(tk, u_seq[:, 0])
+        if failure:
+            return failure
         integ = self.integrator(n_steps)
         self.calls += 1
         try:
             sol = integ(x0=self.x, z0=self.a, p=tk, u=u_seq)
         except RuntimeError as err:
+            signals.reraise_if_interrupted(err)     # CasADi turns Ctrl-C into a RuntimeError
+            found = self.probe(n_steps, u_seq)
+            if found:                                # the user's signal failed: keep the intervals before it
+                failure, t_ok = found
+                n_good = int(np.searchsorted(self.grid[k + 1:k + 1 + n_steps], t_ok + 1e-9 * self.dt, side="right"))
+                n_good = min(n_good, n_steps - 1)
+                outcome = self.advance(n_good) if n_good else None
+                return outcome if outcome not in (None, "retry") else failure
             if n_steps > 1:
                 return "retry"
             return f"failed: integrator error between t = {tk:.3f} s and {self.grid[k + 1]:.3f} s ({_reason(err)})"
@@ -441,7 +650,7 @@ class _Run:
         zs_out = np.array(sol["zf"]).reshape(self.model.n_a, n_steps)
         n_rows = self.rec.size
         outcome, n_ok = self.rec.batch(self.grid[k + 1:k + 1 + n_steps], xs_out, zs_out, u_seq)
-        if outcome is not None and outcome.startswith(STOP_PREFIX) and n_ok < n_steps:
+        if outcome is not None and outcome.startswith((STOP_PREFIX, BELOW_PAD_PREFIX)) and n_ok < n_steps:
             # stopped inside the call: integrate again up to the stop time alone, so that the history is the one
             # of a run that ends there (the last call of a run ends on its final time)
             self.rec.truncate(n_rows)
@@ -451,6 +660,28 @@ class _Run:
             if self.bar is not None:
                 self.bar.update(n_ok)
         return outcome
+
+    def _inputs_ok(self, t: float) -> bool:
+        try:
+            self.held_inputs(t)
+        except _UserError:
+            return False
+        return True
+
+    def probe(self, n_steps: int, u_seq: np.ndarray) -> tuple[str, float] | None:
+        """After a failed IDAS call: the signals at the current state at the time IDAS reached and at the output
+        times of the call (a NaN or an exception of the inputs or the law there is the cause, not the integrator).
+        (the failure, the last time probed without one) or None."""
+        reached = float(self.integrator(n_steps).stats().get("tcur", 0.0)) + self.grid[self.k]
+        times = sorted({*(float(t) for t in self.grid[self.k:self.k + n_steps + 1]), reached})
+        t_ok = float(self.grid[self.k])
+        for t in times:
+            i = min(int(np.searchsorted(self.grid[self.k:self.k + n_steps], t, side="right")) - 1, n_steps - 1)
+            failure = self.check_signals(t, u_seq[:, max(i, 0)])
+            if failure:
+                return failure, t_ok
+            t_ok = t
+        return None
 
     def reached(self, n_steps: int) -> int:
         """Output intervals the last (failed) IDAS call of n_steps passed (from the time IDAS had reached)."""
@@ -465,6 +696,7 @@ class _Run:
 #: stop conditions and Ctrl-C a chance every ~1.3 s of wall time (docs/performance.md).
 CHUNK_TIME = 20.0
 STOP_PREFIX = "failed: stop condition "
+BELOW_PAD_PREFIX = "failed: below the pad: "
 
 
 @dataclass(frozen=True)
@@ -490,6 +722,8 @@ class _Evaluators:
 def _integrator_options(backend: str, rtol: float, atol: float, max_step: float | None) -> dict:
     """IDAS options (docs/performance.md has the measured effect of each).
 
+    * a NaN or infinity in the residual is an error at once (``regularity_check``), not a reason for IDAS to shrink
+      its step for minutes (a NaN from a feedback law or an inputs Function: the run then names the signal);
     * the accelerations are excluded from the error test (``suppress_algebraic``; index-1 DAE: they follow from
       the states); consistent initial values from IDACalcIC at the start of each call (``calc_ic``: one Newton
       step on the accelerations given at t0, which are consistent already);
@@ -499,7 +733,8 @@ def _integrator_options(backend: str, rtol: float, atol: float, max_step: float 
       ``csparse`` factorises it faster than the default QR (1.34x per simulated second); on the VM the two are
       equally fast and QR stays.
     """
-    opts = {"abstol": atol, "reltol": rtol, "calc_ic": True, "max_num_steps": 100000, "suppress_algebraic": True}
+    opts = {"abstol": atol, "reltol": rtol, "calc_ic": True, "max_num_steps": 100000, "suppress_algebraic": True,
+            "regularity_check": True}
     if backend == "vm":
         opts["expand"] = True
     else:
@@ -540,12 +775,14 @@ def _dae(model: CoupledModel, fns: _Evaluators, inputs, law):
     alg = fns.residual_p(t, xs[:nx], a, u, data)
     dae = {"x": xs, "z": a, "p": p, "u": uh, "t": tau, "ode": ode, "alg": alg}
     u_fun = ca.Function("u_full", [tau, p, uh, xs, a], [u])
+    # the full input and the controller-state derivatives, evaluated outside the integrator (_Run.check_signals)
+    signal_fun = ca.Function("signals", [tau, p, uh, xs, a], [u, xc_dot if law is not None else ca.MX(0, 1)])
     alg_fun = None
     if ca.depends_on(u, a):               # a law on acceleration outputs: the commands depend on a
         alg0, jac0 = (ca.substitute(e, tau, ca.MX(0)) for e in (alg, ca.jacobian(alg, a)))
         alg_fun = ca.Function("alg", [p, uh, xs, a], [alg0, jac0])
         alg_fun = alg_fun.expand() if fns.backend == "vm" else alg_fun
-    return dae, u_fun, alg_fun
+    return dae, u_fun, alg_fun, signal_fun
 
 
 def _consistent_accelerations(model, alg_fun, u_fun, t0, x, held) -> np.ndarray:
@@ -573,6 +810,9 @@ class _Recorder:
     def __init__(self, model, fns: _Evaluators, u_fun, stop, feedback):
         self.model, self.fns, self.u_fun, self.stop, self.feedback = model, fns, u_fun, stop, feedback
         self.stop_idx = {k: model.output_names.index(k) for k in stop}
+        names = model.output_names
+        self.altitude_idx = names.index("altitude") if "altitude" in names else None
+        self.pad = float(model.vehicle.flight.launch_altitude)
         self.rows: dict[str, list] = {"t": [], "x": [], "a": [], "u": [], "y": []}
         self.maps: dict[int, tuple[ca.Function, ca.Function]] = {}
 
@@ -587,7 +827,12 @@ class _Recorder:
 
     def _hit(self, y, tk) -> str | None:
         hit = [name for name, idx in self.stop_idx.items() if abs(y[idx]) > self.stop[name]]
-        return f"{STOP_PREFIX}|{hit[0]}| > {self.stop[hit[0]]:g} at t = {tk:.3f} s" if hit else None
+        if hit:
+            return f"{STOP_PREFIX}|{hit[0]}| > {self.stop[hit[0]]:g} at t = {tk:.3f} s"
+        if self.altitude_idx is not None and y[self.altitude_idx] < self.pad - BELOW_PAD_M:
+            return (f"{BELOW_PAD_PREFIX}altitude {y[self.altitude_idx] - self.pad:.4g} m under the launch altitude at "
+                    f"t = {tk:.3f} s (no ground model; a vehicle that cannot lift off sinks)")
+        return None
 
     @property
     def size(self) -> int:
@@ -634,10 +879,74 @@ class _Recorder:
 
     def result(self, status: str, nc: int, info: dict) -> SimulationResult:
         m, r = self.model, self.rows
-        return SimulationResult(np.array(r["t"]), np.array(r["x"]), np.array(r["a"]), np.array(r["u"]),
-                                np.array(r["y"]), m.layout.states.names + _law_states(self.feedback, nc),
-                                m.layout.accelerations.names, m.layout.inputs.names, m.output_names,
-                                m.output_units, status, m.variant, info)
+        res = SimulationResult(np.array(r["t"]), np.array(r["x"]), np.array(r["a"]), np.array(r["u"]),
+                               np.array(r["y"]), m.layout.states.names + _law_states(self.feedback, nc),
+                               m.layout.accelerations.names, m.layout.inputs.names, m.output_names,
+                               m.output_units, status, m.variant, info)
+        res.validity = validity_checks(res, m.vehicle)
+        if status == "ok" and not res.validity["valid"]:
+            res.status = INVALID_PREFIX + "; ".join(c["reason"] for c in res.validity["checks"].values()
+                                                    if not c["ok"])
+        return res
+
+
+def validity_checks(result: SimulationResult, vehicle) -> dict:
+    """Whether a history stays where the model holds (docs/simulation.md, "Validity").
+
+    * ``slosh_within_tank``: every slosh analog's lateral displacement (``slosh.<tank>.<k>.y/z``) within its tank's
+      radius (the analogs are small-motion models of the liquid: a mass displaced past the wall means nothing);
+    * ``alpha_within_aero_model``: the total angle of attack above the angle-of-attack gate at most
+      :data:`ALPHA_VALIDITY_DEG` (the linear slender-body normal force, docs/aero.md).
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The history.
+    vehicle : Vehicle
+        Its vehicle (the tank radii).
+
+    Returns
+    -------
+    dict
+        ``valid`` (bool) and ``checks``: name -> ``{"ok", "value", "limit", "unit", "where", "reason"}`` (a check
+        without its signals is left out).
+    """
+    checks = {}
+    radius = {t.name: float(t.radius) for t in vehicle.tanks}
+    names = result.output_names
+    worst = None
+    for i, n in enumerate(names):
+        if not (n.startswith("slosh.") and n.endswith(".y")) or n[:-2] + ".z" not in names:
+            continue
+        mode = n[len("slosh."):-2]
+        tank = mode.rsplit(".", 1)[0]
+        if tank not in radius or not len(result.times):
+            continue
+        disp = np.hypot(result.outputs[:, i], result.outputs[:, names.index(n[:-2] + ".z")])
+        k = int(np.nanargmax(disp)) if np.isfinite(disp).any() else 0
+        ratio = float(disp[k]) / radius[tank]
+        if worst is None or ratio > worst[0]:
+            worst = (ratio, mode, float(disp[k]), radius[tank], float(result.times[k]))
+    if worst is not None:
+        ratio, mode, value, limit, t = worst
+        checks["slosh_within_tank"] = {
+            "ok": bool(value <= limit), "value": value, "limit": limit, "unit": "m", "where": f"slosh.{mode}",
+            "time_s": t, "reason": f"slosh.{mode} displaced {value:.3g} m {'<=' if value <= limit else '>'} "
+                      f"tank radius {limit:.3g} m at t = {t:.1f} s"}
+    if "alpha_total" in names and "airspeed" in names and len(result.times):
+        gate = result.above_alpha_gate
+        alpha = np.degrees(np.abs(result.signal("alpha_total")))
+        if gate.any():
+            k = int(np.argmax(np.where(gate, alpha, -np.inf)))
+            value = float(alpha[k])
+            t = float(result.times[k])
+            checks["alpha_within_aero_model"] = {
+                "ok": bool(value <= ALPHA_VALIDITY_DEG), "value": value, "limit": ALPHA_VALIDITY_DEG, "unit": "deg",
+                "where": "alpha_total", "time_s": t,
+                "reason": f"alpha_total {value:.3g} deg {'<=' if value <= ALPHA_VALIDITY_DEG else '>'} "
+                          f"{ALPHA_VALIDITY_DEG:g} deg (linear aerodynamics) at "
+                          f"t = {t:.1f} s"}
+    return {"valid": all(c["ok"] for c in checks.values()), "checks": checks}
 
 
 # ------------------------------------------------------------------------------------------------ step cap
@@ -743,6 +1052,33 @@ def step_cap(model: CoupledModel, span: tuple[float, float] | None = None, order
     caps = [band[0] / w for w, z in zip(omega[first:last + 1].ravel(), zeta[first:last + 1].ravel(), strict=True)
             if w > 0 and (band := bdf_instability_band(round(float(z), 6), order)) is not None]
     return float(min(caps)) if caps else None
+
+
+class _UserError(Exception):
+    """The user's inputs(t) failed; ``status`` says how (the run stops with it)."""
+
+    def __init__(self, status: str):
+        super().__init__(status)
+        self.status = status
+
+
+def _first_line(err: BaseException) -> str:
+    text = str(err).strip()
+    return (text.splitlines()[0] if text else "(no message)")[:200]
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _casadi_message(err: Exception) -> str:
+    """The user's own message in a CasADi error (the last line, without CasADi's ``file.cpp:123:`` prefix)."""
+    import re
+
+    lines = [ln.strip() for ln in str(err).strip().splitlines() if ln.strip()]
+    last = lines[-1] if lines else type(err).__name__
+    return re.sub(r"^\S+:\d+:\s*", "", last)[:200]
 
 
 def _reason(err: Exception) -> str:
