@@ -3,6 +3,10 @@
 User mistakes (a bad vehicle file, a bad option value) print one line and exit with status 2. Option values are
 checked before any work (:func:`validate`: choices, numbers, output paths), and the values that depend on the
 vehicle (a time of flight, a fill fraction) right after the vehicle is loaded, before any model is built.
+
+Ctrl-C (SIGINT) and SIGTERM stop a command promptly: the processes it started are ended, a simulation's history so
+far is written (status ``interrupted``), an output folder left incomplete says so (its ``INCOMPLETE`` file), and the
+exit status is 128 + the signal's number (130, 143), with one line and no traceback (docs/cli.md).
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rocketflex import signals
 from rocketflex.errors import ArgumentError, RocketflexError, VehicleError
 from rocketflex.runtime import configure as configure_runtime
 
@@ -142,15 +147,19 @@ def cmd_summary(args) -> int:
 
 def cmd_simulate(args) -> int:
     v = _vehicle(args)
-    from rocketflex.analysis.simulate import simulate
+    from rocketflex.analysis.simulate import SimulationInterrupted, simulate
     from rocketflex.design.hold import attitude_hold
     from rocketflex.eom.model import build_model
 
     t_final = _flight_end(v) if args.t_final is None else args.t_final
     model = build_model(v, args.variant)
     feedback = None if args.open_loop else attitude_hold(model)
-    result = simulate(model, t_final, dt=args.dt, feedback=feedback, rtol=args.rtol, atol=args.atol,
-                      progress=not args.json, backend=args.backend)
+    interrupted = None
+    try:
+        result = simulate(model, t_final, dt=args.dt, feedback=feedback, rtol=args.rtol, atol=args.atol,
+                          progress=not args.json, backend=args.backend)
+    except SimulationInterrupted as err:      # keep the history so far, marked interrupted; exit 128 + signal
+        result, interrupted = err.result, err
     if args.out:
         result.write(args.out)
     summary = result.summary()
@@ -161,7 +170,10 @@ def cmd_simulate(args) -> int:
             print(f"{k:>28}: {val}")
         if args.out:
             print(f"wrote {Path(args.out) / 'history.csv'}, history.npz and summary.json")
-    return 0 if result.ok else 1
+    if interrupted is not None:
+        print(f"rocketflex simulate: {result.status}", file=sys.stderr)
+        return interrupted.exit_status
+    return 0 if result.status == "ok" else 1          # a failure, or a history outside the model's validity
 
 
 def _model(args, vehicle):
@@ -211,8 +223,12 @@ def cmd_linearize(args) -> int:
     model = _model(args, v)
     lm = linearize(model, _time_or_max_q(model, args.time))
     if args.out:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        lm.save(args.out)
+        from rocketflex.files import atomic_path
+
+        out = Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(out) as tmp:                   # never a half-written export
+            lm.save(tmp)
     modes = eigenmodes(lm)
     out = {"time": lm.time, "states": list(lm.states), "inputs": list(lm.inputs), "outputs": list(lm.outputs),
            "eigenvalues": [{"label": e.label, "real": e.eigenvalue.real, "imag": e.eigenvalue.imag,
@@ -278,19 +294,23 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+SWEEP_FILES = ("sweep.csv", "vg_vf.png", "boundaries.json")
+
+
 def _write_sweep(folder, sw, bounds) -> None:
+    from rocketflex import files
     from rocketflex.plots import vg_vf
 
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    sw.to_dataframe().to_csv(folder / "sweep.csv", index=False)
-    # draw the roots that matter: lightly damped or unstable somewhere in the sweep (not the well-damped
-    # actuator and stable real rigid roots)
-    zeta = sw.flutter.damping_ratios
-    columns = [j for j in sw.flutter.distinct_modes if np.min(zeta[:, j]) < 0.2]
-    fig = vg_vf(sw.flutter, columns=columns)
-    fig.savefig(folder / "vg_vf.png", dpi=120)
-    (folder / "boundaries.json").write_text(json.dumps(bounds, indent=2))
+    with files.ResultFolder(folder, "rocketflex sweep", SWEEP_FILES):
+        with files.atomic_path(folder / "sweep.csv") as tmp:
+            sw.to_dataframe().to_csv(tmp, index=False)
+        # draw the roots that matter: lightly damped or unstable somewhere in the sweep (not the well-damped
+        # actuator and stable real rigid roots)
+        zeta = sw.flutter.damping_ratios
+        columns = [j for j in sw.flutter.distinct_modes if np.min(zeta[:, j]) < 0.2]
+        files.savefig(vg_vf(sw.flutter, columns=columns), folder / "vg_vf.png", dpi=120)
+        files.write_json(folder / "boundaries.json", bounds)
 
 
 def cmd_flutter(args) -> int:
@@ -386,10 +406,15 @@ def _export_vehicle(source: str, file: str) -> Path:
         text = resources.files("rocketflex.data").joinpath(BUILTIN[source]).read_text()
     else:
         text = Path(source).read_text(encoding="utf-8")
+    from rocketflex.files import atomic_path
+
     path = Path(file)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("x", encoding="utf-8") as f:        # "x": never overwrite (validate checked it does not exist)
-        f.write(text)
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+        if path.exists():                  # never overwrite (validate checked it does not exist)
+            raise VehicleError("--export", path, "a file that does not exist yet (an existing file is not "
+                               "overwritten)")
     return path
 
 
@@ -589,10 +614,17 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    with signals.interruptible():          # SIGINT and SIGTERM raise, so that every finally block runs
+        return _run(args)
+
+
+def _run(args) -> int:
     try:
         configure_runtime()                # BLAS in one thread (ROCKETFLEX_BLAS_THREADS), rocketflex/runtime.py
         validate(args)
         return args.func(args)
+    except KeyboardInterrupt as err:       # Ctrl-C or SIGTERM: workers ended and folders marked on the way out
+        return _interrupted(args, signals.interrupt_signal(err))
     except ArgumentError as err:          # said in the library's terms: name the flag instead
         flag = OPTION_OF.get(err.argument)
         print(f"rocketflex {args.command}: error: {err.named(flag) if flag else err}", file=sys.stderr)
@@ -605,8 +637,22 @@ def main(argv: list[str] | None = None) -> int:
         os.dup2(devnull, sys.stdout.fileno())
         return 1
     except OSError as err:             # writing an output failed after all (disk full, a folder removed meanwhile)
+        if signals.pending() is not None:
+            return _interrupted(args, signals.pending())
         print(f"rocketflex {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except Exception:
+        if signals.pending() is not None:       # CasADi reports an interrupt as its own RuntimeError
+            return _interrupted(args, signals.pending())
+        raise
+
+
+def _interrupted(args, signum: int | None) -> int:
+    signum = int(signals.signal.SIGINT) if signum is None else signum
+    out = getattr(args, "out", None)
+    where = f"; {out} is incomplete (see its INCOMPLETE file)" if out and (Path(out) / "INCOMPLETE").exists() else ""
+    print(f"rocketflex {args.command}: interrupted ({signals.signal_name(signum)}){where}", file=sys.stderr)
+    return 128 + signum
 
 
 if __name__ == "__main__":

@@ -15,14 +15,13 @@ the wall time of each section. The four whole-burn flights dominate the cost; th
 from __future__ import annotations
 
 import html
-import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from rocketflex import plots
+from rocketflex import files, plots
 from rocketflex.analysis.simulate import ALPHA_GATE_AIRSPEED
 from rocketflex.eom.model import VARIANTS
 from rocketflex.errors import RocketflexError
@@ -117,7 +116,7 @@ def _vehicle_section(r: _Report, vehicle, model) -> None:
         "points fly through the vehicle's wind profile and so see another airspeed and dynamic pressure at the same "
         "time (the eigenvalue section gives them).")
     fig = plots.nominal_ascent(traj, title=f"{vehicle.name}: nominal ascent (no wind)")
-    fig.savefig(r.out / "trajectory.png", dpi=100)
+    files.savefig(fig, r.out / "trajectory.png", dpi=100)
     r.figure(r.out / "trajectory.png", "Nominal ascent (no wind): altitude, speed, dynamic pressure and Mach number.")
 
 
@@ -128,7 +127,7 @@ def _mass_section(r: _Report, vehicle) -> None:
     r.h(2, "Mass properties over the flight")
     r.p(f"Frozen-liquid mass properties about the instantaneous CG (body axes; station measured aft from the nose). "
         f"Mass falls from {m[0] / 1000:.1f} t to {m[-1] / 1000:.1f} t; the CG moves {cg.max() - cg.min():.2f} m.")
-    plots.mass_properties(tab).savefig(r.out / "mass.png", dpi=100)
+    files.savefig(plots.mass_properties(tab), r.out / "mass.png", dpi=100)
     r.figure(r.out / "mass.png", "Mass, CG station and moments of inertia against time of flight.")
     pick = np.unique(np.concatenate([np.searchsorted(t, np.arange(0.0, t[-1], 20.0)), [len(t) - 1]]))
     r.table(["t [s]", "mass [t]", "CG station [m]", "I_xx [kg m²]", "I_yy [kg m²]", "I_zz [kg m²]"],
@@ -181,7 +180,7 @@ def _modes_section(r: _Report, vehicle, model) -> None:
     fig = plots.modal_frequencies(times, {name: f for name, f in hist.items() if len(f) == len(times)},
                                   reference=(f"bend_y.1, {frozen}", frozen_bend),
                                   title=f"mass model: {removed} (thin black dashes: first bending, {frozen})")
-    fig.savefig(r.out / "modes.png", dpi=100)
+    files.savefig(fig, r.out / "modes.png", dpi=100)
     r.figure(r.out / "modes.png", f"Free-free modal frequencies against time of flight, mass model `{removed}` "
              f"(the first bending mode also with `{frozen}`).")
     key = _key_times(model)
@@ -357,7 +356,7 @@ def _eigen_section(r: _Report, vehicle) -> None:
                         "unstable": [{"label": m.label, "eigenvalue_re": m.eigenvalue.real,
                                       "eigenvalue_im": m.eigenvalue.imag} for m in unstable]}
         roots[f"{name} ({t:.0f} s)"] = lam
-    plots.eigenvalue_map(roots, f_max=EIGEN_F_MAX, re_min=-15.0).savefig(r.out / "eigenvalues.png", dpi=100)
+    files.savefig(plots.eigenvalue_map(roots, f_max=EIGEN_F_MAX, re_min=-15.0), r.out / "eigenvalues.png", dpi=100)
     r.figure(r.out / "eigenvalues.png", "Open-loop roots at lift-off, max q and burnout.")
     r.numbers["eigenvalues"] = record
 
@@ -436,7 +435,7 @@ def _margins_section(r: _Report, vehicle, quick: bool) -> None:
              "classical GM [dB]", "classical PM [deg]", "classical aero GM [dB]", "classical least flex att. [dB]"],
             rows)
     fig = plots.margins_against_time(times, rec, mark_time=float(model.trajectory.time_of_max_q))
-    fig.savefig(r.out / "margins.png", dpi=100)
+    files.savefig(fig, r.out / "margins.png", dpi=100)
     r.figure(r.out / "margins.png", "Rigid-body margins of the pitch loop against time of flight, both controllers.")
     r.numbers["margins"] = rec["hold"]
     r.numbers["margins_classical"] = rec["classical"]
@@ -529,7 +528,18 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
         __version__ = "(not installed)"
 
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    # the folder says it is incomplete (its INCOMPLETE file) until report.md, report.html and report.json are in
+    # place; the files of an older report there are removed first, so that no old text describes new figures
+    with files.ResultFolder(out, "rocketflex report", REPORT_FILES, wait=False):
+        return _build(vehicle, out, source, quick, workers, log, __version__)
+
+
+#: the report's own files at the top of its folder (an older report's are removed before a new one is written)
+REPORT_FILES = ("report.md", "report.html", "report.json", "trajectory.png", "mass.png", "modes.png",
+                "eigenvalues.png", "margins.png")
+
+
+def _build(vehicle, out: Path, source, quick, workers, log, __version__) -> dict:
     r = _Report(out)
     start = time.perf_counter()
     r.h(1, f"rocketflex report: {vehicle.name}")
@@ -568,9 +578,9 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
     r.timings["total"] = total
     r.h(2, "Run time")
     r.table(["section", "wall time [s]"], [[k, f"{v:.1f}"] for k, v in r.timings.items()])
-    (out / "report.md").write_text(to_markdown(r.blocks))
-    (out / "report.html").write_text(to_html(r.blocks, f"rocketflex report: {vehicle.name}"))
+    files.write_text(out / "report.md", to_markdown(r.blocks))
+    files.write_text(out / "report.html", to_html(r.blocks, f"rocketflex report: {vehicle.name}"))
     summary = {"vehicle": vehicle.name, "source": source, "quick": quick, "numbers": r.numbers,
                "sections_not_computed": errors, "timings_s": r.timings}
-    (out / "report.json").write_text(json.dumps(_plain(summary), indent=2, allow_nan=False))
+    files.write_json(out / "report.json", _plain(summary))
     return summary

@@ -139,8 +139,37 @@ def executor(workers: int | None = None, scheduler: str | None = None, *, proces
         pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_single_thread_worker)
         try:
             yield pool
+        except BaseException:
+            # the block ends early (an error, Ctrl-C, SIGTERM turned into an exception by rocketflex.signals): the
+            # running tasks are not waited for, their processes are ended with the pool
+            terminate(pool)
+            raise
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
+
+
+#: s: how long a worker is given to end after SIGTERM before it is killed (a worker inside a CasADi call ends at once;
+#: the margin covers a loaded machine)
+TERMINATE_GRACE = 5.0
+
+
+def terminate(pool: ProcessPoolExecutor) -> None:
+    """End the worker processes of ``pool`` now (SIGTERM, then SIGKILL after :data:`TERMINATE_GRACE` s), pending
+    tasks cancelled; the pool's own shutdown then returns at once."""
+    import time
+
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in processes:
+        with contextlib.suppress(OSError, ValueError, AttributeError):
+            proc.terminate()
+    deadline = time.monotonic() + TERMINATE_GRACE
+    for proc in processes:
+        with contextlib.suppress(OSError, ValueError, AttributeError):
+            proc.join(max(0.0, deadline - time.monotonic()))
+            if proc.is_alive():
+                proc.kill()
+                proc.join(1.0)
 
 
 def map_ordered(fn: Callable, items: Iterable, executor: Executor | None = None, *, progress: bool = False,
