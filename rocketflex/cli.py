@@ -223,12 +223,9 @@ def cmd_linearize(args) -> int:
     model = _model(args, v)
     lm = linearize(model, _time_or_max_q(model, args.time))
     if args.out:
-        from rocketflex.files import atomic_path
-
         out = Path(args.out)
         out.parent.mkdir(parents=True, exist_ok=True)
-        with atomic_path(out) as tmp:                   # never a half-written export
-            lm.save(tmp)
+        lm.save(out)                                    # atomically (rocketflex.files)
     modes = eigenmodes(lm)
     out = {"time": lm.time, "states": list(lm.states), "inputs": list(lm.inputs), "outputs": list(lm.outputs),
            "eigenvalues": [{"label": e.label, "real": e.eigenvalue.real, "imag": e.eigenvalue.imag,

@@ -444,7 +444,10 @@ class MonteCarloResult:
         path : str or Path
             The CSV file to write.
         """
-        self.table.to_csv(path, index=False, float_format="%.17g")
+        from rocketflex.files import atomic_path
+
+        with atomic_path(path) as tmp:
+            self.table.to_csv(tmp, index=False, float_format="%.17g")
 
 
 def monte_carlo(vehicle, n: int, *, seed: int = 0, dispersion: Dispersion | None = None, executor=None,

@@ -337,15 +337,18 @@ class LinearModel:
         data = {"A": self.A, "B": self.B, "C": self.C, "D": self.D, "time": np.array(self.time),
                 "states": np.array(self.states, dtype=object), "inputs": np.array(self.inputs, dtype=object),
                 "outputs": np.array(self.outputs, dtype=object)}
-        if path.endswith(".mat"):
-            import scipy.io
-
-            scipy.io.savemat(path, data, do_compression=False)
-        elif path.endswith(".npz"):
-            np.savez(path, **{k: (np.array(v, dtype=str) if k in ("states", "inputs", "outputs") else v)
-                              for k, v in data.items()})
-        else:
+        if not path.endswith((".mat", ".npz")):
             raise ArgumentError("path", path, "a file name ending in .mat or .npz")
+        from rocketflex.files import atomic_path
+
+        with atomic_path(path) as tmp:          # never a half-written export (docs/cli.md, "Output folders")
+            if path.endswith(".mat"):
+                import scipy.io
+
+                scipy.io.savemat(tmp, data, do_compression=False)
+            else:
+                np.savez(tmp, **{k: (np.array(v, dtype=str) if k in ("states", "inputs", "outputs") else v)
+                                 for k, v in data.items()})
 
     @classmethod
     def load(cls, path) -> LinearModel:

@@ -43,7 +43,9 @@ def write_modal_csv(basis: ModalBasis, path) -> None:
     path : str or os.PathLike
     """
     header = list(CSV_COLUMNS) + list(_CSV_OPTIONAL)
-    with open(path, "w", newline="", encoding="utf-8") as fh:
+    from rocketflex.files import atomic_path
+
+    with atomic_path(path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(header)
         for j, m in enumerate(basis.modes):

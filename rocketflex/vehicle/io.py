@@ -210,5 +210,6 @@ def save_vehicle(vehicle: Vehicle, path: str | Path) -> None:
     path : str or Path
         The TOML file to write (overwritten).
     """
-    text = dumps_vehicle(vehicle)
-    Path(path).write_text(text)
+    from rocketflex.files import write_text
+
+    write_text(path, dumps_vehicle(vehicle))
