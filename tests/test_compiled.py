@@ -236,7 +236,9 @@ def test_integrator_failure_inside_a_call_keeps_the_history_up_to_it(rigid):
                                                   ca.if_else(t > 35.05, np.nan, 0.0))])
     hold = attitude_hold(rigid)
     res = simulate(rigid, 45.0, t0=30.0, dt=0.1, feedback=hold, inputs=nan_after)
-    assert res.status.startswith("failed: integrator error between t = 35.000 s and 35.100 s"), res.status
+    # the NaN is the input's, so the status names it (issue 16) instead of IDAS's failure
+    assert res.status.startswith(f"failed: non-finite input {rigid.layout.inputs.names[-1]} = nan from inputs at "
+                                 "t = 35.100 s"), res.status
     assert res.t_end == pytest.approx(35.0, abs=1e-9) and np.all(np.isfinite(res.states))
     free = simulate(rigid, 35.0, t0=30.0, dt=0.1, feedback=hold)
     assert free.ok and free.times.shape == res.times.shape
