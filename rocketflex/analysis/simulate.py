@@ -112,8 +112,10 @@ class SimulationResult:
 
     @property
     def ok(self) -> bool:
-        """Whether the run reached ``t_final`` (``status`` is ``"ok"``, or says that the history left the model's
-        validity: :attr:`valid` tells them apart)."""
+        """Whether the run reached ``t_final``.
+
+        ``status`` is ``"ok"``, or says that the history left the model's validity (:attr:`valid` tells them apart).
+        """
         return self.status == "ok" or self.status.startswith(INVALID_PREFIX)
 
     @property
