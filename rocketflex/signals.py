@@ -29,6 +29,9 @@ class Interrupted(KeyboardInterrupt):
         self.signum = int(signum)
         super().__init__(signal_name(self.signum))
 
+    def __reduce__(self):
+        return type(self), (self.signum,)
+
     @property
     def exit_status(self) -> int:
         """The command's exit status: 128 + the signal's number (130 for Ctrl-C, 143 for SIGTERM)."""

@@ -350,6 +350,9 @@ class SimulationInterrupted(signals.Interrupted):
         super().__init__(signum)
         self.result = result
 
+    def __reduce__(self):                 # across processes (a flight in a worker that is interrupted)
+        return type(self), (self.signum, self.result)
+
 
 def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0.0, dt: float = 0.1,
              x0: np.ndarray | None = None, inputs: ca.Function | Callable | None = None,
@@ -565,6 +568,9 @@ class _Run:
         bad = np.flatnonzero(~np.isfinite(u))
         if len(bad):
             src = "the feedback law" if self.has_law else "inputs"
+            if self.has_law and isinstance(self.inputs, ca.Function):      # both drive it: which one is it
+                own = np.array(self.inputs(t), dtype=float).ravel()
+                src = "inputs" if not np.isfinite(own[bad[0]]) else src
             return (f"failed: non-finite input {self.model.layout.inputs.names[bad[0]]} = {u[bad[0]]} from {src} "
                     f"at t = {t:.3f} s")
         bad = np.flatnonzero(~np.isfinite(xc_dot))
