@@ -250,3 +250,15 @@ def test_concurrent_writers_of_one_folder_do_not_mix(tmp_path):
     csv = (tmp_path / "history.csv").read_text().splitlines()
     assert float(csv[1].split(",")[1]) == tag and len(csv) == 5001
     assert not (tmp_path / files.INCOMPLETE).exists()
+
+
+def test_a_folder_being_written_refuses_a_second_report(tmp_path):
+    """``report`` (``wait=False``) is refused with one clear error while another run writes the folder."""
+    from rocketflex.errors import RocketflexError
+
+    with files.ResultFolder(tmp_path, "first", ()):
+        with pytest.raises(RocketflexError, match="being written by another rocketflex run"), \
+                files.ResultFolder(tmp_path, "second", (), wait=False):
+            pass
+        assert (tmp_path / files.INCOMPLETE).exists()
+    assert not (tmp_path / files.INCOMPLETE).exists()
