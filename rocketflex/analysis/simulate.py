@@ -631,7 +631,7 @@ class _Run:
             u_seq = np.array([self.held_inputs(self.grid[k + i]) for i in range(n_steps)]).T
         except _UserError as err:
             # stop where the inputs failed: integrate the intervals before it (their inputs were good), then stop
-            bad = next(i for i in range(n_steps) if not self._inputs_ok(self.grid[k + i]))
+            bad = next((i for i in range(n_steps) if not self._inputs_ok(self.grid[k + i])), 0)
             outcome = self.advance(bad) if bad else None
             return outcome or err.status
         failure = self.check_signals(tk, u_seq[:, 0])
