@@ -121,8 +121,10 @@ def _alive_after(pids: set[int], timeout: float = 10.0) -> set[int]:
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_simulate_stops_and_writes_what_it_computed(tmp_path, signum):
     out = tmp_path / "sim"
-    cmd = _Command("simulate", "--variant", "rigid-elastic", "--t-final", "120", "--out", str(out))
-    cmd.wait_for("simulate rigid-elastic")            # the progress bar: the integration has begun
+    # a model cheap to build, integrated at tight tolerances on a fine grid: ~20 s of integration to interrupt
+    cmd = _Command("simulate", "--variant", "rigid-slosh", "--t-final", "120", "--rtol", "1e-12", "--atol", "1e-12",
+                   "--dt", "0.01", "--out", str(out))
+    cmd.wait_for("simulate rigid-slosh")              # the progress bar: the integration has begun
     time.sleep(1.0)
     rc, elapsed, children = cmd.stop(signum)
     name = signal.Signals(signum).name
