@@ -36,6 +36,7 @@ FORMAT_VERSIONS = {
     "linear_model": 1,          # LinearModel.save: .mat / .npz
     "simulation_history": 1,    # SimulationResult.to_npz / to_csv (history.npz, history.csv + sidecar)
     "simulation_summary": 1,    # SimulationResult.write: summary.json
+    "loads_envelope": 1,        # loads_envelope.json, loads_envelope.csv, q_alpha.csv (+ sidecars)
     "sweep": 1,                 # rocketflex sweep --out: sweep.csv (+ sidecar), boundaries.json
     "margins": 1,               # Margins.to_dict (rocketflex margins --json)
     "study_summary": 1,         # rocketflex study: summary.json
@@ -237,10 +238,11 @@ def sidecar_path(csv_path) -> Path:
 def write_sidecar(csv_path, meta: dict, columns) -> Path:
     """Write the sidecar of ``csv_path``: ``{"metadata": meta, "columns": {"names", "units", "stations_m"}}`` with
     one entry per CSV column, in order."""
+    from rocketflex.files import write_text
+
     path = sidecar_path(csv_path)
-    path.write_text(json.dumps({"metadata": _finite(meta), "columns": columns}, indent=1, default=_json_default,
-                               allow_nan=False))
-    return path
+    return write_text(path, json.dumps({"metadata": _finite(meta), "columns": columns}, indent=1,
+                                       default=_json_default, allow_nan=False))
 
 
 def read(path) -> dict:

@@ -391,12 +391,15 @@ class LinearModel:
                  for k, v in meta_.array_entries(meta).items()}
         if self.op is not None:
             data |= {"op_x": self.op.x, "op_a": self.op.a, "op_u": self.op.u, "op_p": self.op.p}
-        if mat:
-            import scipy.io
+        from rocketflex.files import atomic_path
 
-            scipy.io.savemat(path, data, do_compression=False)
-        else:
-            np.savez(path, **data)
+        with atomic_path(path) as tmp:          # never a half-written export (docs/cli.md, "Output folders")
+            if mat:
+                import scipy.io
+
+                scipy.io.savemat(tmp, data, do_compression=False)
+            else:
+                np.savez(tmp, **data)
 
     @classmethod
     def load(cls, path) -> LinearModel:

@@ -203,15 +203,21 @@ def write_envelope(result, stations, folder) -> None:
     folder : str or Path
         An existing folder.
     """
-    import json
     from pathlib import Path
 
+    from rocketflex import files
+    from rocketflex import metadata as meta_
     from rocketflex.plots import loads_envelope as plot_envelope
 
     folder = Path(folder)
     env = loads_envelope(result, stations)
-    env.to_dataframe().to_csv(folder / "loads_envelope.csv", index=False, na_rep="NaN")
-    env.q_alpha_dataframe().to_csv(folder / "q_alpha.csv", index=False, na_rep="NaN")
-    (folder / "loads_envelope.json").write_text(json.dumps(env.to_dict(), indent=2, allow_nan=False))
-    fig = plot_envelope(env)
-    fig.savefig(folder / "loads_envelope.png", dpi=120)
+    meta = meta_.restamp(result.file_metadata("simulation_summary"), "loads_envelope")
+    for name, table, units in (("loads_envelope.csv", env.to_dataframe(), env.UNITS),
+                               ("q_alpha.csv", env.q_alpha_dataframe(), {"time_s": "s", "q_alpha_pa_rad": "Pa rad"})):
+        with files.atomic_path(folder / name) as tmp:
+            table.to_csv(tmp, index=False, na_rep="NaN")
+        meta_.write_sidecar(folder / name, meta, {"names": list(table.columns),
+                                                  "units": [units.get(c, "") for c in table.columns],
+                                                  "stations_m": [None] * len(table.columns)})
+    files.write_json(folder / "loads_envelope.json", meta_.with_metadata(env.to_dict(), meta))
+    files.savefig(plot_envelope(env), folder / "loads_envelope.png", dpi=120)
