@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses as dc
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -198,3 +199,40 @@ def test_ascent_that_falls_back_is_a_one_line_analysis_error(vehicle):
     with pytest.raises(AnalysisError, match="falls back below the launch pad") as err:
         nominal_trajectory(v)
     assert "\n" not in str(err.value)
+
+
+def test_coast_past_ground_impact_stops_with_a_clear_error_and_never_hangs(tmp_path):
+    """Issue 16, item 5: the vehicle-format example with t_final = 360 s coasts down after its 175 s cutoff and
+    reaches the ground at 344 s. Its velocity passes the downward vertical on the way (vy changes sign with
+    vx < 0), where atan2 jumps by 2 pi: unwrapped, the attitude law chattered and the solver never returned."""
+    import re
+    import time
+
+    from rocketflex.errors import AnalysisError
+    from rocketflex.vehicle.io import load_vehicle
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "vehicle-format.md").read_text()
+    block = re.findall(r"^```toml\n(.*?)^```", doc, flags=re.MULTILINE | re.DOTALL)[0]
+    path = tmp_path / "v.toml"
+    path.write_text(block.replace("t_final = 175.0", "t_final = 2000.0"))
+    v = load_vehicle(path)
+    start = time.perf_counter()
+    with pytest.raises(AnalysisError, match=r"reaches the ground at t = 344\.\d s, after its last engine cutoff "
+                                            r"at 175 s: t_final = 2000 s is past ground impact") as err:
+        nominal_trajectory(v)
+    assert "\n" not in str(err.value)
+    assert time.perf_counter() - start < 30.0          # 1.2 s measured; before the fix it never returned
+    # up to just before impact the coast is tabulated, through the vertical passage of the velocity
+    tr = nominal_trajectory(v, t_final=340.0)
+    assert tr.altitude[-1] > 1.0e4 and tr.velocity[-1, 0] < 0
+
+
+def test_stalled_integration_is_an_error_not_a_hang(vehicle, monkeypatch):
+    """The evaluation budget bounds any integration that stalls (here: a budget below what the ascent needs)."""
+    from rocketflex.errors import AnalysisError
+    from rocketflex.guidance import trajectory
+
+    monkeypatch.setattr(trajectory, "MIN_EVALUATIONS", 10)
+    monkeypatch.setattr(trajectory, "EVALUATIONS_PER_SECOND", 1)
+    with pytest.raises(AnalysisError, match="stalled at t = "):
+        nominal_trajectory(vehicle)

@@ -41,6 +41,12 @@ from rocketflex.vehicle.mass import MassModel
 from rocketflex.vehicle.schema import G0, Vehicle
 
 RELAX_TIME = 3.0
+#: bound on right-hand-side evaluations per second of flight (and at least MIN_EVALUATIONS per interval): the
+#: ascents of the built-in vehicles and the vehicle-format example take 6 to 9.3 per second, a coast down to
+#: ground impact 15 (measured); 200 is 13 times the most, so only a stalled integration (issue 16, item 5: an
+#: unbounded chatter) reaches it, in seconds instead of never
+EVALUATIONS_PER_SECOND = 200
+MIN_EVALUATIONS = 2000
 
 
 @dataclass(frozen=True)
@@ -251,7 +257,7 @@ def nominal_trajectory(vehicle: Vehicle, t_final: float | None = None, dt: float
         mach = v / env.speed_of_sound
         thrust = thrust_total(vehicle, t if phase_t is None else phase_t, env.pressure)
         axial = q * s_ref * float(ca.evaluate(mach))
-        normal = q * s_ref * cn_alpha * (theta - gamma) if v > 1e-3 else 0.0
+        normal = q * s_ref * cn_alpha * _wrap(theta - gamma) if v > 1e-3 else 0.0
         return env, v, gamma, q, mach, thrust, axial, normal
 
     def rhs(t, y, phase_t):
@@ -273,7 +279,7 @@ def nominal_trajectory(vehicle: Vehicle, t_final: float | None = None, dt: float
         elif phase_t < t_kick_end:
             dtheta = math.radians(prog.kick_angle_deg) / prog.kick_duration
         else:
-            dtheta = (gamma - theta) / RELAX_TIME
+            dtheta = _wrap(gamma - theta) / RELAX_TIME
         return [vx, vy, ax, ay, dtheta]
 
     times = np.arange(0.0, t_final + 1e-9, dt)
@@ -288,11 +294,22 @@ def nominal_trajectory(vehicle: Vehicle, t_final: float | None = None, dt: float
         grid = times[(times > a) & (times <= b)]
         if b - a <= 0 or grid.size == 0:
             continue
-        sol = solve_ivp(rhs, (a, b), y, t_eval=grid, rtol=1e-8, atol=1e-6, max_step=1.0, args=(0.5 * (a + b),),
-                        events=_below_pad)
+        budget = _Budget(max(MIN_EVALUATIONS, int(EVALUATIONS_PER_SECOND * (b - a))))
+        try:
+            sol = solve_ivp(budget.wrap(rhs), (a, b), y, t_eval=grid, rtol=1e-8, atol=1e-6, max_step=1.0,
+                            args=(0.5 * (a + b),), events=_below_pad)
+        except _Stalled as err:
+            raise AnalysisError(f"the nominal ascent of '{vehicle.name}' stalled at t = {err.t:.3f} s: "
+                                f"{budget.limit} evaluations on [{a:g}, {b:g}] s without reaching {b:g} s") from None
         if sol.status == 1:
+            t_ground = float(sol.t_events[0][0])
+            burn_end = vehicle.burn_end
+            if burn_end is not None and t_ground > burn_end:
+                raise AnalysisError(f"the nominal ascent of '{vehicle.name}' reaches the ground at t = "
+                                    f"{t_ground:.1f} s, after its last engine cutoff at {burn_end:g} s: t_final = "
+                                    f"{t_final:g} s is past ground impact (expected at most {t_ground:.1f} s)")
             raise AnalysisError(f"the nominal ascent of '{vehicle.name}' falls back below the launch pad at "
-                                f"t = {sol.t_events[0][0]:.1f} s: its thrust or pitch program cannot fly it")
+                                f"t = {t_ground:.1f} s: its thrust or pitch program cannot fly it")
         if not sol.success:
             raise AnalysisError(f"nominal ascent of '{vehicle.name}' failed on [{a:g}, {b:g}] s: {sol.message}")
         rows.extend(sol.y.T)
@@ -317,6 +334,35 @@ def nominal_trajectory(vehicle: Vehicle, t_final: float | None = None, dt: float
         velocity=states[:, 2:4], mach=np.array(out["mach"]), dynamic_pressure=np.array(out["q"]),
         axial_accel=(thrust - np.array(out["axial"])) / mass, pitch=states[:, 4],
         flight_path=np.array(out["gamma"]), mass=mass, thrust=thrust)
+
+
+class _Stalled(Exception):
+    def __init__(self, t: float):
+        self.t = t
+
+
+class _Budget:
+    """Counts a right-hand side's evaluations and raises :class:`_Stalled` past ``limit``."""
+
+    def __init__(self, limit: int):
+        self.limit = limit
+        self.count = 0
+
+    def wrap(self, f):
+        def counted(t, y, *args):
+            self.count += 1
+            if self.count > self.limit:
+                raise _Stalled(t)
+            return f(t, y, *args)
+        return counted
+
+
+def _wrap(angle: float) -> float:
+    """``angle`` wrapped to [-pi, pi): the difference of two directions. ``gamma = atan2(vy, vx)`` jumps by 2 pi
+    when a falling vehicle's velocity passes the downward vertical (vy changes sign with vx < 0); unwrapped,
+    alpha and the attitude relaxation jumped with it and the solver chattered there with ever smaller steps,
+    never reaching t_final (issue 16, item 5)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def _below_pad(t, y, phase_t) -> float:

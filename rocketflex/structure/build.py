@@ -158,7 +158,40 @@ def beam_model(vehicle: Vehicle, t: float, axial_accel: float = 0.0, slosh: bool
 
 def _check_connected(vehicle: Vehicle, beam: BeamFE) -> None:
     """A booster whose joints leave it a free motion (zero-frequency mode) is a vehicle error naming it."""
-    mech = dict(booster_mechanisms(beam))
+    _raise_mechanisms(vehicle, dict(booster_mechanisms(beam)))
+
+
+def check_booster_joints(vehicle: Vehicle) -> None:
+    """Raise :class:`VehicleError` if a booster's joints leave it a free motion, from the geometry alone.
+
+    The same test as :func:`beam_model` makes (:func:`~rocketflex.structure.assembly.booster_mechanisms`: the
+    null space of the booster's stiffness against a fixed core), made when the file is loaded
+    (:func:`rocketflex.vehicle.io.load_vehicle`) so that ``check`` rejects such a vehicle. The null space depends
+    on the joints' positions and springs only, not on the booster's mass or CG (a rigid body's kinematics), so
+    the booster's dry CG stands for its CG here.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle.
+
+    Raises
+    ------
+    VehicleError
+        On ``boosters[i].attachments[0].rotational_stiffness`` of the first free booster.
+    """
+    if not vehicle.boosters:
+        return
+    boosters = tuple(
+        RigidBodyFE(b.name, b.dry_mass, (1.0, 1.0, 1.0), b.dry_cg_station, b.radial_offset, b.azimuth_deg,
+                    tuple(AttachmentFE(a.station, a.stiffness, 0.5 * _core_diameter(vehicle, a.station),
+                                       a.rotational_stiffness) for a in b.attachments))
+        for b in vehicle.boosters)
+    geometry = type("BoosterGeometry", (), {"s_ref": 0.0, "boosters": boosters})   # what booster_mechanisms reads
+    _raise_mechanisms(vehicle, dict(booster_mechanisms(geometry)))
+
+
+def _raise_mechanisms(vehicle: Vehicle, mech: dict[str, int]) -> None:
     if not mech:
         return
     i, b = next((i, b) for i, b in enumerate(vehicle.boosters) if b.name in mech)

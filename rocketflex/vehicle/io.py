@@ -191,9 +191,35 @@ def load_vehicle(source: str | Path | None = None) -> Vehicle:
     except RecursionError:                         # pathologically nested arrays or inline tables
         raise VehicleError("(syntax)", "(nested too deep)", "valid TOML of sane depth", file=label) from None
     try:
-        return from_dict(Vehicle, data)
+        vehicle = from_dict(Vehicle, data)
+        check_physics(vehicle)
     except VehicleError as err:
         raise err.in_file(label) from None
+    return vehicle
+
+
+def check_physics(vehicle: Vehicle) -> None:
+    """The load-time checks that need more than the fields: a flight that lifts off, boosters held by their joints.
+
+    :func:`load_vehicle` makes them after the field and cross-field checks of :mod:`rocketflex.vehicle.schema`
+    (``docs/vehicle-format.md``, "Rules across fields"); a vehicle built in Python can be checked the same way.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle.
+
+    Raises
+    ------
+    VehicleError
+        From :func:`rocketflex.vehicle.mass.check_lift_off` or
+        :func:`rocketflex.structure.build.check_booster_joints`.
+    """
+    from rocketflex.structure.build import check_booster_joints
+    from rocketflex.vehicle.mass import check_lift_off
+
+    check_lift_off(vehicle)
+    check_booster_joints(vehicle)
 
 
 def dumps_vehicle(vehicle: Vehicle) -> str:

@@ -26,7 +26,7 @@ import numpy as np
 
 from rocketflex.errors import VehicleError
 from rocketflex.interp import interp_rows
-from rocketflex.vehicle.schema import Tank, Vehicle
+from rocketflex.vehicle.schema import G0, Tank, Vehicle
 
 
 @dataclass(frozen=True)
@@ -401,3 +401,68 @@ def mass_table(vehicle: Vehicle, step: float = 5.0, mass_model: MassModel | None
     return MassTable(times=times.astype(float), mass=np.array([p.mass for p in props], dtype=float),
                      cg_station=np.array([p.cg_station for p in props], dtype=float),
                      inertia=np.array([np.diag(p.inertia) for p in props], dtype=float).reshape(len(props), 3))
+
+
+def check_lift_off(vehicle: Vehicle, mass_model: MassModel | None = None) -> None:
+    """Raise :class:`VehicleError` if a vehicle that flies under gravity cannot lift off the pad.
+
+    The nominal ascent (:mod:`rocketflex.guidance.trajectory`) holds the vehicle on the pad until its thrust
+    exceeds its weight, so that engines may ignite in sequence. This check asks that this happen at an
+    ignition: at some ignition time ``t_i`` the engines burning then give, at the pad's ambient pressure, a
+    thrust above the weight ``m(t_i) g0`` (thrust-to-weight > 1). A vehicle below that either never leaves the
+    pad or leaves it only after burning on it for a while, which is no flight the models describe (they took
+    the first as a flight to -58 km, issue 16). Every engine burning at lift-off must also give a positive thrust
+    at the pad (``thrust_vac > p_pad exit_area``): the linear nozzle law gives a negative thrust otherwise.
+
+    Vehicles with ``flight.gravity = false`` (the free-beam, tank and engine validation cases) are not
+    checked: nothing holds them down or pulls them back, and a vehicle without engines is legitimate there.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle.
+    mass_model : MassModel, optional
+        Its mass model, if already built.
+
+    Raises
+    ------
+    VehicleError
+        On ``engines`` (none, with gravity), on an engine's ``exit_area`` (negative thrust at the pad) or on
+        the ``thrust_vac`` of the first engine burning at the best ignition (thrust-to-weight <= 1).
+    """
+    if not vehicle.flight.gravity:
+        return
+    if not vehicle.engines:
+        raise VehicleError("engines", (), "at least one engine: with flight.gravity = true a vehicle without "
+                           "thrust falls from the pad (flight.gravity = false for a structural or slosh case)")
+    if vehicle.flight.atmosphere:
+        from rocketflex.aero.atmosphere import us76
+
+        p_pad = float(us76(vehicle.flight.launch_altitude).pressure)
+    else:
+        p_pad = 0.0
+    try:
+        mm = mass_model or MassModel(vehicle)
+    except VehicleError:             # starvation: the drain model's own error, raised by the analyses that use it
+        return
+    best = None
+    for t in sorted({e.ignition_time for e in vehicle.engines}):
+        burning = vehicle.burning_engines(t)
+        for e in burning:
+            if e.thrust(p_pad) <= 0:
+                i = vehicle.engines.index(e)
+                raise VehicleError(f"engines[{i}].exit_area", e.exit_area,
+                                   f"at most thrust_vac / p_pad = {e.thrust_vac / p_pad:.6g} m^2: the thrust "
+                                   f"thrust_vac - p exit_area must be positive at the pad's {p_pad:.0f} Pa")
+        thrust = sum(e.thrust(p_pad) for e in burning)
+        weight = float(mm.mass(t)) * G0
+        if best is None or thrust / weight > best[0]:
+            best = (thrust / weight, t, thrust, weight, burning)
+        if thrust > weight:
+            return
+    ratio, t, thrust, weight, burning = best
+    i = vehicle.engines.index(burning[0])
+    raise VehicleError(f"engines[{i}].thrust_vac", burning[0].thrust_vac,
+                       f"enough thrust to lift off: at t = {t:g} s the burning engines give {thrust / 1e3:.4g} kN "
+                       f"at the pad against a weight of {weight / 1e3:.4g} kN (thrust-to-weight {ratio:.3g}, "
+                       f"expected > 1)")

@@ -19,6 +19,18 @@ from rocketflex.errors import VehicleError
 
 FAMILIES = ("bend_y", "bend_z", "torsion", "axial", "booster")
 MAX_MAGNITUDE = 1e100   # no SI input of a rocket comes near; keeps squares and products of inputs finite
+#: smallest accepted value of a "positive" field: no SI input of a rocket comes near, and squares and products
+#: of two inputs stay normal floats instead of underflowing to 0 (a tank radius of 5e-324 divided by zero)
+MIN_POSITIVE = 1e-100
+#: smallest accepted ratio of a segment's mass per length or stiffness (EI, GJ, EA) to the largest of the core:
+#: real launch-vehicle sections span about 1e3 (a fairing against a tank section); 1e-6 allows a thousand times
+#: that, and keeps the rounding of the free-free eigen-solution (about 1e-16 of the largest eigenvalue) far below
+#: the first bending mode's (below it a 1e-8 kg/m segment made the solver's rounding level 655 Hz, issue 16)
+MIN_SECTION_RATIO = 1e-6
+#: smallest accepted tank radius as a fraction of its body's radius: a "tank" below it holds under 1e-6 of the
+#: body's cross-section (a feed line, not a tank), and its slosh frequency sqrt(g/R) would exceed the body tanks'
+#: more than 30-fold, beyond the modes the model resolves
+MIN_TANK_RADIUS_RATIO = 1e-3
 
 
 def _f(doc: str, check=None, default=..., **kw):
@@ -51,6 +63,8 @@ def _check_value(name: str, value, check) -> None:
             raise VehicleError(path, v, f"a number of magnitude at most {MAX_MAGNITUDE:g}")
         if check == "positive" and not v > 0:
             raise VehicleError(path, v, "a positive number")
+        if check == "positive" and _is_number(v) and v < MIN_POSITIVE:
+            raise VehicleError(path, v, f"a positive number of at least {MIN_POSITIVE:g}")
         if check == "nonnegative" and not v >= 0:
             raise VehicleError(path, v, "a number >= 0")
         if check == "fraction" and not 0 < v <= 1:
@@ -679,6 +693,8 @@ class Vehicle(_Validated):
             if abs(self.segments[i].start - self.segments[i - 1].end) > 1e-9:
                 raise VehicleError(f"segments[{i}].start", self.segments[i].start,
                                    f"the end of segments[{i - 1}] = {self.segments[i - 1].end!r} (contiguous)")
+        _check_sections(self.segments)
+        _check_offsets(self)
         _unique("point_masses", self.point_masses)
         _unique("boosters", self.boosters)
         _unique("tanks", self.tanks)
@@ -721,6 +737,10 @@ class Vehicle(_Validated):
                 d = next(b.diameter for b in self.boosters if b.name == t.body)
             if t.radius > 0.5 * d + 1e-9:
                 raise VehicleError(f"tanks[{i}].radius", t.radius, f"at most the body radius {0.5 * d:.6g} m")
+            if t.radius < MIN_TANK_RADIUS_RATIO * 0.5 * d:
+                raise VehicleError(f"tanks[{i}].radius", t.radius,
+                                   f"at least {MIN_TANK_RADIUS_RATIO:g} of the body radius {0.5 * d:.6g} m "
+                                   "(a propellant tank, not a feed line)")
             for j in range(i):
                 o = self.tanks[j]
                 if o.body == t.body and t.start < o.end and o.start < t.end:
@@ -738,6 +758,27 @@ class Vehicle(_Validated):
             _within("s_ref", self.s_ref, 0.0, length, "the core")
 
 
+def _check_offsets(vehicle: Vehicle) -> None:
+    """Boosters beside the core and engines within their bodies (radial offsets)."""
+    length = vehicle.length
+    for i, b in enumerate(vehicle.boosters):
+        # the booster is a body beside the core: its axis at least a core radius plus its own radius away
+        # (the bodies may touch, not intersect), so that the joints' lever arms are real
+        reach = 0.5 * _max_diameter(vehicle.segments, b.start, min(b.end, length)) + 0.5 * b.diameter
+        if b.radial_offset < reach - 1e-9:
+            raise VehicleError(f"boosters[{i}].radial_offset", b.radial_offset,
+                               f"at least the core radius plus the booster radius, {reach:.6g} m (beside the "
+                               "core, not inside it)")
+    radius = {b.name: 0.5 * b.diameter for b in vehicle.boosters}
+    radius["core"] = 0.5 * _max_diameter(vehicle.segments, 0.0, length)
+    for i, e in enumerate(vehicle.engines):
+        # the thrust acts within the body's cross-section: beyond it the moment arm is no engine's
+        r_body = radius.get(e.body)
+        if r_body is not None and e.radial_offset > r_body + 1e-9:
+            raise VehicleError(f"engines[{i}].radial_offset", e.radial_offset,
+                               f"at most the radius of its body '{e.body}', {r_body:.6g} m")
+
+
 def _unique(name: str, items) -> None:
     seen: dict[str, int] = {}
     for i, item in enumerate(items):
@@ -749,6 +790,30 @@ def _unique(name: str, items) -> None:
 def _within(path: str, value: float, lo: float, hi: float, what: str) -> None:
     if not lo - 1e-9 <= value <= hi + 1e-9:
         raise VehicleError(path, value, f"a station within {what}, [{lo:g}, {hi:g}] m")
+
+
+def _check_sections(segments: tuple[Segment, ...]) -> None:
+    """Every segment's mass per length and stiffnesses at least MIN_SECTION_RATIO of the core's largest."""
+    for name in ("mass_per_length", "ei_y", "ei_z", "gj", "ea"):
+        values = [getattr(s, name) for s in segments]
+        floor = MIN_SECTION_RATIO * max(values)
+        for i, v in enumerate(values):
+            if v < floor:
+                raise VehicleError(f"segments[{i}].{name}", v,
+                                   f"at least {MIN_SECTION_RATIO:g} of the core's largest {name}, {floor:.6g} "
+                                   "(a section, not a cut: the free-free modes lose their accuracy below)")
+
+
+def _max_diameter(segments: tuple[Segment, ...], lo: float, hi: float) -> float:
+    """Largest outer diameter of the core between stations lo and hi (the ends of a tapered segment count)."""
+    diameters = []
+    for seg in segments:
+        a, b = max(lo, seg.start), min(hi, seg.end)
+        if a <= b:
+            for s in (a, b):
+                w = (s - seg.start) / seg.length
+                diameters.append((1 - w) * seg.diameter + w * seg.diameter_aft)
+    return max(diameters, default=segments[-1].diameter_aft)
 
 
 def _min_diameter(segments: tuple[Segment, ...], lo: float, hi: float) -> float:
