@@ -409,6 +409,14 @@ BACKENDS = ("compiled", "vm")
 NON_NEGATIVE_PARAMS = ("speed", "dynamic_pressure", "stiffness_scale", "slosh_damping_scale")
 
 
+#: most sweep points: the boundaries are refined by a root finder between points, so the points need only separate
+#: the crossings; 10,000 is more than the pixels across a figure (1e11 asked numpy for 745 GiB, issue 16)
+MAX_POINTS = 10_000
+#: highest --max-speed [m/s]: about nine times the Earth's escape speed (11.2 km/s), beyond any flight in an
+#: atmosphere; 1e300 made the dynamic pressure overflow to inf inside the eigen-solver (issue 16)
+MAX_SPEED = 1.0e5
+
+
 def validate(args) -> None:
     """Check every option value that needs no vehicle and no computation; raise VehicleError naming the flag.
 
@@ -436,15 +444,15 @@ def validate(args) -> None:
             raise VehicleError("--range", (lo, hi), f"values >= 0 for {args.param}")
         if args.param == "fill" and not 0.0 <= lo < hi <= 1.0:
             raise VehicleError("--range", (lo, hi), "fill fractions in [0, 1]")
-    if getattr(args, "points", None) is not None and args.points < 2:
-        raise VehicleError("--points", args.points, "a whole number of sweep points >= 2")
+    if getattr(args, "points", None) is not None and not 2 <= args.points <= MAX_POINTS:
+        raise VehicleError("--points", args.points, f"a whole number of sweep points >= 2 and <= {MAX_POINTS}")
     if getattr(args, "workers", None) is not None and args.workers < 1:
         raise VehicleError("--workers", args.workers, "a positive number of processes")
     for flag in ("t_final", "dt", "rtol", "atol"):
         positive("--" + flag.replace("_", "-"), getattr(args, flag, None))
     max_speed = getattr(args, "max_speed", None)
-    if max_speed is not None and not (math.isfinite(max_speed) and max_speed > 1.0):
-        raise VehicleError("--max-speed", max_speed, "a finite speed above 1 m/s")
+    if max_speed is not None and not (math.isfinite(max_speed) and 1.0 < max_speed <= MAX_SPEED):
+        raise VehicleError("--max-speed", max_speed, f"a finite speed above 1 m/s and at most {MAX_SPEED:g} m/s")
     if getattr(args, "export", None):
         _check_output("--export", args.export, "file", (".toml",), new=True)
     out = getattr(args, "out", None)
@@ -556,7 +564,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "stiffness_scale or slosh_damping_scale")
     sw.add_argument("--range", type=float, nargs=2, required=True, metavar=("A", "B"),
                     help="parameter range, A < B (fill: fractions the flight reaches; time: within the burn)")
-    sw.add_argument("--points", type=int, default=40, metavar="N", help="number of sweep points, >= 2 (default 40)")
+    sw.add_argument("--points", type=int, default=40, metavar="N",
+                    help="number of sweep points, 2 to 10000 (default 40)")
     sw.add_argument("--closed-loop", action="store_true", help="rigid-body DOFs under the attitude hold")
     sw.add_argument("--out", default=None, metavar="DIR",
                     help="folder for sweep.csv, vg_vf.png and boundaries.json (created if missing)")
@@ -564,8 +573,10 @@ def build_parser() -> argparse.ArgumentParser:
     fl = add("flutter", cmd_flutter, "flutter and divergence boundaries against flight speed at a frozen time")
     fl.add_argument("--time", type=float, default=None, metavar="T", help=time_help)
     fl.add_argument("--max-speed", type=float, default=None, metavar="V",
-                    help="top of the speed sweep [m/s], above 1 (default: three times the nominal speed at --time)")
-    fl.add_argument("--points", type=int, default=40, metavar="N", help="number of sweep points, >= 2 (default 40)")
+                    help="top of the speed sweep [m/s], above 1 and at most 1e5 (default: three times the nominal "
+                         "speed at --time)")
+    fl.add_argument("--points", type=int, default=40, metavar="N",
+                    help="number of sweep points, 2 to 10000 (default 40)")
     fl.add_argument("--closed-loop", action="store_true", help="rigid-body DOFs under the attitude hold")
     fl.add_argument("--variant", default="rigid-elastic-slosh", metavar="V", help=variant_help)
     mg = add("margins", cmd_margins, "gain and phase margins of the attitude loop with flex and slosh modes")
