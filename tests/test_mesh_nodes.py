@@ -159,11 +159,18 @@ def test_nearly_cut_core_is_a_one_line_error_naming_the_stations(tmp_path, capsy
     v = load_vehicle()
     segs = list(v.segments)
     i = [s.name for s in segs].index("interstage")
-    segs[i] = dataclasses.replace(segs[i], ei_y=1.0, ei_z=1.0, gj=1.0)
-    path = tmp_path / "cut.toml"
-    save_vehicle(dataclasses.replace(v, segments=tuple(segs)), path)
-    line = _one_line_error(capsys, ["modes", str(path)], "modes")
-    assert f"cut between stations {segs[i].start:g} and {segs[i].end:g} m" in line
+    # since issue 16 the vehicle refuses such a section (below 1e-6 of the core's largest) where it is built ...
+    with pytest.raises(VehicleError, match=rf"segments\[{i}\]\.ei_y = 1\.0: expected at least 1e-06 of the core"):
+        dataclasses.replace(v, segments=tuple(segs[:i] + [dataclasses.replace(segs[i], ei_y=1.0, ei_z=1.0, gj=1.0)]
+                                              + segs[i + 1:]))
+    # ... and the modes of a beam model built around that check still name the cut
+    beam = beam_model(v, 0.0)
+    inside = (beam.nodes[:-1] >= segs[i].start) & (beam.nodes[1:] <= segs[i].end)
+    soft = {k: np.where(inside, 1.0, getattr(beam, k)) for k in ("ei_y", "ei_z", "gj")}
+    with pytest.raises(AnalysisError) as err:
+        free_free_modes(dataclasses.replace(beam, **soft), 2)
+    line = str(err.value)
+    assert "\n" not in line and f"cut between stations {segs[i].start:g} and {segs[i].end:g} m" in line
 
 
 def _beam(n_el=40, length=20.0, **kw) -> BeamFE:

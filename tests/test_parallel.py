@@ -226,3 +226,26 @@ def test_quick_study(tmp_path):
         assert m[key]["fraction_meeting"] == 1.0 and m[key]["min"] > lo
     assert m["bend1_gm_db"]["std"] > 0.1                     # the stiffness knob moves the bending attenuation
     assert 0 < m["cl_elastic_zeta_min"]["min"]
+
+
+def test_samples_run_on_one_blas_thread_whatever_the_parent_set(vehicle, monkeypatch):
+    """Issue 16, item 14: with the parent's BLAS at 2 threads, in-process samples summed in another order than the
+    single-threaded workers (1.7e-10 relative from a 2-worker run). The parent is pinned to one thread while the
+    samples run, and its own setting is back afterwards."""
+    from rocketflex import runtime
+    from rocketflex.analysis import dispersion
+
+    if not runtime.current_blas_threads():
+        pytest.skip("no OpenBLAS library found in this process")
+    seen = []
+
+    def record(args):
+        seen.append(runtime.current_blas_threads())
+        return {"sample": args[1]}
+
+    monkeypatch.setattr(dispersion, "evaluate_sample", record)
+    with runtime.limit_blas_threads(2):
+        dispersion.monte_carlo(vehicle, 3, seed=0)
+        after = runtime.current_blas_threads()
+    assert len(seen) == 3 and all(set(threads) == {1} for threads in seen), seen
+    assert set(after) == {2}

@@ -57,6 +57,7 @@ import numpy as np
 
 from rocketflex.eom import layout as lay
 from rocketflex.errors import AnalysisError, VehicleError
+from rocketflex.runtime import limit_blas_threads
 
 #: knob order of the draws (do not reorder: it fixes which random numbers each knob gets)
 KNOBS = ("stiffness_scale", "slosh_damping_scale", "slosh_frequency_scale", "cg_shift_m", "aero_cn_scale",
@@ -454,7 +455,8 @@ def monte_carlo(vehicle, n: int, *, seed: int = 0, dispersion: Dispersion | None
     """``n`` dispersed samples of ``vehicle`` at ``time`` (default max q), evaluated on ``executor``.
 
     ``executor`` is any ``concurrent.futures.Executor`` (see :func:`rocketflex.analysis.parallel.executor`; default
-    in-process). The same ``seed`` gives the same table on any number of workers (single-threaded BLAS in each).
+    in-process). The same ``seed`` gives the same table on any number of workers (single-threaded BLAS in each, and
+    in this process while it runs, whatever its own setting).
 
     Parameters
     ----------
@@ -505,8 +507,11 @@ def monte_carlo(vehicle, n: int, *, seed: int = 0, dispersion: Dispersion | None
     setup = Setup(vehicle, variant, None if time is None else float(time),
                   None if n_modes is None else tuple(sorted(n_modes.items())), channel, int(flutter_speeds),
                   float(flutter_max_factor))
-    rows = map_ordered(evaluate_sample, [(setup, i, s) for i, s in enumerate(samples)], executor,
-                       progress=progress, description="Monte Carlo samples")
+    # one BLAS thread here as in the workers (rocketflex.analysis.parallel sizes their pools to 1): a threaded
+    # parent evaluating in-process (or in threads) summed differently, 1.7e-10 relative from a 2-worker run (issue 16)
+    with limit_blas_threads(1):
+        rows = map_ordered(evaluate_sample, [(setup, i, s) for i, s in enumerate(samples)], executor,
+                           progress=progress, description="Monte Carlo samples")
     return MonteCarloResult(pd.DataFrame(rows), seed, setup, dispersion)
 
 

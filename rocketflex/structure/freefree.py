@@ -22,9 +22,10 @@ from collections.abc import Mapping
 import numpy as np
 import scipy.linalg as sla
 
+from rocketflex.errors import AnalysisError
 from rocketflex.runtime import limit_blas_threads
 
-from .assembly import assemble
+from .assembly import _add_boosters, _Triplets, assemble
 from .basis import ModalBasis, Mode
 from .diagnose import zero_mode_error
 from .families import (
@@ -202,10 +203,95 @@ def _free_free_modes(beam, n_per_family, damping, degeneracy_tol, method, mechan
         raise ValueError("method must be 'auto', 'dense' or 'lanczos'")
     lam, X, shares, labels, short = _solve(beam, K, M, info, n_mech, counts, method, max_modes, tol,
                                            degeneracy_tol, n_modes_hint, cover_hz)
+    if want and lam.size == 0:
+        h = np.diff(beam.nodes)
+        raise AnalysisError(f"free-free modes: no elastic eigenpair converged among {n_el_total} elastic DOFs (mesh "
+                            f"of {h.size} elements, shortest {h.min():.3g} m of a {beam.nodes[-1] - beam.nodes[0]:.4g} "
+                            "m core): the model is beyond what double precision resolves (docs/performance.md, "
+                            "'Scale')")
     for f, (n, h) in short.items():
         warnings.warn(f"free_free_modes: only {h} of {n} requested {f!r} modes among the lowest "
                       f"{lam.size} elastic modes", RuntimeWarning, stacklevel=3)
-    return _basis(beam, M, info, lam, X, shares, labels, counts, damping, keep)
+    basis = _basis(beam, M, info, lam, X, shares, labels, counts, damping, keep)
+    _check_eigenvalues(beam, basis)
+    return basis
+
+
+#: largest accepted relative difference between a mode's eigenvalue from the solver and the Rayleigh quotient of
+#: its shape computed from the element strains (:func:`_check_eigenvalues`). Measured: 3e-11 on the uniform beam at
+#: 100 elements and at most 4e-9 on the built-in vehicles; 1e-6 is 250 times that, and 10 times the uniform-mesh
+#: rounding of the low eigenvalues of docs/structure.md, section 2 (9e-8)
+EIGENVALUE_RTOL = 1e-6
+
+
+def strain_energy_quotients(beam: BeamFE, basis: ModalBasis) -> np.ndarray:
+    """Rayleigh quotients ``2 U / (phi^T M phi)`` of the modes, the strain energy ``U`` summed element by element.
+
+    The assembled ``phi^T K phi`` of a smooth mode cancels terms of size ``EI / h^3`` (element length ``h``) down
+    to ``omega^2``, so its rounding grows as ``eps (L/h)^4`` (``L`` the core length): on the uniform beam it
+    moved bend 1 by 1e-3 at 5,000 elements and by -16 % at 20,000, where the solver's eigenvalue, which has the
+    same floor (the shift-inverted operator is factorised from the assembled matrices), went with it. Here the
+    strains are formed first, from differences of nodal values (curvature ``w''`` of the Hermite elements at the
+    two Gauss points, exact for the quadratic ``(w'')^2``; axial and torsional strains of the linear elements),
+    and squared: a sum of positive terms whose rounding grows as ``eps (L/h)^2`` only. The booster joints'
+    springs (no element length in them) are the assembled quadratic form.
+
+    Parameters
+    ----------
+    beam : BeamFE
+        The model the modes are of.
+    basis : ModalBasis
+        Its modes (``shapes`` and ``booster_shapes``).
+
+    Returns
+    -------
+    ndarray
+        One quotient per mode [rad^2/s^2].
+    """
+    L = np.diff(beam.nodes)
+    q = basis.shapes                                  # (n_modes, n_nodes, 6)
+    g = 0.5 + 0.5 * np.array([-1.0, 1.0]) / math.sqrt(3.0)
+    energy = np.zeros(q.shape[0])
+    for w_i, slope, sign, ei in ((1, 5, -1.0, beam.ei_z), (2, 4, 1.0, beam.ei_y)):
+        dw = np.diff(q[:, :, w_i], axis=1)
+        wp = sign * q[:, :, slope]
+        for xi in g:      # w'' = ((6 - 12 xi) (w2 - w1) / h + (6 xi - 4) w1' + (6 xi - 2) w2') / h
+            curv = ((6 - 12 * xi) * dw / L + (6 * xi - 4) * wp[:, :-1] + (6 * xi - 2) * wp[:, 1:]) / L
+            energy += 0.5 * np.sum(ei * curv**2 * L, axis=1)
+    energy += np.sum(beam.ea * np.diff(q[:, :, 0], axis=1) ** 2 / L, axis=1)
+    energy += np.sum(beam.gj * np.diff(q[:, :, 3], axis=1) ** 2 / L, axis=1)
+    vecs = np.concatenate([q.reshape(q.shape[0], -1), basis.booster_shapes.reshape(q.shape[0], -1)], axis=1)
+    if beam.boosters:
+        springs = _Triplets()
+        _add_boosters(springs, beam)
+        k_springs, _ = springs.matrices(vecs.shape[1])
+        energy += np.einsum("ij,ji->i", vecs, k_springs @ vecs.T)
+    gm = np.array([m.generalized_mass for m in basis.modes])
+    return energy / gm
+
+
+def _check_eigenvalues(beam: BeamFE, basis: ModalBasis) -> None:
+    """Raise :class:`AnalysisError` if a mode's eigenvalue disagrees with its element-wise Rayleigh quotient.
+
+    The quotient (:func:`strain_energy_quotients`) is stationary at an eigenvector and computed without the
+    assembled stiffness matrix's rounding floor; a solver eigenvalue off it by more than
+    :data:`EIGENVALUE_RTOL` is a wrong answer (a mesh too fine or too uneven for double precision), not a mode.
+    """
+    if not basis.modes:
+        return
+    rq = strain_energy_quotients(beam, basis)
+    lam = np.array([m.omega**2 for m in basis.modes])
+    rel = np.abs(lam - rq) / np.maximum(rq, np.finfo(float).tiny)
+    j = int(np.argmax(rel))
+    if rel[j] > EIGENVALUE_RTOL:
+        m = basis.modes[j]
+        h = np.diff(beam.nodes)
+        raise AnalysisError(
+            f"free-free modes: {m.family} {m.index} at {m.omega / (2 * math.pi):.6g} Hz from the eigen-solver is "
+            f"{math.sqrt(max(rq[j], 0.0)) / (2 * math.pi):.6g} Hz by its strain energy (relative difference "
+            f"{rel[j]:.2g} in omega^2, above {EIGENVALUE_RTOL:g}): the mesh of {h.size} elements (shortest "
+            f"{h.min():.3g} m of a {beam.nodes[-1] - beam.nodes[0]:.4g} m core) is beyond what double precision "
+            "resolves; use fewer beam_elements or merge the shortest segment (docs/performance.md, 'Scale')")
 
 
 def _mechanism_count(info, mechanisms: str) -> int:

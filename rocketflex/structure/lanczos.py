@@ -15,6 +15,8 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
+from rocketflex.errors import AnalysisError
+
 __all__ = ["ShiftInvertBlockLanczos"]
 
 
@@ -35,7 +37,12 @@ class ShiftInvertBlockLanczos:
         self.K, self.M = sp.csr_array(K), sp.csr_array(M)
         self.n = K.shape[0]
         self.alpha = alpha
-        self.lu = splu(sp.csc_array(self.K + alpha * self.M))
+        try:
+            self.lu = splu(sp.csc_array(self.K + alpha * self.M))
+        except RuntimeError as err:        # "Factor is exactly singular": e.g. an element of 1e-12 m
+            raise AnalysisError(f"free-free modes: the shifted stiffness K + alpha M cannot be factorised ({err}): "
+                                "the model is beyond what double precision resolves (docs/performance.md, "
+                                "'Scale')") from None
         self.Z = Z
         self.MZ = self.M @ Z
         self.G = sla.cho_factor(Z.T @ self.MZ)

@@ -31,6 +31,17 @@ MIN_SECTION_RATIO = 1e-6
 #: body's cross-section (a feed line, not a tank), and its slosh frequency sqrt(g/R) would exceed the body tanks'
 #: more than 30-fold, beyond the modes the model resolves
 MIN_TANK_RADIUS_RATIO = 1e-3
+#: most core beam elements: the rounding of the low free-free eigenvalues grows as the fourth power of the element
+#: count (the assembled stiffness is of size EI/h^3, its smooth modes' energy of omega^2); measured 1.3e-7 at 500,
+#: 9.6e-7 at 1,000 and 1.8e-5 at 2,000 elements on the uniform beam (5.6e-7 at 1,000 on the default vehicle), so
+#: from about 1,000 elements the modes fail free_free_modes' check against their strain energy (1e-6,
+#: rocketflex.structure.freefree.EIGENVALUE_RTOL); above it they were silently wrong (100,000: 9.47 Hz for 2.28)
+MAX_BEAM_ELEMENTS = 1000
+#: shortest segment as a fraction of the nominal element length (length / beam_elements): segment ends are always
+#: nodes, and an element shorter than this raises the rounding of the low eigenvalues above the uniform mesh's
+#: (the reason of rocketflex.structure.mesh.MERGE_FRACTION, the same 1/20, docs/structure.md, section 2; a 1 mm
+#: segment on the 23 m format example moved bend 1 by 7e-6, a 1e-12 m one left no mode at all)
+MIN_SEGMENT_FRACTION = 0.05
 
 
 def _f(doc: str, check=None, default=..., **kw):
@@ -694,6 +705,17 @@ class Vehicle(_Validated):
                 raise VehicleError(f"segments[{i}].start", self.segments[i].start,
                                    f"the end of segments[{i - 1}] = {self.segments[i - 1].end!r} (contiguous)")
         _check_sections(self.segments)
+        if self.beam_elements > MAX_BEAM_ELEMENTS:
+            raise VehicleError("beam_elements", self.beam_elements,
+                               f"at most {MAX_BEAM_ELEMENTS} elements (beyond, double precision does not resolve "
+                               "the low modes: docs/performance.md, 'Scale')")
+        shortest = MIN_SEGMENT_FRACTION * self.length / self.beam_elements
+        for i, seg in enumerate(self.segments):
+            if seg.length < shortest:
+                raise VehicleError(f"segments[{i}].end", seg.end,
+                                   f"a segment of at least {shortest:.3g} m ({MIN_SEGMENT_FRACTION:g} of the nominal "
+                                   f"element length {self.length:g} m / {self.beam_elements} beam_elements): merge "
+                                   "it with a neighbour")
         _check_offsets(self)
         _unique("point_masses", self.point_masses)
         _unique("boosters", self.boosters)
