@@ -236,3 +236,13 @@ def test_stalled_integration_is_an_error_not_a_hang(vehicle, monkeypatch):
     monkeypatch.setattr(trajectory, "EVALUATIONS_PER_SECOND", 1)
     with pytest.raises(AnalysisError, match="stalled at t = "):
         nominal_trajectory(vehicle)
+
+
+def test_vehicle_that_never_lifts_off_is_an_error(vehicle):
+    """Issue 16, item 4, for a vehicle built in Python (a file is refused at load): a third of the thrust stays on
+    the pad, which the nominal ascent used to return as a flight at altitude 0."""
+    from rocketflex.errors import AnalysisError
+
+    weak = dc.replace(vehicle, engines=tuple(dc.replace(e, thrust_vac=e.thrust_vac / 3) for e in vehicle.engines))
+    with pytest.raises(AnalysisError, match="never leaves the launch pad"):
+        nominal_trajectory(weak, t_final=20.0)

@@ -234,7 +234,8 @@ def nominal_trajectory(vehicle: Vehicle, t_final: float | None = None, dt: float
     Raises
     ------
     AnalysisError
-        If the vehicle falls back below the launch pad or the integration fails.
+        If the vehicle never leaves the pad (under gravity), falls back below it (also: ``t_final`` past ground
+        impact), or the integration fails or stalls.
     """
     mm = mass_model or MassModel(vehicle)
     t_final = t_final or vehicle.t_final
@@ -315,6 +316,12 @@ def nominal_trajectory(vehicle: Vehicle, t_final: float | None = None, dt: float
         rows.extend(sol.y.T)
         y = sol.y[:, -1]
     states = np.array(rows)
+    if vehicle.flight.gravity and not np.any(states[:, 0] > 0.0):
+        # the pad hold kept it there throughout: no flight (rocketflex.vehicle.mass.check_lift_off refuses such a
+        # vehicle file at load; this is the same verdict for one built in Python)
+        raise AnalysisError(f"the nominal ascent of '{vehicle.name}' never leaves the launch pad in {t_final:g} s: "
+                            "its thrust does not exceed its weight (expected a thrust-to-weight above 1 at an "
+                            "ignition)")
     if prog.kind == "table":
         states[:, 4] = [_table_pitch(prog, t) for t in times]
     out = {k: [] for k in ("v", "gamma", "q", "mach", "thrust", "axial", "mass")}
