@@ -110,3 +110,57 @@ def configure(n: int | None = -1) -> None:
 
         for _, put in _openblas_controls():
             put(int(n))
+
+
+# ------------------------------------------------------------------------------------------------ memory
+#: measured peak memory of building the coupled model and its residual's Jacobian (the VM path of ``simulate``,
+#: bench/scale.py, docs/performance.md "Scale") above the 90 MB of a process with rocketflex imported: 30, 51, 120
+#: and 256 MB for 1, 2, 4 and 6 elastic modes per family on the default vehicle (5, 10, 20 and 30 modes in all)
+MODEL_MEMORY_AT_30_MODES = 256e6
+#: growth exponent of that memory in the number of elastic modes: the measured local exponent rises from 0.8 to
+#: 1.9 (4 -> 6 modes per family); 2 (the mass matrix's modal couplings grow as its square) bounds it
+MODEL_MEMORY_EXPONENT = 2.0
+#: memory of the process before the build [bytes] (measured 90 MB)
+BASE_MEMORY = 100e6
+#: factor on the estimate before it is compared with the memory available: the extrapolation beyond the measured
+#: points and the integrator's own working memory
+MEMORY_MARGIN = 2.0
+
+
+def available_memory() -> int | None:
+    """Memory the kernel can give this process without swapping [bytes] (``MemAvailable`` of ``/proc/meminfo``);
+    None where it cannot be read (not Linux)."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
+
+
+def model_memory_estimate(n_elastic_modes: int) -> float:
+    """Estimated peak memory of building a coupled model with ``n_elastic_modes`` modes in all [bytes], from the
+    measured growth (:data:`MODEL_MEMORY_AT_30_MODES`, :data:`MODEL_MEMORY_EXPONENT`), without the margin."""
+    return BASE_MEMORY + MODEL_MEMORY_AT_30_MODES * (max(n_elastic_modes, 1) / 30.0) ** MODEL_MEMORY_EXPONENT
+
+
+def require_memory(needed: float, what: str) -> None:
+    """Raise :class:`~rocketflex.errors.AnalysisError` up front if ``needed`` bytes times :data:`MEMORY_MARGIN`
+    exceed :func:`available_memory` (nothing is checked where that is unknown).
+
+    Parameters
+    ----------
+    needed : float
+        Estimated peak memory [bytes].
+    what : str
+        What needs it, for the message ("the coupled model with 500 elastic modes").
+    """
+    from rocketflex.errors import AnalysisError
+
+    avail = available_memory()
+    if avail is not None and needed * MEMORY_MARGIN > avail:
+        raise AnalysisError(f"{what} needs about {needed / 1e9:.3g} GB (estimated from the measured growth, "
+                            f"docs/performance.md 'Scale'; with the margin {MEMORY_MARGIN:g}x "
+                            f"{needed * MEMORY_MARGIN / 1e9:.3g} GB), more than the {avail / 1e9:.3g} GB available")

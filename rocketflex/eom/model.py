@@ -27,6 +27,7 @@ from rocketflex.eom.layout import Layout, current_mode_labels
 from rocketflex.eom.pack import Packer
 from rocketflex.errors import VehicleError
 from rocketflex.interp import interp_rows
+from rocketflex.runtime import model_memory_estimate, require_memory
 from rocketflex.structure.build import mode_counts, slice_times, tracked_slices
 from rocketflex.vehicle.mass import MassModel
 from rocketflex.vehicle.schema import Vehicle
@@ -320,6 +321,8 @@ def coupled_model(vehicle: Vehicle, variant: str, trajectory: ReferenceTrajector
     counts = mode_counts(vehicle, n_modes)
     if not elastic:
         counts = {k: 0 for k in counts}
+    n_elastic = sum(counts.values())
+    require_memory(model_memory_estimate(n_elastic), f"the coupled model with {n_elastic} elastic modes")
     strips = aero_strips(vehicle)
     out_st = np.linspace(0.0, vehicle.length, 26) if output_stations is None else np.asarray(output_stations, float)
     modal, beams, tanks_t = tracked_slices(vehicle, times, counts, slosh, mm,
