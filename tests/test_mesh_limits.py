@@ -88,3 +88,12 @@ def test_segment_shorter_than_a_twentieth_element_is_a_load_error(h):
 
 def test_segment_floor_is_the_merge_fraction():
     assert MIN_SEGMENT_FRACTION == MERGE_FRACTION
+
+
+def test_dense_solution_that_cannot_fit_is_refused_before_allocating(monkeypatch):
+    from rocketflex import runtime
+
+    beam = beam_model(load_vehicle("uniform-beam"), 0.0)
+    monkeypatch.setattr(runtime, "available_memory", lambda: 1_000_000)        # 1 MB
+    with pytest.raises(AnalysisError, match=r"the dense eigen-solution of 606 DOFs needs about 0\.0147 GB"):
+        free_free_modes(beam, 2, method="dense")

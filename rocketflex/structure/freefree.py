@@ -23,7 +23,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from rocketflex.errors import AnalysisError
-from rocketflex.runtime import limit_blas_threads
+from rocketflex.runtime import limit_blas_threads, require_memory
 
 from .assembly import _add_boosters, _Triplets, assemble
 from .basis import ModalBasis, Mode
@@ -201,6 +201,9 @@ def _free_free_modes(beam, n_per_family, damping, degeneracy_tol, method, mechan
         method = "dense" if ndof < 400 else "lanczos"
     if method not in ("dense", "lanczos"):
         raise ValueError("method must be 'auto', 'dense' or 'lanczos'")
+    if method == "dense":
+        # K and M as dense arrays (2 n^2 doubles), and eigh's copies of both and its eigenvectors (3 n^2 more)
+        require_memory(5 * 8.0 * ndof**2, f"the dense eigen-solution of {ndof} DOFs")
     lam, X, shares, labels, short = _solve(beam, K, M, info, n_mech, counts, method, max_modes, tol,
                                            degeneracy_tol, n_modes_hint, cover_hz)
     if want and lam.size == 0:

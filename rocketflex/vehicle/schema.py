@@ -32,11 +32,13 @@ MIN_SECTION_RATIO = 1e-6
 #: more than 30-fold, beyond the modes the model resolves
 MIN_TANK_RADIUS_RATIO = 1e-3
 #: most core beam elements: the rounding of the low free-free eigenvalues grows as the fourth power of the element
-#: count (the assembled stiffness is of size EI/h^3, its smooth modes' energy of omega^2); measured 1.3e-7 at 500,
-#: 9.6e-7 at 1,000 and 1.8e-5 at 2,000 elements on the uniform beam (5.6e-7 at 1,000 on the default vehicle), so
-#: from about 1,000 elements the modes fail free_free_modes' check against their strain energy (1e-6,
-#: rocketflex.structure.freefree.EIGENVALUE_RTOL); above it they were silently wrong (100,000: 9.47 Hz for 2.28)
-MAX_BEAM_ELEMENTS = 1000
+#: count (the assembled stiffness is of size EI/h^3, a smooth mode's energy of omega^2); measured on the uniform beam
+#: 1.3e-7 at 500, 9.6e-7 at 1,000, 1.8e-5 at 2,000 elements (default vehicle: 5.7e-9 at 500, 5.6e-7 at 1,000),
+#: against 1e-6 in free_free_modes' check of the modes against their strain energy
+#: (rocketflex.structure.freefree.EIGENVALUE_RTOL): 500 keeps a factor 8 below it. The discretisation error falls
+#: as the fourth power (3.4e-9 in bend 1 at 100 elements), so no model needs more. Above the bound the modes were
+#: silently wrong (20,000: bend 1 -4.8 %; 100,000: 9.47 Hz for 2.28; 1e6 a SystemError; 1e9 killed at 23 GB)
+MAX_BEAM_ELEMENTS = 500
 #: shortest segment as a fraction of the nominal element length (length / beam_elements): segment ends are always
 #: nodes, and an element shorter than this raises the rounding of the low eigenvalues above the uniform mesh's
 #: (the reason of rocketflex.structure.mesh.MERGE_FRACTION, the same 1/20, docs/structure.md, section 2; a 1 mm
