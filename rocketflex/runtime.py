@@ -114,11 +114,11 @@ def configure(n: int | None = -1) -> None:
 
 # ------------------------------------------------------------------------------------------------ memory
 #: measured peak memory of building the coupled model and its residual's Jacobian (the VM path of ``simulate``,
-#: bench/scale.py, docs/performance.md "Scale") above the 90 MB of a process with rocketflex imported: 30, 51, 120
-#: and 256 MB for 1, 2, 4 and 6 elastic modes per family on the default vehicle (5, 10, 20 and 30 modes in all)
+#: bench/scale.py, docs/performance.md "Scale") above the 90 MB of a process with rocketflex imported: 30, 51, 120,
+#: 256 and 402 MB for 1, 2, 4, 6 and 8 elastic modes per family on the default vehicle (5 to 40 modes in all)
 MODEL_MEMORY_AT_30_MODES = 256e6
-#: growth exponent of that memory in the number of elastic modes: the measured local exponent rises from 0.8 to
-#: 1.9 (4 -> 6 modes per family); 2 (the mass matrix's modal couplings grow as its square) bounds it
+#: growth exponent of that memory in the number of elastic modes: the measured local exponents are 0.8, 1.2, 1.9
+#: and 1.6; 2 (the mass matrix's modal couplings grow as the square of the modes) bounds them
 MODEL_MEMORY_EXPONENT = 2.0
 #: memory of the process before the build [bytes] (measured 90 MB)
 BASE_MEMORY = 100e6
@@ -128,8 +128,13 @@ MEMORY_MARGIN = 2.0
 
 
 def available_memory() -> int | None:
-    """Memory the kernel can give this process without swapping [bytes] (``MemAvailable`` of ``/proc/meminfo``);
-    None where it cannot be read (not Linux)."""
+    """Memory the kernel can give this process without swapping.
+
+    Returns
+    -------
+    int or None
+        ``MemAvailable`` of ``/proc/meminfo`` [bytes]; None where it cannot be read (not Linux).
+    """
     try:
         with open("/proc/meminfo", encoding="ascii") as fh:
             for line in fh:
@@ -141,8 +146,20 @@ def available_memory() -> int | None:
 
 
 def model_memory_estimate(n_elastic_modes: int) -> float:
-    """Estimated peak memory of building a coupled model with ``n_elastic_modes`` modes in all [bytes], from the
-    measured growth (:data:`MODEL_MEMORY_AT_30_MODES`, :data:`MODEL_MEMORY_EXPONENT`), without the margin."""
+    """Estimated peak memory of building a coupled model and its residual's Jacobian.
+
+    From the measured growth (:data:`MODEL_MEMORY_AT_30_MODES`, :data:`MODEL_MEMORY_EXPONENT`), without the margin.
+
+    Parameters
+    ----------
+    n_elastic_modes : int
+        Elastic modes in all families together.
+
+    Returns
+    -------
+    float
+        Peak memory of the process [bytes].
+    """
     return BASE_MEMORY + MODEL_MEMORY_AT_30_MODES * (max(n_elastic_modes, 1) / 30.0) ** MODEL_MEMORY_EXPONENT
 
 

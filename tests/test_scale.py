@@ -13,9 +13,9 @@ from rocketflex.vehicle.io import load_vehicle
 
 
 def test_estimate_reproduces_the_measured_points_within_the_margin():
-    """bench/scale.py: 120, 141, 210 and 346 MB peaks for 5, 10, 20 and 30 elastic modes (90 MB of them before the
-    build); the estimate is at least each measured value and at most the margin times it."""
-    for modes, peak_mb in ((5, 120), (10, 141), (20, 210), (30, 346)):
+    """bench/scale.py: 120, 141, 210, 346 and 492 MB peaks for 5, 10, 20, 30 and 40 elastic modes (90 MB of them
+    before the build); the estimate is within 0.75 and the margin times each."""
+    for modes, peak_mb in ((5, 120), (10, 141), (20, 210), (30, 346), (40, 492)):
         est = runtime.model_memory_estimate(modes) / 1e6
         assert peak_mb * 0.75 <= est <= runtime.MEMORY_MARGIN * peak_mb, (modes, est, peak_mb)
 
