@@ -140,6 +140,25 @@ def _booster_kinematics(beam: BeamFE, b: RigidBodyFE, a: AttachmentFE):
     return E, Tc, Tb
 
 
+def booster_spring_stiffness(beam: BeamFE) -> sp.csr_array:
+    """The stiffness of the booster attachments alone (translational and rotational springs), in the DOFs of
+    :func:`assemble`: ``K`` less the core's elements (used to sum a mode's strain energy element by element,
+    :func:`rocketflex.structure.freefree.strain_energy_quotients`).
+
+    Parameters
+    ----------
+    beam : BeamFE
+
+    Returns
+    -------
+    scipy.sparse.csr_array
+        ``(n_dof, n_dof)``, ``n_dof = 6 (n_nodes + n_boosters)``.
+    """
+    out = _Triplets()
+    _add_boosters(out, beam)
+    return out.matrices(6 * (beam.nodes.size + len(beam.boosters)))[0]
+
+
 def booster_mechanisms(beam: BeamFE) -> tuple[tuple[str, int], ...]:
     """Boosters whose attachments leave zero-stiffness motions against a fixed core, with their count.
 

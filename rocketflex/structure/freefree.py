@@ -25,7 +25,7 @@ import scipy.linalg as sla
 from rocketflex.errors import AnalysisError
 from rocketflex.runtime import limit_blas_threads, require_memory
 
-from .assembly import _add_boosters, _Triplets, assemble
+from .assembly import assemble, booster_spring_stiffness
 from .basis import ModalBasis, Mode
 from .diagnose import zero_mode_error
 from .families import (
@@ -265,10 +265,7 @@ def strain_energy_quotients(beam: BeamFE, basis: ModalBasis) -> np.ndarray:
     energy += np.sum(beam.gj * np.diff(q[:, :, 3], axis=1) ** 2 / L, axis=1)
     vecs = np.concatenate([q.reshape(q.shape[0], -1), basis.booster_shapes.reshape(q.shape[0], -1)], axis=1)
     if beam.boosters:
-        springs = _Triplets()
-        _add_boosters(springs, beam)
-        k_springs, _ = springs.matrices(vecs.shape[1])
-        energy += np.einsum("ij,ji->i", vecs, k_springs @ vecs.T)
+        energy += np.einsum("ij,ji->i", vecs, booster_spring_stiffness(beam) @ vecs.T)
     gm = np.array([m.generalized_mass for m in basis.modes])
     return energy / gm
 
