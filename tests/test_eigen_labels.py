@@ -207,7 +207,8 @@ def test_cli_linearize_and_margins_tables_have_unique_labels(model, cases, key, 
     assert main(["margins", "--time", t]) == 0
     table = capsys.readouterr().out.splitlines()
     start = next(i for i, ln in enumerate(table) if ln.startswith("mode")) + 1
-    rows = [ln.split()[0] for ln in table[start:] if ln.strip()]
+    end = next((i for i in range(start, len(table)) if not table[i].strip()), len(table))   # the table ends at a
+    rows = [ln.split()[0] for ln in table[start:end]]                                     # blank line (requirements)
     assert rows and not duplicates(rows), (key, duplicates(rows))
     assert main(["margins", "--time", t, "--json"]) == 0
     mg = json.loads(capsys.readouterr().out)
