@@ -70,27 +70,29 @@ from rocketflex.errors import ArgumentError, VehicleError
 SWEEP_PARAMETERS = ("speed", "dynamic_pressure", "time", "fill", "stiffness_scale", "slosh_damping_scale")
 
 
-def closed_loop(lm: LinearModel, model: CoupledModel, gains) -> LinearModel:
-    """Close the rigid attitude hold (:mod:`rocketflex.design.hold`) around a linear model at its time."""
-    t = lm.time
-    kp = np.array([np.interp(t, gains.times, gains.kp[:, k]) for k in range(3)])
-    kd = np.array([np.interp(t, gains.times, gains.kd[:, k]) for k in range(3)])
-    tau = gains.tau
-    # channels (pitch, yaw, roll) feed back (att_err.z, att_err.y, att_err.x) and (omega z, y, x)
-    sel = {name: i for i, name in enumerate(lm.outputs)}
-    axes = [lay.CHANNEL_AXIS[c] for c in lay.CHANNELS]
-    needed = [lay.att_err_name(a) for a in axes] + [lay.rate_name(a) for a in axes]
-    if any(k not in sel for k in needed):
-        raise VehicleError("outputs", lm.outputs, "att_err.* and omega_b.* among the linear model outputs")
-    Ce = lm.C[[sel[k] for k in needed[:3]]]
-    Cw = lm.C[[sel[k] for k in needed[3:]]]
-    K = -(kp[:, None] * Ce + kd[:, None] * Cw)           # raw command = K z (D is zero for these outputs)
-    A = np.block([[lm.A, lm.B[:, :3]], [K / tau, -np.eye(3) / tau]])
-    B = np.vstack([lm.B[:, 3:], np.zeros((3, lm.B.shape[1] - 3))])
-    C = np.hstack([lm.C, lm.D[:, :3]])
-    D = lm.D[:, 3:]
-    return LinearModel(A, B, C, D, lm.states + _hold_states(), lm.inputs[3:], lm.outputs, lm.time, lm.op,
-                       mode_labels=lm.mode_labels)
+def closed_loop(lm: LinearModel, model: CoupledModel | None, gains) -> LinearModel:
+    """Close the rigid attitude hold around a linear model at its time.
+
+    :meth:`rocketflex.design.hold.AttitudeControl.closed_loop` of ``AttitudeHold.from_gains(gains)``: the
+    three channels on the rigid ``att_err.*`` and ``omega_b.*`` outputs, one roll-off state each.
+
+    Parameters
+    ----------
+    lm : LinearModel
+        The open-loop linear model (with the ``att_err.*`` and ``omega_b.*`` outputs).
+    model : CoupledModel or None
+        Unused (kept for the callers).
+    gains : AttitudeHold or object
+        The hold, or anything with its gain schedule (``times``, ``kp``, ``kd``, ``tau``).
+
+    Returns
+    -------
+    LinearModel
+        States ``lm.states`` + ``controller.<channel>.0``, inputs ``lm.inputs`` without the commands.
+    """
+    from rocketflex.design.hold import AttitudeHold
+
+    return AttitudeHold.from_gains(gains).closed_loop(lm)
 
 
 def _hold_states() -> tuple[str, ...]:

@@ -39,6 +39,8 @@ from scipy.optimize import brentq
 
 from rocketflex.analysis.labels import eigenmodes
 from rocketflex.analysis.linearize import LinearModel
+from rocketflex.design.filters import lowpass, notch  # noqa: F401  (the filters, re-exported)
+from rocketflex.design.hold import AttitudeHold, measurement_rows
 from rocketflex.eom import layout as lay
 from rocketflex.errors import AnalysisError, VehicleError
 
@@ -49,34 +51,30 @@ FLEX_SLOSH = (lay.ELASTIC, lay.SLOSH)
 LIGHT_DAMPING = 0.05
 
 
-# ---------------------------------------------------------------------------------------------------- filters
-def lowpass(f_hz: float, zeta: float = 0.7) -> control.StateSpace:
-    """Second-order low-pass w^2/(s^2 + 2 zeta w s + w^2), w = 2 pi f_hz (unit DC gain)."""
-    w = 2 * np.pi * f_hz
-    return control.ss([[0.0, 1.0], [-w * w, -2 * zeta * w]], [[0.0], [w * w]], [[1.0, 0.0]], [[0.0]])
-
-
-def notch(f_hz: float, depth: float = 20.0, width: float = 0.3) -> control.StateSpace:
-    """Notch (s^2 + 2 zeta_z w s + w^2)/(s^2 + 2 zeta_p w s + w^2): ``depth`` [dB] attenuation at f_hz,
-    ``width`` = zeta_p (the -3 dB band is about 2 zeta_p f wide); zeta_z = zeta_p 10^(-depth/20)."""
-    w = 2 * np.pi * f_hz
-    zp = width
-    zz = width * 10 ** (-depth / 20)
-    # N = 1 + (2 (zz - zp) w s)/(s^2 + 2 zp w s + w^2)
-    return control.ss([[0.0, 1.0], [-w * w, -2 * zp * w]], [[0.0], [1.0]], [[0.0, 2 * (zz - zp) * w]], [[1.0]])
-
-
 def attitude_hold_controller(gains, time: float, channel: str = "pitch", filters=()) -> control.StateSpace:
-    """The shipped attitude hold (:mod:`rocketflex.design.hold`) of one channel at ``time`` as a 2-input StateSpace:
-    u = F(s) (-(K_p e + K_d w))/(tau s + 1), inputs (attitude error, rate), then the filters F in series."""
-    k = {"pitch": 0, "yaw": 1, "roll": 2}[channel]
-    kp = float(np.interp(time, gains.times, gains.kp[:, k]))
-    kd = float(np.interp(time, gains.times, gains.kd[:, k]))
-    tau = gains.tau
-    axis, pc = lay.CHANNEL_AXIS[channel], lay.python_control_name
-    K = control.ss([[-1.0 / tau]], [[-kp / tau, -kd / tau]], [[1.0]], [[0.0, 0.0]],
-                   states=[pc(lay.controller_state_name(channel, 0))],
-                   inputs=[pc(lay.att_err_name(axis)), f"rate_{axis}"], outputs=[pc(lay.command_name(channel))])
+    """The shipped attitude hold of one channel at ``time`` as a 2-input StateSpace, filters in series.
+
+    u = F(s) (-(K_p e + K_d w))/(tau s + 1) on the inputs (attitude error, rate):
+    :meth:`rocketflex.design.hold.AttitudeControl.controller` of ``AttitudeHold.from_gains(gains)``, then the
+    filters.
+
+    Parameters
+    ----------
+    gains : AttitudeHold or object
+        The hold, or anything with its gain schedule (``times``, ``kp``, ``kd``, ``tau``).
+    time : float
+        Time of flight [s].
+    channel : str
+        ``"pitch"``, ``"yaw"`` or ``"roll"``.
+    filters : sequence of control.StateSpace
+        SISO filters in series after the hold (:func:`lowpass`, :func:`notch`).
+
+    Returns
+    -------
+    control.StateSpace
+        Inputs ``att_err_<a>`` [rad], ``omega_b_<a>`` [rad/s]; output ``delta_cmd_<channel>`` [rad].
+    """
+    K = AttitudeHold.from_gains(gains).controller(time, channel)
     for f in filters:
         K = control.series(K, f)
     return K
@@ -204,20 +202,7 @@ class _Frd:
 
 def _measurements(lm: LinearModel, channel: str, sensors):
     """Rows (2, n) of C, D for (attitude, rate) from the sensor choice (:func:`rocketflex.eom.layout.measurements`)."""
-    sel = {n: i for i, n in enumerate(lm.outputs)}
-    spec = lay.measurements(channel, sensors)
-    rows_c, rows_d = [], []
-    for key in ("attitude", "rate"):
-        c = np.zeros(lm.C.shape[1])
-        d = np.zeros(lm.D.shape[1])
-        for name, wgt in spec[key].items():
-            if name not in sel:
-                raise VehicleError("sensors", name, "an output of the linear model")
-            c = c + wgt * lm.C[sel[name]]
-            d = d + wgt * lm.D[sel[name]]
-        rows_c.append(c)
-        rows_d.append(d)
-    return np.array(rows_c), np.array(rows_d)
+    return measurement_rows(lm, [(channel, sensors)], what="sensors")
 
 
 def _split(A, B, C, D, remove):
