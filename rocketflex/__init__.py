@@ -11,7 +11,8 @@ The pipeline's verbs and nouns (``import rocketflex as rf``)::
     rf.slosh_summary(vehicle, t)                    # SloshSummary on the nominal ascent (to_dict, to_dataframe)
     rf.nominal_trajectory(vehicle)                  # point-mass nominal ascent
     model = rf.build_model(vehicle, variant)        # CoupledModel: CasADi equations of motion
-    rf.simulate(model, t_final, feedback=rf.attitude_hold(model))
+    hold = rf.attitude_hold(model)                  # AttitudeHold: controller(t), closed_loop(lm), law
+    rf.simulate(model, t_final, feedback=hold)
     lm = rf.linearize(model, t)                     # exact LinearModel at a trimmed operating_point
     rf.sweep(model, "speed", speeds, time=t)        # tracked eigenvalues, flutter/divergence boundaries
     rf.loop_margins(lm, rf.attitude_hold(model))    # attitude-loop margins with flex and slosh
@@ -37,11 +38,15 @@ _LAZY = {
     "slosh_summary": "rocketflex.slosh.tanks", "SloshSummary": "rocketflex.slosh.tanks",
     "TankState": "rocketflex.slosh.tanks",
     "build_model": "rocketflex.eom.model", "simulate": "rocketflex.analysis.simulate",
-    "attitude_hold": "rocketflex.design.hold", "operating_point": "rocketflex.analysis.linearize",
+    "attitude_hold": "rocketflex.design.hold", "AttitudeHold": "rocketflex.design.hold",
+    "operating_point": "rocketflex.analysis.linearize",
     "linearize": "rocketflex.analysis.linearize", "sweep": "rocketflex.analysis.stability",
     "eigenmodes": "rocketflex.analysis.stability", "flutter4_speed": "rocketflex.models.flutter4",
     "loop_margins": "rocketflex.design.margins", "classical_design": "rocketflex.design.classical",
-    "reference_design": "rocketflex.design.classical", "lqr_design": "rocketflex.design.lqr",
+    "reference_design": "rocketflex.design.classical", "Filter": "rocketflex.design.filters",
+    "mode_frequency_schedule": "rocketflex.design.classical", "lqr_design": "rocketflex.design.lqr",
+    "state_weights": "rocketflex.design.lqr", "pitch_plane_states": "rocketflex.design.lqr",
+    "control_name": "rocketflex.analysis.linearize",
     "pitch_manoeuvre": "rocketflex.design.optimal", "monte_carlo": "rocketflex.analysis.dispersion",
     "executor": "rocketflex.analysis.parallel", "run_study": "rocketflex.studies", "build_report": "rocketflex.report",
 }

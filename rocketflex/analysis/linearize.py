@@ -252,7 +252,18 @@ def _trim(model: CoupledModel, time: float, x0: np.ndarray, u0: np.ndarray, p: n
 
 
 def control_name(name: str) -> str:
-    """The python-control signal name of a rocketflex signal ('.' is reserved there)."""
+    """The python-control signal name of a rocketflex signal ('.' is reserved there).
+
+    Parameters
+    ----------
+    name : str
+        A rocketflex signal name (``omega_b.z``, ``eta.bend_y.1``, ``delta_cmd.pitch``).
+
+    Returns
+    -------
+    str
+        The name with every '.' replaced by '_' (``omega_b_z``), as in :meth:`LinearModel.to_statespace`.
+    """
     return lay.python_control_name(name)
 
 

@@ -156,7 +156,25 @@ def classical_design(model, *, omega_c: float = 1.5, zeta: float = 0.7, omega_ro
 
 
 def mode_frequency_schedule(lms, label: str) -> tuple[tuple, tuple]:
-    """(times, frequency [Hz]) of the open-loop mode ``label`` over linear models ``lms`` (a notch schedule)."""
+    """(times, frequency [Hz]) of the open-loop mode ``label`` over linear models ``lms`` (a notch schedule).
+
+    Parameters
+    ----------
+    lms : sequence of LinearModel
+        Linear models at increasing times of flight.
+    label : str
+        Eigenmode label (:func:`rocketflex.analysis.stability.eigenmodes`), e.g. ``"bend_y.1"``.
+
+    Returns
+    -------
+    tuple of tuple
+        ``(times [s], frequencies [Hz])`` of the mode, one entry per linear model (a :class:`Filter` schedule).
+
+    Raises
+    ------
+    VehicleError
+        If a linear model has no mode of that label.
+    """
     from rocketflex.analysis.stability import eigenmodes
 
     times, freqs = [], []

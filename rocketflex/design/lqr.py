@@ -18,13 +18,44 @@ from rocketflex.errors import VehicleError
 
 
 def pitch_plane_states(lm: LinearModel) -> tuple[str, ...]:
-    """States of the pitch (x-y) plane: phi.z, omega_b.z, v_b.y, bend_y, slosh *.y, gimbal pitch and rates."""
+    """States of the pitch (x-y) plane: phi.z, omega_b.z, v_b.y, bend_y, slosh *.y, gimbal pitch and rates.
+
+    Parameters
+    ----------
+    lm : LinearModel
+        The linear model.
+
+    Returns
+    -------
+    tuple of str
+        The states whose plane (:func:`rocketflex.analysis.labels.plane_of`) is ``y``, in the model's order.
+    """
     return tuple(s for s in lm.states if plane_of(s) == "y")
 
 
 def state_weights(lm: LinearModel, weights: dict, states=None) -> np.ndarray:
     """Q on ``states`` from weights by signal name: a state name (diagonal entry) or an output name
-    (adds w C_i' C_i restricted to ``states``, e.g. ``alpha`` or ``load.Mz.10``)."""
+    (adds w C_i' C_i restricted to ``states``, e.g. ``alpha`` or ``load.Mz.10``).
+
+    Parameters
+    ----------
+    lm : LinearModel
+        The linear model.
+    weights : dict of str to float
+        ``{state or output name: weight}``, in the inverse squared unit of the signal.
+    states : sequence of str, optional
+        The state subset Q is on (default all states of ``lm``).
+
+    Returns
+    -------
+    ndarray
+        Symmetric ``(len(states), len(states))`` weight matrix.
+
+    Raises
+    ------
+    VehicleError
+        For a name that is neither a state of the subset nor an output of ``lm``.
+    """
     states = tuple(lm.states) if states is None else tuple(states)
     idx = [lm.states.index(s) for s in states]
     Q = np.zeros((len(states), len(states)))
