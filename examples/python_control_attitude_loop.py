@@ -5,14 +5,15 @@ What it does (``docs/python-control.md`` explains each step):
 1. a named ``control.StateSpace`` of the vehicle at max q (``LinearModel.to_statespace()``: every '.' of a
    rocketflex name becomes '_', ``omega_b.z`` -> ``omega_b_z``);
 2. the shipped attitude hold (``rf.attitude_hold``: per channel u = -(K_p e + K_d omega)/(tau s + 1)) as three
-   named controllers, closed around the plant by ``control.interconnect`` on the signal names alone;
+   named controllers (``hold.controller(t, channel)``), closed around the plant by ``control.interconnect`` on
+   the signal names alone, next to rocketflex's closed loop ``hold.closed_loop(lm)``;
 3. the step response of that closed loop to a 1 m/s downrange gust (``wind_gust.y``);
 4. the loop broken at ``delta_cmd.pitch``, L = -K G, and its margins with ``control.frd`` + ``stability_margins``:
    of the full loop (what python-control reports) and of the rigid loop with the flex and slosh modes
    residualised (the definition of ``rf.loop_margins``' rigid margins, ``docs/margins.md``), next to
    ``rf.loop_margins``;
-5. an LQR design on the pitch-plane states with weights by signal name (``control.lqr``), next to
-   ``rf.lqr_design``.
+5. an LQR design on the pitch-plane states (``rf.pitch_plane_states``) with weights by signal name
+   (``control.lqr``), next to ``rf.lqr_design``.
 
 python-control 0.10 needs workarounds here (``docs/python-control.md`` lists them): ``step_response`` takes no
 signal names (``input="..."`` raises NotImplementedError; a subsystem indexed by names, ``sys[outputs, inputs]``,
@@ -53,21 +54,15 @@ LQR_WEIGHTS = {"phi.z": 10.0, "omega_b.z": 1.0, "alpha": 1.0}
 LQR_R = 1.0
 
 
-def control_name(name: str) -> str:
-    """The python-control name of a rocketflex signal ('.' is reserved there for subsystem paths)."""
-    return name.replace(".", "_")
-
-
 # ------------------------------------------------------------------------------------------------ systems
-def attitude_hold_controller(gains, time: float, channel: str, axis: str) -> control.StateSpace:
-    """One channel of the shipped hold at ``time``: tau du/dt = -(K_p e + K_d omega) - u, named signals."""
-    k = [c for c, _ in CHANNELS].index(channel)
-    kp = float(np.interp(time, gains.times, gains.kp[:, k]))
-    kd = float(np.interp(time, gains.times, gains.kd[:, k]))
-    tau = gains.tau
-    return control.ss([[-1.0 / tau]], [[-kp / tau, -kd / tau]], [[1.0]], [[0.0, 0.0]],
-                      inputs=[f"att_err_{axis}", f"omega_b_{axis}"], outputs=[f"delta_cmd_{channel}"],
-                      states=[f"hold_{channel}"], name=f"hold_{channel}")
+def attitude_hold_controller(hold, time: float, channel: str, axis: str) -> control.StateSpace:
+    """One channel of the shipped hold at ``time`` (``hold.controller``: tau du/dt = -(K_p e + K_d omega) - u),
+    its inputs the plant outputs ``att_err_<axis>``, ``omega_b_<axis>``, its output ``delta_cmd_<channel>``."""
+    k = hold.controller(time, channel)
+    wanted = [rf.control_name(f"att_err.{axis}"), rf.control_name(f"omega_b.{axis}")]
+    if list(k.input_labels) != wanted:
+        raise ValueError(f"the {channel} controller reads {k.input_labels}, not {wanted}")
+    return k
 
 
 def close_attitude_loop(plant: control.StateSpace, controllers) -> control.StateSpace:
@@ -184,16 +179,6 @@ def mode_phase_margins(full: dict, frd, modes, omega) -> list[dict]:
 
 
 # ------------------------------------------------------------------------------------------------ LQR
-def pitch_plane_states(plant: control.StateSpace) -> list[str]:
-    """The pitch (x-y) plane states by name: attitude and rate about z, lateral speed, y-bending, y-slosh, pitch
-    gimbal angles, each with its rate."""
-    def pitch(s):
-        return (s in ("phi_z", "omega_b_z", "v_b_y") or "bend_y" in s or
-                (s.startswith("slosh") and s.endswith("_y")) or (s.startswith("delta") and s.endswith("_pitch")))
-
-    return [s for s in plant.state_labels if pitch(s)]
-
-
 def lqr_by_names(plant: control.StateSpace, states, weights: dict, r: float):
     """``control.lqr`` on the named state subset; Q from weights by name: a state (diagonal) or an output
     (w c' c, c its row of C on the subset, e.g. the angle of attack)."""
@@ -231,13 +216,14 @@ def main(vehicle="default", *, variant: str = "rigid-elastic-slosh", light: bool
         t_max_q = float(model.trajectory.time_of_max_q)
     t = t_max_q if time is None else float(time)
     lm = rf.linearize(model, t)
-    gains = rf.attitude_hold(model)
+    hold = rf.attitude_hold(model)
 
-    # 1. named plant, 2. closed loop by names
+    # 1. named plant, 2. closed loop by names (rocketflex's own: hold.closed_loop(lm), the same matrix)
     plant = lm.to_statespace()
-    holds = [attitude_hold_controller(gains, t, ch, ax) for ch, ax in CHANNELS]
+    holds = [attitude_hold_controller(hold, t, ch, ax) for ch, ax in CHANNELS]
     closed = close_attitude_loop(plant, holds)
     ev = np.linalg.eigvals(closed.A)
+    ev_rf = np.linalg.eigvals(hold.closed_loop(lm).A)
 
     # 3. gust step response: step_response(closed, input="wind_gust_y") raises NotImplementedError in 0.10
     times = np.linspace(0.0, 10.0, 2001)
@@ -255,16 +241,17 @@ def main(vehicle="default", *, variant: str = "rigid-elastic-slosh", light: bool
     frd_full, frd_rigid = control.frd(loop, omega), control.frd(loop_rigid, omega)
     full, rigid = frd_margins(frd_full, omega), frd_margins(frd_rigid, omega)
     per_mode = mode_phase_margins(full, frd_full, modes, omega)
-    ref = rf.loop_margins(lm, gains)
+    ref = rf.loop_margins(lm, hold)
 
     # 5. LQR by names
-    states = pitch_plane_states(plant)
-    weights = {control_name(name): w for name, w in LQR_WEIGHTS.items()}
+    states = [rf.control_name(s) for s in rf.pitch_plane_states(lm)]
+    weights = {rf.control_name(name): w for name, w in LQR_WEIGHTS.items()}
     k_lqr, poles_lqr = lqr_by_names(plant, states, weights, LQR_R)
 
     numbers = {
         "time": t, "plant_states": plant.nstates, "loop_states": loop.nstates,
-        "closed_loop": {"states": closed.nstates, "eigenvalues": ev, "max_real_part": float(np.max(ev.real))},
+        "closed_loop": {"states": closed.nstates, "eigenvalues": ev, "max_real_part": float(np.max(ev.real)),
+                        "rocketflex_max_real_part": float(np.max(ev_rf.real))},
         "gust_step": {"times": times, "alpha": alpha, "att_err_z": att,
                       "alpha_peak_deg": float(np.degrees(alpha[np.argmax(np.abs(alpha))])),
                       "att_err_z_peak_deg": float(np.degrees(att[np.argmax(np.abs(att))]))},
@@ -272,7 +259,7 @@ def main(vehicle="default", *, variant: str = "rigid-elastic-slosh", light: bool
                     "full": full, "rigid": rigid, "modes": per_mode, "omega": omega,
                     "L_full": frd_full.frdata[0, 0], "L_rigid": frd_rigid.frdata[0, 0],
                     "rocketflex": ref.to_dict()},
-        "lqr": {"states": [s for s in lm.states if control_name(s) in states], "weights": LQR_WEIGHTS, "R": LQR_R,
+        "lqr": {"states": list(rf.pitch_plane_states(lm)), "weights": LQR_WEIGHTS, "R": LQR_R,
                 "K": k_lqr, "poles": poles_lqr},
     }
     if verbose:
@@ -291,7 +278,8 @@ def report(n: dict) -> str:
 
     pc, nv = m["full"]["python_control"], m["naive_polynomial"]
     lines = [f"t = {n['time']:g} s: plant {n['plant_states']} states, loop {n['loop_states']}, closed loop "
-             f"{n['closed_loop']['states']} (max Re = {n['closed_loop']['max_real_part']:.3g} 1/s)",
+             f"{n['closed_loop']['states']} (max Re = {n['closed_loop']['max_real_part']:.3g} 1/s; "
+             f"rocketflex's hold.closed_loop: {n['closed_loop']['rocketflex_max_real_part']:.3g} 1/s)",
              f"gust step 1 m/s (wind_gust.y): alpha peak {n['gust_step']['alpha_peak_deg']:.3f} deg, "
              f"att_err.z peak {n['gust_step']['att_err_z_peak_deg']:.3f} deg",
              "stability_margins(ss) [polynomials]: " + (

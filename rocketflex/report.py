@@ -401,8 +401,9 @@ def _margins_section(r: _Report, vehicle, quick: bool) -> None:
 
     model = r.model(vehicle, EIGEN_VARIANT)
     law = attitude_hold(model)
-    t_cut = max((e.cutoff_time for e in vehicle.engines if e.gimballed), default=float(model.trajectory.times[-1]))
-    times = np.linspace(10.0, min(t_cut, float(model.trajectory.times[-1])) - 2.0, 2 if quick else MARGIN_TIMES)
+    t_end = float(model.trajectory.times[-1])
+    t_cut = min(vehicle.gimballed_burn_end or t_end, t_end)        # thrust-vector control ends (a cutoff is > 0)
+    times = np.linspace(10.0, t_cut - 2.0, 2 if quick else MARGIN_TIMES)
     times = np.unique(np.append(times, model.trajectory.time_of_max_q))
     lms = [linearize(model, float(t)) for t in times]
     classical = reference_design(model, lms)

@@ -10,8 +10,9 @@ r"""Every output signal of the coupled model (name, unit, expression), in a fixe
   d/dt(dT/d sigma_dot) from the elastic accelerations and velocities);
 - elastic displacement, rotation and mode-displacement internal loads at the output stations; slosh displacements;
 - sensors: rate gyros omega + B eta_dot, accelerometers (specific force a_P - g_b of their point);
-- attitude error against the nominal pitch program theta_ref(t) (body axes, small-angle vector
-  2 sign(q_err,0) q_err,1:3 / |q|, q_err = q_ref^* (x) q), theta_ref, body rates, quaternion norm error,
+- attitude error against the nominal pitch program theta_ref(t) (linear in time, held beyond its ends; body axes,
+  small-angle vector 2 sign(q_err,0) q_err,1:3 / |q|, q_err = q_ref^* (x) q), theta_ref, body rates, quaternion
+  norm error,
   kinetic and potential energy.
 """
 
@@ -21,7 +22,7 @@ from typing import TYPE_CHECKING
 
 import casadi as ca
 
-from rocketflex.casadi_tools import quat_conj, quat_multiply
+from rocketflex.casadi_tools import quat_conj, quat_multiply, time_interpolant
 from rocketflex.eom.context import Context
 from rocketflex.eom.contributions.aero import flight_condition
 from rocketflex.eom.contributions.axial import axial_accel
@@ -158,7 +159,7 @@ def sensor_outputs(ctx: Context, eq: Equations) -> list:
 def attitude_outputs(ctx: Context, eq: Equations) -> list:
     """Attitude error against the nominal pitch program, body rates, quaternion norm error, energies."""
     traj = ctx.trajectory
-    theta_ref = ca.interpolant("theta_ref", "linear", [traj.times], traj.pitch)(ctx.t)
+    theta_ref = time_interpolant("theta_ref", traj.times, traj.pitch)(ctx.t)       # held beyond the program's ends
     q_ref = ca.vertcat(ca.cos(theta_ref / 2), 0, 0, ca.sin(theta_ref / 2))
     q_err = quat_multiply(quat_conj(q_ref), ctx.q)
     qn2 = ctx.env.qn2
