@@ -73,7 +73,7 @@ SWEEP_PARAMETERS = ("speed", "dynamic_pressure", "time", "fill", "stiffness_scal
 def closed_loop(lm: LinearModel, model: CoupledModel | None, gains) -> LinearModel:
     """Close the rigid attitude hold around a linear model at its time.
 
-    :meth:`rocketflex.design.hold.AttitudeControl.closed_loop` of ``AttitudeHold.from_gains(gains)``: the
+    :meth:`rocketflex.design.hold.AttitudeHold.closed_loop` of ``AttitudeHold.from_gains(gains)``: the
     three channels on the rigid ``att_err.*`` and ``omega_b.*`` outputs, one roll-off state each.
 
     Parameters

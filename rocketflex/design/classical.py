@@ -1,8 +1,8 @@
 """Classical attitude control: a gain-scheduled PD with rate-gyro blending, sensor bandwidth, a roll-off,
 bending filters (low-pass, notch), slosh phase shaping (lead/lag), computation delay and sample rate.
 
-One design, three forms, those of every :class:`rocketflex.design.hold.AttitudeControl` (the shipped
-:class:`rocketflex.design.hold.AttitudeHold` is this design with rigid rates, no filter and no delay):
+One design, three forms, those of its base :class:`rocketflex.design.hold.AttitudeHold` (the shipped hold is
+this design with rigid rates, no filter and no delay):
 :meth:`ClassicalDesign.controller` is the ``control.StateSpace`` of one channel at one time (for
 :func:`rocketflex.design.margins.loop_margins`), :meth:`ClassicalDesign.closed_loop` the channels closed
 around a linear model, and :attr:`ClassicalDesign.law` a CasADi feedback law ``(t, xc, y) -> (xc_dot, u)``
@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rocketflex.design.filters import FILTER_KINDS, Filter, section  # noqa: F401  (the filters, re-exported)
-from rocketflex.design.hold import AttitudeControl, attitude_hold
+from rocketflex.design.hold import AttitudeHold, attitude_hold
 from rocketflex.eom import layout as lay
 from rocketflex.errors import VehicleError
 
@@ -46,11 +46,11 @@ CHANNEL_AXES = dict(lay.CHANNEL_AXIS)
 
 
 @dataclass
-class ClassicalDesign(AttitudeControl):
+class ClassicalDesign(AttitudeHold):
     """Gain schedule, sensor blend, filters and delay model of the three attitude channels (module docstring).
 
     Built by :func:`classical_design`; pass it as ``simulate(..., feedback=design)`` (:attr:`law`). The
-    controller, closed loop, margins and law are those of :class:`rocketflex.design.hold.AttitudeControl`.
+    controller, closed loop, margins and law are those of :class:`rocketflex.design.hold.AttitudeHold`.
 
     Attributes
     ----------

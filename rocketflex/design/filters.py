@@ -4,7 +4,7 @@ A :class:`Filter` gives its transfer-function coefficients (:meth:`Filter.coeffi
 expressions of a scheduled frequency); :func:`section` realises any proper section of order 1 or 2 in
 controllable canonical form, and the same realisation serves the ``control.StateSpace`` of the margins and of
 the linear closed loop (:meth:`Filter.statespace`) and the CasADi feedback law of ``simulate``
-(:class:`rocketflex.design.hold.AttitudeControl`). Transfer functions (w = 2 pi f_hz):
+(:class:`rocketflex.design.hold.AttitudeHold`). Transfer functions (w = 2 pi f_hz):
 
 - ``lowpass``: w^2/(s^2 + 2 zeta w s + w^2) (unit DC gain, gain 1/(2 zeta) at w);
 - ``notch``: (s^2 + 2 zeta_z w s + w^2)/(s^2 + 2 zeta_p w s + w^2), zeta_p = width, zeta_z = width 10^(-depth/20)

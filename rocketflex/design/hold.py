@@ -1,13 +1,13 @@
 """Attitude control of the three channels, and the shipped rigid attitude hold.
 
-One object, three forms. An :class:`AttitudeControl` (the shipped :class:`AttitudeHold`, or the
+One object, three forms. An :class:`AttitudeHold` (the shipped hold, or its extension
 :class:`rocketflex.design.classical.ClassicalDesign` with sensors, filters and delay) gives
 
-- :meth:`AttitudeControl.controller`: the ``control.StateSpace`` of one channel at one time, named signals
+- :meth:`AttitudeHold.controller`: the ``control.StateSpace`` of one channel at one time, named signals
   (for :func:`rocketflex.design.margins.loop_margins` and python-control);
-- :meth:`AttitudeControl.closed_loop`: the channels closed around a
+- :meth:`AttitudeHold.closed_loop`: the channels closed around a
   :class:`rocketflex.analysis.linearize.LinearModel` (stability, sweeps, the Monte Carlo);
-- :attr:`AttitudeControl.law`: the CasADi feedback law ``(t, xc, y) -> (xc_dot, u)`` on the model outputs for
+- :attr:`AttitudeHold.law`: the CasADi feedback law ``(t, xc, y) -> (xc_dot, u)`` on the model outputs for
   :func:`rocketflex.analysis.simulate.simulate` (``feedback=hold``).
 
 All three come from the same gain schedule, sections (:mod:`rocketflex.design.filters`) and measurement rows
@@ -53,12 +53,14 @@ N_SCHEDULE = 30
 
 
 @dataclass
-class AttitudeControl:
-    """Gain-scheduled PD with a first-order roll-off per channel: controller, closed loop and law (module docstring).
+class AttitudeHold:
+    """The attitude-control object: gain-scheduled PD with a first-order roll-off per channel (module docstring).
 
-    The base of :class:`AttitudeHold` (rigid rates, no filter, no delay) and of
-    :class:`rocketflex.design.classical.ClassicalDesign`, which adds rate gyros, filters and a delay as fields;
-    here they are class constants of the shipped hold (``rate_sensors`` empty, ``filters`` none, ``delay`` 0).
+    As built by :func:`attitude_hold`, the shipped rigid hold: PD on the rigid attitude and rate, no filter, no
+    delay (``rate_sensors``, ``filters`` and ``delay`` are class constants here). The base of
+    :class:`rocketflex.design.classical.ClassicalDesign`, which makes them fields (gyros, filters, delay). Pass it
+    as ``simulate(..., feedback=hold)`` (:attr:`law`), to ``loop_margins(lm, hold)``, or close it around a linear
+    model (:meth:`closed_loop`).
 
     Attributes
     ----------
@@ -86,8 +88,8 @@ class AttitudeControl:
     _law_states: tuple = field(default=(), init=False, repr=False, compare=False)
 
     #: names of the law's Function and of the controllers' python-control systems
-    LAW_NAME = "attitude_control"
-    SYSTEM_NAME = "attitude"
+    LAW_NAME = "attitude_hold"
+    SYSTEM_NAME = "hold"
     # the shipped hold's sensors, filters and delay (fields of ClassicalDesign)
     rate_sensors = MappingProxyType({})
     sensor_bandwidth_hz = None
@@ -96,6 +98,29 @@ class AttitudeControl:
     delay = 0.0
     sample_rate = None
     pade_order = 2
+
+    @classmethod
+    def from_gains(cls, gains) -> AttitudeHold:
+        """The shipped hold with the gain schedule of ``gains``.
+
+        Parameters
+        ----------
+        gains : object
+            Anything with ``times``, ``kp``, ``kd`` and ``tau`` (an :class:`AttitudeHold`, which is returned
+            as it is, a ``ClassicalDesign``, whose sensors, filters and delay are dropped, or a namespace).
+
+        Returns
+        -------
+        AttitudeHold
+            Rigid rates, no filter, no delay; the law's output names and program rate of ``gains`` if it has
+            them.
+        """
+        if type(gains) is AttitudeHold:
+            return gains
+        return AttitudeHold(np.asarray(gains.times, dtype=float), np.asarray(gains.kp, dtype=float),
+                            np.asarray(gains.kd, dtype=float), float(gains.tau),
+                            tuple(getattr(gains, "output_names", ())),
+                            getattr(gains, "program_rate", AttitudeHold.program_rate))
 
     # ------------------------------------------------------------------------------------------ schedule
     def gains(self, t: float, channel: str) -> tuple[float, float]:
@@ -370,55 +395,6 @@ class AttitudeControl:
                                ())
         return function(self.LAW_NAME, {"t": t, "xc": xc, "y": y},
                         {"xc_dot": ca.vertcat(*xdot), "u": ca.vertcat(*cmd)})
-
-
-@dataclass
-class AttitudeHold(AttitudeControl):
-    """The shipped rigid attitude hold: PD on the rigid attitude and rate, first-order roll-off (module docstring).
-
-    Built by :func:`attitude_hold`; pass it as ``simulate(..., feedback=hold)`` (:attr:`law`), to
-    ``loop_margins(lm, hold)``, or close it around a linear model (:meth:`closed_loop`).
-
-    Attributes
-    ----------
-    times : (n_t,) ndarray
-        Gain schedule times [s] (the gains are interpolated linearly, held outside).
-    kp : (n_t, 3) ndarray
-        Attitude gains ``K_p`` (pitch, yaw, roll) [rad of command per rad of error].
-    kd : (n_t, 3) ndarray
-        Rate gains ``K_d`` (pitch, yaw, roll) [rad of command per rad/s, i.e. s].
-    tau : float
-        Roll-off time constant [s].
-    output_names : tuple of str
-        The model's output names (what the law reads).
-    program_rate : tuple
-        ``(times [s], nominal pitch rate [rad/s])`` subtracted from the pitch rate in the nonlinear law.
-    """
-
-    LAW_NAME = "attitude_hold"
-    SYSTEM_NAME = "hold"
-
-    @classmethod
-    def from_gains(cls, gains) -> AttitudeHold:
-        """The shipped hold with the gain schedule of ``gains``.
-
-        Parameters
-        ----------
-        gains : object
-            Anything with ``times``, ``kp``, ``kd`` and ``tau`` (an :class:`AttitudeHold`, which is returned
-            as it is, a ``ClassicalDesign``, whose sensors, filters and delay are dropped, or a namespace).
-
-        Returns
-        -------
-        AttitudeHold
-            Rigid rates, no filter, no delay; the law's output names and program rate of ``gains`` if it has
-            them.
-        """
-        if type(gains) is cls:
-            return gains
-        return cls(np.asarray(gains.times, dtype=float), np.asarray(gains.kp, dtype=float),
-                   np.asarray(gains.kd, dtype=float), float(gains.tau), tuple(getattr(gains, "output_names", ())),
-                   getattr(gains, "program_rate", AttitudeControl.program_rate))
 
 
 def _channel_index(channel: str) -> int:

@@ -34,8 +34,10 @@ def pitch_plane_states(lm: LinearModel) -> tuple[str, ...]:
 
 
 def state_weights(lm: LinearModel, weights: dict, states=None) -> np.ndarray:
-    """Q on ``states`` from weights by signal name: a state name (diagonal entry) or an output name
-    (adds w C_i' C_i restricted to ``states``, e.g. ``alpha`` or ``load.Mz.10``).
+    """The LQR state weight Q on ``states`` from weights by signal name.
+
+    A state name sets its diagonal entry; an output name adds w C_i' C_i restricted to ``states`` (e.g.
+    ``alpha`` or ``load.Mz.10``).
 
     Parameters
     ----------

@@ -55,7 +55,7 @@ def attitude_hold_controller(gains, time: float, channel: str = "pitch", filters
     """The shipped attitude hold of one channel at ``time`` as a 2-input StateSpace, filters in series.
 
     u = F(s) (-(K_p e + K_d w))/(tau s + 1) on the inputs (attitude error, rate):
-    :meth:`rocketflex.design.hold.AttitudeControl.controller` of ``AttitudeHold.from_gains(gains)``, then the
+    :meth:`rocketflex.design.hold.AttitudeHold.controller` of ``AttitudeHold.from_gains(gains)``, then the
     filters.
 
     Parameters
