@@ -41,7 +41,7 @@ import numpy as np
 from rocketflex.aero.atmosphere import us76
 from rocketflex.aero.strips import aero_strips
 from rocketflex.casadi_tools import function, time_interpolant
-from rocketflex.design.filters import realise, rolloff, section
+from rocketflex.design.filters import rolloff, section
 from rocketflex.eom import layout as lay
 from rocketflex.errors import VehicleError
 from rocketflex.interp import interp_rows
@@ -218,23 +218,30 @@ class AttitudeHold:
         VehicleError
             For an unknown channel.
         """
-        _channel_index(channel)
-        kp, kd = self.gains(t, channel)
-        if self.sensor_bandwidth_hz:
-            ws = 2 * np.pi * self.sensor_bandwidth_hz
-            K = control.ss([[-ws]], [[0.0, ws]], [[-kd]], [[-kp, 0.0]])
-        else:
-            K = control.ss([], [], [], [[-kp, -kd]])
-        for sec in self._sections(t, channel, delay=delay):
-            K = control.series(K, realise(sec))
+        A, B, C, D = self._realisation(t, channel, delay)
         a = lay.CHANNEL_AXIS[channel]
         pc = lay.python_control_name
         blend = self.sensors(channel)
         rate = pc(next(iter(blend))) if len(blend) == 1 and next(iter(blend.values())) == 1.0 else f"rate_{a}"
-        return control.ss(K.A, K.B, K.C, K.D, inputs=[pc(lay.att_err_name(a)), rate],
-                          outputs=[pc(lay.command_name(channel))],
-                          states=[pc(n) for n in lay.controller_state_names(channel, K.nstates)],
+        return control.ss(A, B, C, D, inputs=[pc(lay.att_err_name(a)), rate], outputs=[pc(lay.command_name(channel))],
+                          states=[pc(n) for n in lay.controller_state_names(channel, A.shape[0])],
                           name=pc(f"{self.SYSTEM_NAME}_{channel}_t{t:g}"))
+
+    def _realisation(self, t: float, channel: str, delay: bool):
+        """(A, B, C, D) of :meth:`controller`: the PD (with the rate lag), then each section in series, as
+        ``control.series`` connects them (the earlier system's states first), in plain numpy."""
+        _channel_index(channel)
+        kp, kd = self.gains(t, channel)
+        if self.sensor_bandwidth_hz:
+            ws = 2 * np.pi * self.sensor_bandwidth_hz
+            A, B, C, D = np.array([[-ws]]), np.array([[0.0, ws]]), np.array([[-kd]]), np.array([[-kp, 0.0]])
+        else:
+            A, B, C, D = np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)), np.array([[-kp, -kd]])
+        for sec in self._sections(t, channel, delay=delay):
+            A2, B2, C2, D2 = (np.array(m, dtype=float) for m in sec)
+            A = np.block([[A, np.zeros((A.shape[0], A2.shape[0]))], [B2 @ C, A2]])
+            B, C, D = np.vstack([B, B2 @ D]), np.hstack([D2 @ C, C2]), D2 @ D
+        return A, B, C, D
 
     def margins(self, lm, channel: str = "pitch", **kw):
         """:func:`loop_margins` of the channel at ``lm.time`` with this design's sensors, delay and ZOH.
@@ -282,11 +289,12 @@ class AttitudeHold:
         from rocketflex.analysis.linearize import LinearModel
 
         Cm, Dm = measurement_rows(lm, [(ch, {"rate": self.sensors(ch)}) for ch in channels])
-        blocks = [self.controller(lm.time, ch, delay=True) for ch in channels]
-        names = sum((lay.controller_state_names(ch, K.nstates) for ch, K in zip(channels, blocks, strict=True)), ())
+        blocks = [self._realisation(lm.time, ch, True) for ch in channels]
+        names = sum((lay.controller_state_names(ch, K[0].shape[0]) for ch, K in zip(channels, blocks, strict=True)),
+                    ())
         iu = [lm.inputs.index(lay.command_name(ch)) for ch in channels]
         iw = [i for i in range(len(lm.inputs)) if i not in iu]
-        Ak, Bk, Ck, Dk = (_blkdiag([getattr(K, m) for K in blocks]) for m in "ABCD")
+        Ak, Bk, Ck, Dk = (_blkdiag([K[i] for K in blocks]) for i in range(4))
         Bu, Bw = lm.B[:, iu], lm.B[:, iw]
         Dmu, Dmw = Dm[:, iu], Dm[:, iw]
         # u = Ck xk + Dk m,  m = Cm z + Dmu u + Dmw w  ->  u = E (Ck xk + Dk Cm z + Dk Dmw w),  E = (I - Dk Dmu)^-1
