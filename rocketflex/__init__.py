@@ -47,7 +47,8 @@ _LAZY = {
     "mode_frequency_schedule": "rocketflex.design.classical", "lqr_design": "rocketflex.design.lqr",
     "state_weights": "rocketflex.design.lqr", "pitch_plane_states": "rocketflex.design.lqr",
     "control_name": "rocketflex.analysis.linearize",
-    "pitch_manoeuvre": "rocketflex.design.optimal", "monte_carlo": "rocketflex.analysis.dispersion",
+    "pitch_manoeuvre": "rocketflex.design.optimal", "duration_sweep": "rocketflex.design.optimal",
+    "monte_carlo": "rocketflex.analysis.dispersion", "Dispersion": "rocketflex.analysis.dispersion",
     "executor": "rocketflex.analysis.parallel", "run_study": "rocketflex.studies", "build_report": "rocketflex.report",
 }
 

@@ -22,8 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from rocketflex import plots
+from rocketflex import metadata, plots, progress
 from rocketflex.analysis.simulate import ALPHA_GATE_AIRSPEED
+from rocketflex.eom import layout as lay
 from rocketflex.eom.model import VARIANTS
 from rocketflex.errors import RocketflexError
 from rocketflex.slosh.tanks import slosh_summary
@@ -166,7 +167,7 @@ def _modes_section(r: _Report, vehicle, model) -> None:
         fam = modes_summary(vehicle, float(t)).to_dict()["families"]
         for f in MODE_FAMILIES:
             for md in fam.get(f, [])[:2]:
-                hist.setdefault(f"{f}.{md['index']}", []).append(md["frequency_hz"])
+                hist.setdefault(lay.mode_name(f, md["index"]), []).append(md["frequency_hz"])
         frozen = modes_summary(vehicle, float(t), slosh=False).to_dict()["families"]["bend_y"]
         frozen_bend.append(frozen[0]["frequency_hz"] if frozen else np.nan)
     removed, frozen = mass_model_name(True), mass_model_name(False)
@@ -332,7 +333,7 @@ def _eigen_section(r: _Report, vehicle) -> None:
         "modes of its `slosh-masses-removed` basis with the slosh, aerodynamic, axial-load and thrust couplings), "
         "so their frequencies differ from the free-free ones of the modes section.")
     record, roots = {}, {}
-    for name, t in _key_times(model).items():
+    for name, t in progress.bar(_key_times(model).items(), desc="eigenvalues: key times", unit="time", total=3):
         op = operating_point(model, t)
         lm = linearize(model, op)
         modes = eigenmodes(lm)
@@ -405,15 +406,16 @@ def _margins_section(r: _Report, vehicle, quick: bool) -> None:
     t_cut = min(vehicle.gimballed_burn_end or t_end, t_end)        # thrust-vector control ends (a cutoff is > 0)
     times = np.linspace(10.0, t_cut - 2.0, 2 if quick else MARGIN_TIMES)
     times = np.unique(np.append(times, model.trajectory.time_of_max_q))
-    lms = [linearize(model, float(t)) for t in times]
+    lms = [linearize(model, float(t)) for t in progress.bar(times, desc="margins: linear models", unit="time")]
     classical = reference_design(model, lms)
     designs = {"hold": lambda lm: loop_margins(lm, law, channel="pitch"),
                "classical": lambda lm: classical.margins(lm, channel="pitch")}
-    rec = {k: [fn(lm).to_dict() for lm in lms] for k, fn in designs.items()}
+    rec = {k: [fn(lm).to_dict() for lm in progress.bar(lms, desc=f"margins: {k}", unit="time")]
+           for k, fn in designs.items()}
 
     def least(m):
         worst = min((md for md in m["modes"] if md["stabilisation"] == "gain" and md["gain_margin_db"] is not None
-                     and not md["label"].startswith("slosh")), key=lambda md: md["gain_margin_db"], default=None)
+                     and lay.label_kind(md["label"]) != lay.SLOSH), key=lambda md: md["gain_margin_db"], default=None)
         return f"{worst['label']}: {worst['gain_margin_db']:.1f}" if worst else "n/a"
 
     rows = []
@@ -518,7 +520,8 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
     Returns
     -------
     dict
-        The content of ``report.json``: ``vehicle``, ``source``, ``quick``, ``numbers`` (per section; units in
+        The content of ``report.json``: ``metadata`` (format version, rocketflex version, vehicle name and hash;
+        docs/file-formats.md), ``vehicle``, ``source``, ``quick``, ``numbers`` (per section; units in
         the key names where they have one, e.g. ``max_q_pa``), ``sections_not_computed`` (section -> reason) and
         ``timings_s`` [s].
     """
@@ -550,8 +553,10 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
                 ("flutter", lambda: _flutter_section(r, vehicle, quick)),
                 ("margins", lambda: _margins_section(r, vehicle, quick))]
     errors = {}
+    bar = progress.bar(total=len(sections), desc="report", unit="section", tick=True)
     for name, fn in sections:
         t0 = time.perf_counter()
+        bar.set_postfix_str(name)
         if log:
             log(f"report: {name} ...")
         n_blocks = len(r.blocks)
@@ -565,6 +570,8 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
             if log:
                 log(f"report: {name}: not computed: {err}")
         r.timings[name] = time.perf_counter() - t0
+        bar.update(1)
+    bar.close()         # (after a failure other than RocketflexError, tqdm closes the bar when it is collected)
     total = time.perf_counter() - start
     r.timings["total"] = total
     r.h(2, "Run time")
@@ -573,5 +580,6 @@ def build_report(vehicle, out, *, source: str = "default", quick: bool = False, 
     (out / "report.html").write_text(to_html(r.blocks, f"rocketflex report: {vehicle.name}"))
     summary = {"vehicle": vehicle.name, "source": source, "quick": quick, "numbers": r.numbers,
                "sections_not_computed": errors, "timings_s": r.timings}
+    summary = metadata.with_metadata(summary, metadata.build("report", vehicle=vehicle, source=source, quick=quick))
     (out / "report.json").write_text(json.dumps(_plain(summary), indent=2, allow_nan=False))
     return summary

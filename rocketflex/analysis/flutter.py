@@ -39,8 +39,8 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import eig
 from scipy.optimize import brentq
-from tqdm import tqdm
 
+from rocketflex import progress as progress_
 from rocketflex.analysis.eigen import (
     first_order,
     label_eigenvectors,
@@ -296,6 +296,12 @@ class FlutterSweep:
     frequency_label: str = "frequency [Hz]"
     resolution: np.ndarray | None = field(default=None, repr=False)
 
+    def __repr__(self) -> str:
+        v = self.speeds
+        return "\n".join([f"FlutterSweep over {self.speed_label} from {v[0]:g} to {v[-1]:g} ({len(v)} points), "
+                          f"{len(self.coordinate_names)} states", "  " + summary_line(self),
+                          "  boundaries(), crossings(), to_dataframe(), frequencies_hz, damping_ratios"])
+
     def __post_init__(self):
         if self.resolution is None:
             self.resolution = np.zeros(self.eigenvalues.shape)
@@ -500,8 +506,20 @@ class FlutterSweep:
                         eigenvalue=lam, bracket=(a, b))
 
 
+def summary_line(fs) -> str:
+    """One line on a sweep's tracked roots: how many, how many unstable somewhere, the least damped."""
+    zeta = fs.damping_ratios
+    distinct = fs.distinct_modes
+    unstable = [j for j in distinct if np.any(fs.unstable()[:, j])]
+    text = f"{len(distinct)} tracked modes (of {fs.eigenvalues.shape[1]} roots), {len(unstable)} unstable somewhere"
+    if distinct:
+        j = min(distinct, key=lambda j: float(np.min(zeta[:, j])))
+        text += f"; least damped {fs.labels[j]} (zeta min {float(np.min(zeta[:, j])):.3g})"
+    return text
+
+
 def flutter_sweep(model, speeds, n_q: int | None = None, *, coordinate_names: Sequence[str] | None = None,
-                  groups=None, executor: Executor | None = None, progress: bool = False, tol: float = 1e-9,
+                  groups=None, executor: Executor | None = None, progress: bool | None = None, tol: float = 1e-9,
                   ambiguity: float = 0.1, speed_label: str = "speed [m/s]",
                   frequency_label: str = "frequency [Hz]") -> FlutterSweep:
     """Solve and track the roots of ``M(V) q'' + C(V) q' + K(V) q = 0`` over a speed grid.
@@ -522,8 +540,9 @@ def flutter_sweep(model, speeds, n_q: int | None = None, *, coordinate_names: Se
     executor : concurrent.futures.Executor, optional
         Maps the per-point eigen solves (``executor.map``); default serial. A process pool needs a
         picklable model: CasADi Functions and module-level functions are, lambdas are not.
-    progress : bool, optional
-        Show a tqdm progress bar over the per-point solves.
+    progress : bool or None, optional
+        Show a progress bar over the per-point solves on stderr; None (default): on a terminal
+        (:func:`rocketflex.progress.active`).
     tol : float, optional
         Default damping-ratio tolerance of :meth:`FlutterSweep.boundaries`.
     ambiguity : float, optional
@@ -541,7 +560,9 @@ def flutter_sweep(model, speeds, n_q: int | None = None, *, coordinate_names: Se
         raise ValueError(f"speeds: expected at least 2 finite, strictly increasing values, got {V.size} values")
     solve = functools.partial(_solve_point, fm, n_q)
     results = executor.map(solve, V) if executor is not None else map(solve, V)
-    results = list(tqdm(results, total=V.size, disable=not progress, desc="flutter sweep", unit="point"))
+    what = speed_label.split(" [")[0]
+    results = list(progress_.bar(results, total=V.size, desc=f"{what} sweep: eigenvalues", unit="point",
+                                 progress=progress))
     eigs = [r[0] for r in results]
     vecs = [r[1] for r in results]
     res = [r[2] for r in results]

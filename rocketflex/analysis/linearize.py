@@ -23,16 +23,19 @@ vehicle accelerates) is dropped: the frozen-time approximation.
 
 from __future__ import annotations
 
+import json
 import weakref
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
+from rocketflex import metadata as meta_
+from rocketflex import progress
 from rocketflex.analysis.labels import mode_labels_at
 from rocketflex.casadi_tools import quat_multiply
 from rocketflex.eom import layout as lay
-from rocketflex.eom.model import CoupledModel, _mixing
+from rocketflex.eom.model import CoupledModel, mixing
 from rocketflex.errors import AnalysisError, ArgumentError, VehicleError
 
 DEFAULT_OUTPUTS = ("alpha", "beta", "q_alpha", "q_beta", "att_err.", "omega_b.", "sensor.", "load.My.", "load.Mz.")
@@ -128,7 +131,8 @@ def operating_point(model: CoupledModel, time: float | None = None, *, speed: fl
     if p.size != model.packer.size:
         raise VehicleError("p", f"{p.size} values", f"a data vector of the model's {model.packer.size}")
     if trim:
-        x, a, u = _trim(model, time, x, u, p, tol)
+        with progress.step(f"trim at t = {time:g} s"):
+            x, a, u = _trim(model, time, x, u, p, tol)
     else:
         a = accelerations(model, time, x, u, p)
     y = np.array(model.outputs_p(time, x, a, u, p)).ravel()
@@ -162,7 +166,7 @@ class TrimSolver:
         n, ns = L.n_modes, L.n_slosh
         self.model, self.time, self.x0, self.u0, self.what = model, float(time), x0, u0, what
         gimballed = [e for e in model.vehicle.engines if e.gimballed]
-        mix = _mixing(model.vehicle)
+        mix = mixing(model.vehicle)
         # channels with authority: pitch and yaw with any gimballed engine, roll only with off-axis ones; the
         # angular accelerations of the others are left free, like the translational ones
         channels = [c for c in range(3) if gimballed and (c < 2 or any(e.radial_offset > 0 for e in gimballed))]
@@ -289,13 +293,16 @@ class LinearModel:
     time : float
         Time of flight of the operating point [s].
     op : OperatingPoint or None
-        The operating point (None for a model read by :meth:`load`).
+        The operating point (restored by :meth:`load` from files written by rocketflex >= format version 1).
     second_order : dict or None
         With ``linearize(..., second_order=True)``: ``M``, ``C``, ``K`` of ``M a + C z_speeds + K z_coords``
         (the residual's Jacobians), ``coordinates`` and ``speeds`` names.
     mode_labels : dict or None
         ``{coordinate label: label at this time}`` of the modal coordinates whose mode has changed family or
         rank (:func:`rocketflex.analysis.labels.mode_labels_at`); None or {}: the coordinates' own names.
+    metadata : dict or None
+        What :meth:`save` writes beside the matrices (:mod:`rocketflex.metadata`, docs/file-formats.md): the
+        vehicle's name and hash, the variant, the operating point and the outputs' units and stations.
     """
 
     A: np.ndarray
@@ -311,6 +318,35 @@ class LinearModel:
     #: labels of the modal coordinates at this time where the mode they stand for has changed family or rank
     #: (:func:`rocketflex.analysis.labels.mode_labels_at`); None or {}: the coordinates' own names
     mode_labels: dict | None = None
+    metadata: dict | None = field(default=None, repr=False)
+
+    def __repr__(self) -> str:
+        return _linear_repr(self)
+
+    def signal_tables(self) -> dict:
+        """The unit and station of every signal, from the signal layout's records (:mod:`rocketflex.eom.layout`).
+
+        Returns
+        -------
+        dict
+            ``{"states", "inputs", "outputs"}``, each ``{"names", "units", "stations_m"}`` (the outputs' units and
+            stations as the model gave them; a station [m] or None).
+        """
+        outputs = meta_.select_table((self.metadata or {}).get("signals", {}).get("outputs"), self.outputs,
+                                     lay.output_record)
+        return {"states": meta_.signal_table(lay.state_record(n) for n in self.states),
+                "inputs": meta_.signal_table(lay.input_record(n) for n in self.inputs), "outputs": outputs}
+
+    @property
+    def units(self) -> dict[str, str]:
+        """Unit of every state, input and output by name (:meth:`signal_tables`).
+
+        Returns
+        -------
+        dict of str to str
+            Signal name -> unit.
+        """
+        return {n: u for t in self.signal_tables().values() for n, u in zip(t["names"], t["units"], strict=True)}
 
     def to_statespace(self):
         """python-control ``StateSpace`` with the signal names.
@@ -331,13 +367,16 @@ class LinearModel:
                           name=control_name(f"rocketflex_t{self.time:g}"))
 
     def save(self, path) -> None:
-        """Write ``.mat`` (scipy.io, loadable by MATLAB) or ``.npz`` at full precision.
+        """Write ``.mat`` (scipy.io, loadable by MATLAB) or ``.npz`` at full precision, self-describing.
 
         Parameters
         ----------
         path : str or Path
-            File name ending in ``.mat`` or ``.npz``; holds ``A``, ``B``, ``C``, ``D``, ``time`` [s] and the
-            ``states``, ``inputs``, ``outputs`` names.
+            File name ending in ``.mat`` or ``.npz``; holds ``A``, ``B``, ``C``, ``D``, ``time`` [s], the
+            ``states``, ``inputs``, ``outputs`` names, their ``state_units``, ``input_units``, ``output_units`` and
+            ``*_stations_m`` (NaN: no station), the operating point (``op_x``, ``op_a``, ``op_u``, ``op_p``) and
+            ``metadata``, a JSON string (format version, rocketflex version, vehicle name and hash, variant,
+            operating point with its units; docs/file-formats.md).
 
         Raises
         ------
@@ -345,18 +384,30 @@ class LinearModel:
             For another file extension.
         """
         path = str(path)
+        if not path.endswith((".mat", ".npz")):
+            raise ArgumentError("path", path, "a file name ending in .mat or .npz")
+        meta = meta_.restamp(self.metadata or meta_.build("linear_model"), "linear_model")
+        meta["signals"] = self.signal_tables()
+        meta["time"] = float(self.time)
+        if self.mode_labels:
+            meta["mode_labels"] = dict(self.mode_labels)
+        if self.op is not None and "operating_point" not in meta:
+            meta["operating_point"] = meta_.operating_point_info(self.op)
+        mat = path.endswith(".mat")
+        text = object if mat else str
         data = {"A": self.A, "B": self.B, "C": self.C, "D": self.D, "time": np.array(self.time),
-                "states": np.array(self.states, dtype=object), "inputs": np.array(self.inputs, dtype=object),
-                "outputs": np.array(self.outputs, dtype=object)}
-        if path.endswith(".mat"):
+                "states": np.array(self.states, dtype=text), "inputs": np.array(self.inputs, dtype=text),
+                "outputs": np.array(self.outputs, dtype=text)}
+        data |= {k: (v.astype(object) if mat and v.dtype.kind == "U" and v.ndim else v)
+                 for k, v in meta_.array_entries(meta).items()}
+        if self.op is not None:
+            data |= {"op_x": self.op.x, "op_a": self.op.a, "op_u": self.op.u, "op_p": self.op.p}
+        if mat:
             import scipy.io
 
             scipy.io.savemat(path, data, do_compression=False)
-        elif path.endswith(".npz"):
-            np.savez(path, **{k: (np.array(v, dtype=str) if k in ("states", "inputs", "outputs") else v)
-                              for k, v in data.items()})
         else:
-            raise ArgumentError("path", path, "a file name ending in .mat or .npz")
+            np.savez(path, **data)
 
     @classmethod
     def load(cls, path) -> LinearModel:
@@ -370,7 +421,9 @@ class LinearModel:
         Returns
         -------
         LinearModel
-            Matrices, names and time; without ``op`` and ``second_order``.
+            Matrices, names, time, the operating point ``op`` (state, accelerations, inputs, vehicle data,
+            conditions, trimmed) and ``metadata``; without ``second_order``. A file written before format
+            version 1 gives ``op`` and ``metadata`` None.
         """
         path = str(path)
         if path.endswith(".mat"):
@@ -380,13 +433,49 @@ class LinearModel:
 
             def names(key):
                 return tuple(str(np.ravel(s)[0]).strip() for s in np.ravel(d[key]))
+
+            def text(key):
+                return str(np.ravel(d[key])[0])
         else:
-            d = np.load(path)
+            d = dict(np.load(path))
 
             def names(key):
                 return tuple(str(s) for s in d[key])
+
+            def text(key):
+                return str(d[key])
+        meta = json.loads(text("metadata")) if "metadata" in d else None
+        op = None
+        if meta is not None and "op_x" in d:
+            o = meta.get("operating_point", {})
+            op = OperatingPoint(float(o.get("time", np.ravel(d["time"])[0])), *(np.ravel(d[k]).astype(float)
+                                for k in ("op_x", "op_a", "op_u", "op_p")),
+                                dict(o.get("conditions", {})), bool(o.get("trimmed", False)))
+        labels = (meta or {}).get("mode_labels")
         return cls(d["A"], d["B"], d["C"], d["D"], names("states"), names("inputs"), names("outputs"),
-                   float(np.ravel(d["time"])[0]))
+                   float(np.ravel(d["time"])[0]), op, None, labels, meta)
+
+
+def _linear_repr(lm: LinearModel) -> str:
+    """A few lines: size, time, vehicle, operating point, the first names of each signal group."""
+    def head(names, n=4):
+        names = list(names)
+        return ", ".join(names[:n]) + (f", ... ({len(names)})" if len(names) > n else f" ({len(names)})")
+
+    m = lm.metadata or {}
+    who = m.get("vehicle", {}).get("name")
+    lines = [f"LinearModel at t = {lm.time:g} s: {len(lm.states)} states, {len(lm.inputs)} inputs, "
+             f"{len(lm.outputs)} outputs" + (f" ({who}, {m['variant']})" if who and m.get("variant") else "")]
+    if lm.op is not None and lm.op.conditions:
+        c = lm.op.conditions
+        lines.append("  operating point" + (" (trimmed)" if lm.op.trimmed else "") + ": " + ", ".join(
+            f"{k} {c[k]:.4g}" for k in ("altitude", "mach", "dynamic_pressure", "airspeed") if k in c)
+            + "  [m, -, Pa, m/s]")
+    lines += [f"  states:  {head(lm.states)}", f"  inputs:  {head(lm.inputs)}", f"  outputs: {head(lm.outputs)}"]
+    if lm.A.size:
+        lam = np.linalg.eigvals(lm.A)
+        lines.append(f"  max Re(eig A) = {lam.real.max():.4g} 1/s; use to_statespace() or save()")
+    return "\n".join(lines)
 
 
 def state_labels(model: CoupledModel) -> tuple[str, ...]:
@@ -424,20 +513,27 @@ def linearize(model: CoupledModel, op: OperatingPoint | float | None = None, *, 
     ArgumentError
         For ``p`` given with an operating point.
     """
-    if not isinstance(op, OperatingPoint):
-        op = operating_point(model, op, p=p)
-    elif p is not None:
+    if isinstance(op, OperatingPoint) and p is not None:
         raise ArgumentError("p", "a data vector", "none with an operating point (it carries its own, op.p)")
-    f = linear_function(model, select_outputs(model, outputs))
-    blocks = [np.array(b) for b in f(op.time, op.x, op.a, op.u, op.p)]
+    t_desc = op.time if isinstance(op, OperatingPoint) else (model.trajectory.time_of_max_q if op is None else op)
+    at = f" at t = {t_desc:g} s" if isinstance(t_desc, (int, float)) else ""
+    with progress.step(f"linearise{at} (trim, exact Jacobians)"):
+        if not isinstance(op, OperatingPoint):
+            op = operating_point(model, op, p=p)
+        f = linear_function(model, select_outputs(model, outputs))
+        blocks = [np.array(b) for b in f(op.time, op.x, op.a, op.u, op.p)]
     A, B, C, D = assemble(blocks)
     so = None
     if second_order:
         so = {"M": blocks[0], "C": blocks[9], "K": blocks[10], "coordinates": state_labels(model)[:blocks[10].shape[1]],
               "speeds": model.layout.speeds.names}
-    names = tuple(model.output_names[i] for i in select_outputs(model, outputs))
+    idx = select_outputs(model, outputs)
+    names = tuple(model.output_names[i] for i in idx)
+    records = lay.model_output_records(model)
+    info = meta_.build("linear_model", model=model, op=op,
+                       signals={"outputs": meta_.signal_table(records[i] for i in idx)})
     return LinearModel(A, B, C, D, state_labels(model), model.layout.inputs.names, names, op.time, op, so,
-                       mode_labels_at(model, op.time))
+                       mode_labels_at(model, op.time), info)
 
 
 def assemble(blocks):

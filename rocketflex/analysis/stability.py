@@ -42,7 +42,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rocketflex.analysis.flutter import FirstOrderModel, FlutterSweep, flutter_sweep, is_real_root
+from rocketflex import metadata as meta_
+from rocketflex import progress as progress_
+from rocketflex.analysis.flutter import FirstOrderModel, FlutterSweep, flutter_sweep, is_real_root, summary_line
 from rocketflex.analysis.labels import (  # noqa: F401  (the labels, re-exported for this module's callers)
     RIGID,
     Eigenmode,
@@ -121,6 +123,10 @@ class StabilitySweep:
         Whether the rigid attitude hold closes the loop.
     labeller : callable or None
         ``(value, roots, eigenvectors) -> labels`` of all roots of one sweep point; None: the column labels.
+    op : OperatingPoint or None
+        The frozen condition the sweep holds (for ``time`` and ``fill``: the one of :attr:`time`).
+    metadata : dict
+        What files written from the sweep carry (:mod:`rocketflex.metadata`, docs/file-formats.md).
     """
 
     parameter: str
@@ -131,6 +137,19 @@ class StabilitySweep:
     closed: bool
     # labels of all roots of one sweep point: (value, roots, eigenvectors) -> labels (default: the column labels)
     labeller: Callable | None = field(default=None, repr=False, compare=False)
+    op: OperatingPoint | None = field(default=None, repr=False, compare=False)
+    metadata: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def __repr__(self) -> str:
+        v = self.values
+        unit = PARAMETER_UNITS.get(self.parameter, "")
+        who = self.metadata.get("vehicle", {}).get("name")
+        lines = [f"StabilitySweep of {self.parameter} from {v[0]:g} to {v[-1]:g} {unit} ({len(v)} points) at "
+                 f"t = {self.time:g} s, {'closed' if self.closed else 'open'} loop" + (f", {who}" if who else ""),
+                 f"  holds: {self.holds}",
+                 "  " + summary_line(self.flutter),
+                 "  boundaries(), to_dataframe(), flutter (the tracked roots)"]
+        return "\n".join(lines)
 
     def to_dataframe(self):
         """Long table of the tracked roots (:meth:`FlutterSweep.to_dataframe`), named for the parameter.
@@ -228,7 +247,7 @@ class StabilitySweep:
         for b in fs.boundaries(target_damping, select=select):
             k = int(np.searchsorted(fs.speeds, b.bracket[0])) + (0 if b.onset else 1)      # stable side
             label = labels_of(k)[b.mode_index]
-            kind = "rigid-instability" if label.startswith("rigid.") else b.kind
+            kind = "rigid-instability" if lay.label_kind(label) == lay.RIGID else b.kind
             out.append({"label": label, "kind": kind, self.parameter: float(b.speed),
                         "frequency_hz": float(b.frequency_hz), "unstable_from_start": False,
                         "unstable_throughout": False, "unstable_side": "above" if b.onset else "below"})
@@ -236,13 +255,13 @@ class StabilitySweep:
 
 
 def _kind(label: str, lam: complex, roots: np.ndarray) -> str:
-    if label.startswith("rigid."):
+    if lay.label_kind(label) == lay.RIGID:
         return "rigid-instability"
     return "divergence" if is_real_root(complex(lam), roots) else "flutter"
 
 
 def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = None, closed_loop_gains=None,
-          executor: Executor | None = None, progress: bool = False, op: OperatingPoint | None = None
+          executor: Executor | None = None, progress: bool | None = None, op: OperatingPoint | None = None
           ) -> StabilitySweep:
     """Sweep ``parameter`` (one of ``SWEEP_PARAMETERS``) at the frozen condition of ``time``.
 
@@ -262,8 +281,9 @@ def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = N
         Close the rigid attitude hold (``times``, ``kp``, ``kd``, ``tau``) around each linear model.
     executor : concurrent.futures.Executor, optional
         Runs the tracking's extra points (:func:`rocketflex.executor`).
-    progress : bool
-        Show a progress bar.
+    progress : bool or None
+        Show progress bars on stderr (the linearisation points, then the eigenvalues); None (default): on a
+        terminal (:func:`rocketflex.progress.active`).
     op : OperatingPoint, optional
         The frozen condition itself (default: the trimmed ``operating_point(model, time)``), e.g. one at
         dispersed vehicle data (:mod:`rocketflex.analysis.dispersion`); every point is linearised at its data ``op.p``.
@@ -285,7 +305,7 @@ def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = N
     values = np.asarray(values, dtype=float)
     op, time = _frozen_condition(model, parameter, time, op)
     pts = _SweepPoints(model, parameter, op, time, closed_loop_gains)
-    pts.solve_grid(values)
+    pts.solve_grid(values, progress)
     fo = FirstOrderModel(pts.A_of, pts.state_names)
     fs = flutter_sweep(fo, values, coordinate_names=pts.state_names, groups=group_of, executor=executor,
                        progress=progress, speed_label=_label(parameter))
@@ -294,8 +314,18 @@ def sweep(model: CoupledModel, parameter: str, values, *, time: float | None = N
     k_ref = int(np.argmin(np.abs(values - _nominal_value(model, parameter, op, time))))
     labels = pts.labeller(float(values[k_ref]), fs.eigenvalues[k_ref], fs.eigenvectors[k_ref])
     fs = dataclasses.replace(fs, labels=tuple(labels))
-    return StabilitySweep(parameter, values, time, _holds(model, parameter), fs, closed_loop_gains is not None,
-                          pts.labeller)
+    holds = _holds(model, parameter)
+    info = meta_.build("sweep", model=model, op=op, parameter=parameter,
+                       parameter_unit=PARAMETER_UNITS[parameter], holds=holds,
+                       closed_loop=closed_loop_gains is not None)
+    return StabilitySweep(parameter, values, time, holds, fs, closed_loop_gains is not None, pts.labeller, op, info)
+
+
+#: unit of each sweep parameter's values
+PARAMETER_UNITS = {"speed": "m/s", "dynamic_pressure": "Pa", "time": "s", "fill": "-", "stiffness_scale": "-",
+                   "slosh_damping_scale": "-"}
+
+
 
 
 #: what each sweep holds fixed (``StabilitySweep.holds``)
@@ -355,7 +385,7 @@ class _SweepPoints:
             q, v = _output(model, op, "dynamic_pressure"), max(_output(model, op, "airspeed"), 1e-9)
             self.rho = max(q / v**2 * 2, 1e-12)
         self.K_index = _param_slice(model, "K")
-        self.zeta_idx = [_param_slice(model, name) for name in model.packer.names if name.endswith(".zeta")]
+        self.zeta_idx = [_param_slice(model, name) for name in lay.slosh_damping_parameters(model.packer.names)]
         self.airspeed: dict[float, float] = {}          # airspeed of each point solved (for the labels)
         self.grid_A: dict[float, np.ndarray] = {}
         self.vacuum = not model.vehicle.flight.atmosphere
@@ -364,7 +394,8 @@ class _SweepPoints:
         # labels; the sweep measures v_b in units of 1/sqrt(eps) instead, the similarity D A D^-1 (the same
         # roots), so that v_b carries a share of eps of an eigenvector and names a mode only where every other
         # entry is round-off (a velocity drift)
-        self.w = np.where([n.startswith("v_b.") for n in self.state_names], np.sqrt(np.finfo(float).eps), 1.0)
+        self.w = np.ones(len(self.state_names))
+        self.w[lay.pick(map(lay.state_record, self.state_names), quantity="v_b")] = np.sqrt(np.finfo(float).eps)
 
     def point(self, value: float):
         """(t, x, a, u, p) of the linearisation point of one parameter value."""
@@ -399,10 +430,12 @@ class _SweepPoints:
             lm = closed_loop(_full_outputs(lm, self.model, self.fn), self.model, self.gains)
         return lm.A
 
-    def solve_grid(self, values) -> None:
+    def solve_grid(self, values, progress: bool | None = None) -> None:
         """Every grid point's exact Jacobian blocks in one CasADi map call."""
         fn = self.fn
-        pts = [self.point(float(v)) for v in values]
+        what = "re-trimmed points" if self.parameter in ("time", "fill") else "points"
+        desc = f"{_label(self.parameter).split(' [')[0]} sweep: {what}"
+        pts = [self.point(float(v)) for v in progress_.bar(values, desc=desc, unit="point", progress=progress)]
         cols = [np.stack([np.atleast_1d(np.asarray(pt[i], dtype=float)) for pt in pts], axis=1) for i in range(5)]
         out = fn.map(len(values))(*cols)
         for k, v in enumerate(values):

@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rocketflex import progress
 from rocketflex.design.filters import FILTER_KINDS, Filter, section  # noqa: F401  (the filters, re-exported)
 from rocketflex.design.hold import AttitudeHold, attitude_hold
 from rocketflex.eom import layout as lay
@@ -94,6 +95,7 @@ class ClassicalDesign(AttitudeHold):
     SYSTEM_NAME = "classical"
 
 
+@progress.timed(lambda model, **k: "classical design")
 def classical_design(model, *, omega_c: float = 1.5, zeta: float = 0.7, omega_roll: float = 2.0, tau: float = 0.1,
                      rate_sensors=None, filters=(), roll_filters=(), delay: float = 0.0,
                      sample_rate: float | None = None, pade_order: int = 2) -> ClassicalDesign:
@@ -193,6 +195,7 @@ REFERENCE = {"omega_c": 1.5, "zeta": 0.7, "rate_sensors": {"gyro_iu": 0.5, "gyro
              "notch_width": 0.3, "lowpass_hz": 5.0, "lowpass_zeta": 0.7}
 
 
+@progress.timed(lambda model, lms, **k: f"classical reference design ({len(lms)} linear models)")
 def reference_design(model, lms, **changes) -> ClassicalDesign:
     """The study's design: :data:`REFERENCE` (with ``changes``) and a notch on the first pitch bending mode.
 
