@@ -64,7 +64,7 @@ SUBMODULE_IMPORTS = {
     ),
     "studies/control_design/study.py": (
         "rocketflex.analysis.stability.closed_loop", "rocketflex.design.classical.REFERENCE",
-        "rocketflex.design.lqr.apply_gain", "rocketflex.design.lqr.state_weights", "rocketflex.design.margins.bode",
+        "rocketflex.design.lqr.apply_gain", "rocketflex.design.margins.bode",
         "rocketflex.design.margins.margins_of_loop", "rocketflex.design.margins.nichols",
     ),
     "studies/coupling/study.py": (

@@ -26,7 +26,7 @@ from matplotlib.figure import Figure
 import rocketflex as rf
 from rocketflex.analysis.stability import closed_loop
 from rocketflex.design.classical import REFERENCE
-from rocketflex.design.lqr import apply_gain, state_weights
+from rocketflex.design.lqr import apply_gain
 from rocketflex.design.margins import bode, margins_of_loop, nichols
 
 DT = 0.02
@@ -135,11 +135,11 @@ def _lqr_comparison(design, lm, m_q, out: Path) -> dict:
     st = ("phi.z", "omega_b.z", "v_b.y")
     yr = design.closed_loop(lm, channels=("yaw", "roll"))
     weights = {"phi.z": 10.0, "omega_b.z": 1.0, "alpha": 20.0}
-    K, _ = rf.lqr_design(lm, state_weights(lm, weights, st), 1.0, states=st)
+    K, _ = rf.lqr_design(lm, rf.state_weights(lm, weights, st), 1.0, states=st)
     # the same with the core LOX slosh states weighted (slosh-aware LQR): stability on the full model only
     st_s = st + (f"{SLOSH}.y", f"slosh_dot.{SLOSH[6:]}.y")
     w_s = {**weights, f"slosh_dot.{SLOSH[6:]}.y": 10.0}
-    K_s, _ = rf.lqr_design(lm, state_weights(lm, w_s, st_s), 1.0, states=st_s)
+    K_s, _ = rf.lqr_design(lm, rf.state_weights(lm, w_s, st_s), 1.0, states=st_s)
     ev_s = np.linalg.eigvals(apply_gain(yr, K_s, st_s))
     A_lqr = apply_gain(yr, K, st)
     iu = yr.inputs.index("delta_cmd.pitch")
