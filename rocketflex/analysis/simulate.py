@@ -696,20 +696,23 @@ def modal_frequencies(model: CoupledModel) -> tuple[np.ndarray, np.ndarray, np.n
     time, from the generalized eigenproblem of the modal stiffness K and the elastic block of the model's own mass
     matrix M = dR/da (at the nominal state of that time, the other coordinates held), damping ratios from the
     modal damping Dm on those eigenvectors. In vacuo, without the geometric stiffness of the axial load. No modes
-    (zero columns) for the rigid variants. Computed once per model."""
+    (zero columns) for the rigid variants; residualised modes (``residualize_above_hz``) are not states and not
+    among them, so the step cap follows the fastest retained mode. Computed once per model."""
     hit = _MODAL_CACHE.get(model)
     if hit is not None:
         return hit
     rows = model.layout.sl("eta_dot")
     n = rows.stop - rows.start
     omegas, zetas = np.zeros((len(model.times), n)), np.zeros((len(model.times), n))
+    full = model.options.full_modes or model.layout.modes   # the retained modes only (docs/structure.md)
+    kept = [full.index(m) for m in model.layout.modes]
     for k, (t, sl) in enumerate(zip(model.times, model.slices, strict=True)):
         if not n:
             break
         x = model.initial_state(float(t))
         mass = np.array(model.mass_matrix(float(t), x, np.zeros(model.n_u), model.parameters_at(float(t)))[0])
         m_ee = mass[rows, rows]
-        stiff, damp = (np.diag(np.asarray(sl.arrays[key], dtype=float)) for key in ("K", "Dm"))
+        stiff, damp = (np.diag(np.asarray(sl.arrays[key], dtype=float).ravel()[kept]) for key in ("K", "Dm"))
         w2, phi = scipy.linalg.eigh(stiff, 0.5 * (m_ee + m_ee.T))        # phi^T M phi = I
         omegas[k] = np.sqrt(np.maximum(w2, 0.0))
         zetas[k] = np.einsum("ik,ij,jk->k", phi, damp, phi) / np.maximum(2.0 * omegas[k], 1e-300)

@@ -59,6 +59,11 @@ class ModelOptions:
     #: per modal slice, the eigenvalue label of each modal coordinate: the mode it stands for at that slice
     #: (rocketflex.eom.layout.current_mode_labels; read by rocketflex.analysis.labels.mode_labels_at)
     mode_labels: tuple[tuple[str, ...], ...] = ()
+    #: modal truncation with static correction (rocketflex.eom.residualize, docs/structure.md): the cut [Hz], the
+    #: residualised modes (static, not states) and every mode of the data in data order (empty: no truncation)
+    residualize_above_hz: float | None = None
+    residual_modes: tuple[str, ...] = ()
+    full_modes: tuple[str, ...] = ()
 
 
 @dataclass

@@ -10,6 +10,7 @@ the guidance.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from functools import cached_property
 from typing import TYPE_CHECKING
@@ -23,9 +24,10 @@ from rocketflex.eom.assemble import model_functions
 from rocketflex.eom.context import Context, ModelOptions, ReferenceTrajectory
 from rocketflex.eom.contributions.actuators import mixing as _mixing  # noqa: F401  (analyses import it from here)
 from rocketflex.eom.data import SliceData, slice_arrays
-from rocketflex.eom.layout import Layout, current_mode_labels
+from rocketflex.eom.layout import Layout, current_mode_labels, eta_name
 from rocketflex.eom.pack import Packer
-from rocketflex.errors import VehicleError
+from rocketflex.eom.residualize import residualise, residualised_modes, wrap
+from rocketflex.errors import ArgumentError, VehicleError
 from rocketflex.interp import interp_rows
 from rocketflex.structure.build import mode_counts, slice_times, tracked_slices
 from rocketflex.vehicle.mass import MassModel
@@ -240,8 +242,8 @@ class CoupledModel:
 
 def build_model(vehicle: Vehicle, variant: str = "rigid-elastic-slosh", *, n_modes: dict[str, int] | None = None,
                 times=None, n_slices: int = 16, output_stations=None, slosh_axial_accel: float | None = None,
-                reference: bool = False, slice_index: int = 0, trajectory: NominalTrajectory | None = None
-                ) -> CoupledModel:
+                reference: bool = False, slice_index: int = 0, trajectory: NominalTrajectory | None = None,
+                residualize_above_hz: float | None = None) -> CoupledModel:
     """Build the coupled model of ``vehicle`` for a variant along ``trajectory``.
 
     Variants: ``rigid``, ``rigid-elastic``, ``rigid-slosh``, ``rigid-elastic-slosh``. The trajectory is by
@@ -272,6 +274,11 @@ def build_model(vehicle: Vehicle, variant: str = "rigid-elastic-slosh", *, n_mod
         The slice of the reference model.
     trajectory : NominalTrajectory, optional
         The reference ascent (pitch program, axial acceleration, initial states).
+    residualize_above_hz : float, optional
+        Modal truncation with static correction: the elastic modes whose frequency is above this [Hz] at every
+        slice are residualised (no states: their static deflection under the loads of the retained motion feeds
+        the aerodynamics, loads and sensors; outputs ``eta.<mode>``; docs/structure.md, "Residualised modes").
+        Default None: every mode is a state.
 
     Returns
     -------
@@ -282,9 +289,13 @@ def build_model(vehicle: Vehicle, variant: str = "rigid-elastic-slosh", *, n_mod
     ------
     VehicleError
         For an unknown ``variant``.
+    ArgumentError
+        For a ``residualize_above_hz`` that is not a positive number.
     """
     if variant not in VARIANTS:
         raise VehicleError("variant", variant, "one of " + ", ".join(VARIANTS))
+    if residualize_above_hz is not None and not (np.isfinite(residualize_above_hz) and residualize_above_hz > 0):
+        raise ArgumentError("residualize_above_hz", residualize_above_hz, "a positive frequency [Hz]")
     mm = MassModel(vehicle)
     if trajectory is None:
         from rocketflex.guidance.trajectory import nominal_trajectory
@@ -292,13 +303,13 @@ def build_model(vehicle: Vehicle, variant: str = "rigid-elastic-slosh", *, n_mod
         trajectory = nominal_trajectory(vehicle, mass_model=mm)
     return coupled_model(vehicle, variant, trajectory, n_modes=n_modes, times=times, n_slices=n_slices,
                          output_stations=output_stations, slosh_axial_accel=slosh_axial_accel, reference=reference,
-                         slice_index=slice_index, mass_model=mm)
+                         slice_index=slice_index, mass_model=mm, residualize_above_hz=residualize_above_hz)
 
 
 def coupled_model(vehicle: Vehicle, variant: str, trajectory: ReferenceTrajectory, *,
                   n_modes: dict[str, int] | None = None, times=None, n_slices: int = 16, output_stations=None,
                   slosh_axial_accel: float | None = None, reference: bool = False, slice_index: int = 0,
-                  mass_model: MassModel | None = None) -> CoupledModel:
+                  mass_model: MassModel | None = None, residualize_above_hz: float | None = None) -> CoupledModel:
     """The coupled model of ``vehicle`` for a variant along a reference trajectory (its pitch program gives the
     attitude-error outputs, its axial acceleration the modal slices, its state ``initial_state``).
 
@@ -311,6 +322,7 @@ def coupled_model(vehicle: Vehicle, variant: str, trajectory: ReferenceTrajector
         conservative validation configuration); default: the rigid specific force from the applied loads.
     reference : build the reference particle-sum model at ``times[slice_index]`` instead of the production
         model from inertia invariants (tests only: cost grows with the number of beam nodes).
+    residualize_above_hz : modal truncation with static correction above this frequency [Hz] (:func:`build_model`).
     """
     if variant not in VARIANTS:
         raise VehicleError("variant", variant, "one of " + ", ".join(VARIANTS))
@@ -337,7 +349,15 @@ def coupled_model(vehicle: Vehicle, variant: str, trajectory: ReferenceTrajector
             "trajectory": trajectory, "s_ref": beams[0].s_ref, "output_stations": out_st,
             "options": ModelOptions(slosh_axial_accel, reference, slice_index,
                                     {ts.name: ts.model.kind for ts in tanks_t[0]},
-                                    tuple(current_mode_labels(b.modes) for b in bases))}
+                                    tuple(current_mode_labels(b.modes) for b in bases), residualize_above_hz)}
+    full = CoupledModel(**data, **_derive(data))
+    residual = residualised_modes(full, residualize_above_hz) if residualize_above_hz is not None else ()
+    if not residual:
+        return full
+    opts, keep = data["options"], [j for j, m in enumerate(modes) if m not in residual]
+    data["options"] = dataclasses.replace(opts, residual_modes=residual, full_modes=modes,
+                                          mode_labels=tuple(tuple(lb[j] for j in keep) for lb in opts.mode_labels))
+    data["layout"] = Layout(tuple(modes[j] for j in keep), slosh_names, gimbals)
     return CoupledModel(**data, **_derive(data))
 
 
@@ -354,6 +374,16 @@ def _derive(data: dict) -> dict:
     packer = data["packer"]
     params = time_interpolant("params", data["times"], np.array([packer.pack(s.arrays) for s in slices]))
     frozen = slices[opts.slice_index] if opts.reference else None
-    ctx = Context(data["vehicle"], data["layout"], packer, data["strips"], opts, data["trajectory"], data["s_ref"],
+    layout = data["layout"]
+    if opts.residual_modes:          # the full model's equations, then the residualised modes made static
+        layout = Layout(opts.full_modes, layout.slosh, layout.gimbals)
+    ctx = Context(data["vehicle"], layout, packer, data["strips"], opts, data["trajectory"], data["s_ref"],
                   data["output_stations"], particles=frozen.particles if frozen else None)
-    return model_functions(ctx, params, packer.pack(frozen.arrays) if frozen else None)
+    fns = model_functions(ctx, params, packer.pack(frozen.arrays) if frozen else None)
+    if not opts.residual_modes:
+        return fns
+    sx, _ = residualise({k: fns[k] for k in ("residual_p", "xdot_p", "outputs_p", "energy_p")}, layout,
+                        opts.residual_modes)
+    return fns | wrap(sx, params, packer.pack(frozen.arrays) if frozen else None) | {
+        "output_names": fns["output_names"] + tuple(eta_name(m) for m in opts.residual_modes),
+        "output_units": fns["output_units"] + ("m",) * len(opts.residual_modes)}
