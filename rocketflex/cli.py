@@ -26,7 +26,8 @@ VEHICLE_HELP = "vehicle TOML file or built-in name (default: the built-in defaul
 #: one-line message names what the user typed (``sweep``'s ``parameter`` and ``values`` come from ``--param`` and
 #: ``--range``, ``LinearModel.save``'s ``path`` from ``linearize --out``, ``operating_point``'s ``time`` from
 #: ``--time``)
-OPTION_OF = {"parameter": "--param", "values": "--range", "path": "--out", "out": "--out", "time": "--time"}
+OPTION_OF = {"parameter": "--param", "values": "--range", "path": "--out", "out": "--out", "time": "--time",
+             "residualize_above_hz": "--residualize-above"}
 
 
 def _vehicle(args):
@@ -147,7 +148,7 @@ def cmd_simulate(args) -> int:
     from rocketflex.eom.model import build_model
 
     t_final = _flight_end(v) if args.t_final is None else args.t_final
-    model = build_model(v, args.variant)
+    model = build_model(v, args.variant, residualize_above_hz=args.residualize_above)
     feedback = None if args.open_loop else attitude_hold(model)
     result = simulate(model, t_final, dt=args.dt, feedback=feedback, rtol=args.rtol, atol=args.atol,
                       progress=not args.json, backend=args.backend)
@@ -167,7 +168,9 @@ def cmd_simulate(args) -> int:
 def _model(args, vehicle):
     from rocketflex.eom.model import build_model
 
-    return build_model(vehicle, args.variant)
+    hz = getattr(args, "residualize_above", None)
+    return build_model(vehicle, args.variant) if hz is None else build_model(vehicle, args.variant,
+                                                                             residualize_above_hz=hz)
 
 
 def _check_sweep_range(vehicle, param: str, values) -> None:
@@ -493,6 +496,15 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
 
+def _model_flags(sp, variant_help: str) -> None:
+    """``--variant`` and ``--residualize-above`` of the commands that build one model and fly or linearise it."""
+    sp.add_argument("--variant", default="rigid-elastic-slosh", metavar="V", help=variant_help)
+    sp.add_argument("--residualize-above", type=float, default=None, metavar="HZ",
+                    help="residualise the elastic modes above HZ [Hz] at every slice: no states, their static "
+                    "deflection kept (outputs eta.<mode>); the step cap follows the fastest retained mode "
+                    "(default: every mode a state; docs/structure.md)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="rocketflex", description="Coupled rigid-elastic-slosh dynamics of liquid "
                 "rockets: vehicle data, modes, slosh, simulation, linearisation, stability, control margins, "
@@ -532,7 +544,7 @@ def build_parser() -> argparse.ArgumentParser:
     variant_help = "rigid, rigid-elastic, rigid-slosh or rigid-elastic-slosh (default)"
     time_help = "time of flight [s] within the burn (default: time of maximum dynamic pressure)"
     sim = add("simulate", cmd_simulate, "nonlinear flight simulation (IDAS) of a model variant")
-    sim.add_argument("--variant", default="rigid-elastic-slosh", metavar="V", help=variant_help)
+    _model_flags(sim, variant_help)
     sim.add_argument("--t-final", type=float, default=None, metavar="T",
                      help="end time [s], in (0, end of the burn] (default: end of the burn)")
     sim.add_argument("--open-loop", action="store_true", help="gimbals held at zero (no attitude hold)")
@@ -549,7 +561,7 @@ def build_parser() -> argparse.ArgumentParser:
     lin.add_argument("--time", type=float, default=None, metavar="T", help=time_help)
     lin.add_argument("--out", default=None, metavar="FILE",
                      help="export file, FILE.mat (MATLAB) or FILE.npz (its folder is created if missing)")
-    lin.add_argument("--variant", default="rigid-elastic-slosh", metavar="V", help=variant_help)
+    _model_flags(lin, variant_help)
     sw = add("sweep", cmd_sweep, "eigenvalue sweep of a parameter at a frozen flight time, with boundaries")
     sw.add_argument("--time", type=float, default=None, metavar="T", help=time_help)
     sw.add_argument("--param", required=True, metavar="P", help="speed, dynamic_pressure, time, fill, "

@@ -81,17 +81,20 @@ def residualise(fns: dict, full: Layout, residual: tuple[str, ...]) -> tuple[dic
     a_full[keep_a] = ak
     e = ca.SX.sym("e", len(residual))
     static = res(t, full_x(e), ca.SX.zeros(na), u, p)[rows_r]             # S(eta_r), at a = 0
+    loaded = res(t, full_x(e), a_full, u, p)[rows_r]                      # S + M_rk a_k: with the inertial loads
     zero = ca.DM.zeros(len(residual))
-    s0, jac = ca.substitute([static, ca.jacobian(static, e)], [e], [zero])
+    s0, s0a, jac = ca.substitute([static, loaded, ca.jacobian(static, e)], [e], [zero])
     eta_r = -ca.solve(jac, s0)
+    eta_y = -ca.solve(jac, s0a)            # the outputs: mode-acceleration load recovery (docs/structure.md)
     x = full_x(eta_r)
     args = {"t": t, "x": xk, "a": ak, "u": u, "p": p}
     out = {
         "residual_p": function("residual_p", args, {"R": res(t, x, a_full, u, p)[keep_a]}),
         "xdot_p": function("xdot_p", args, {"xdot": fns["xdot_p"](t, x, a_full, u, p)[keep_x]}),
-        "outputs_p": function("outputs_p", args, {"y": ca.vertcat(fns["outputs_p"](t, x, a_full, u, p), eta_r)}),
+        "outputs_p": function("outputs_p", args,
+                              {"y": ca.vertcat(fns["outputs_p"](t, full_x(eta_y), a_full, u, p), eta_y)}),
     }
-    en = fns["energy_p"](t, x, u, p)
+    en = fns["energy_p"].call([t, x, u, p])
     out["energy_p"] = function("energy_p", {"t": t, "x": xk, "u": u, "p": p},
                                dict(zip(fns["energy_p"].name_out(), en, strict=True)))
     return out, layout
