@@ -18,6 +18,8 @@ BLAS threads are pinned by rocketflex.runtime (one thread unless ``ROCKETFLEX_BL
 Targets (issue 14): <= 0.08 wall/simulated at rtol 1e-8 and <= 0.05 at rtol 1e-6 (capped).
 
 Usage: python bench/simulate.py [--t-final 20] [--t0 0] [--repeat 3] [--scaling]
+       python bench/simulate.py --truncation [--cut 15] [--t-final 20] [--repeat 3]   (truncation() only: modes
+       above the cut residualised, against the full model, with the accuracy cost)
 """
 
 from __future__ import annotations
@@ -90,8 +92,15 @@ def main() -> None:
     ap.add_argument("--t0", type=float, default=0.0, help="start time of the flight [s] (default lift-off)")
     ap.add_argument("--repeat", type=int, default=3, help="runs per setting, the minimum is reported (default 3)")
     ap.add_argument("--scaling", action="store_true", help="also the cost against modes and beam elements")
+    ap.add_argument("--truncation", action="store_true",
+                    help="only the modal truncation table (residualised modes against the full model, truncation())")
+    ap.add_argument("--cut", type=float, nargs="+", default=[15.0], metavar="HZ",
+                    help="--truncation: residualise the modes above these frequencies (default 15)")
     args = ap.parse_args()
     runtime.configure()
+    if args.truncation:
+        truncation(args)
+        return
     print(f"BLAS threads: {runtime.current_blas_threads()} (rocketflex.runtime), C compiler: {ct.c_compiler()}")
     vehicle = load_vehicle()
     t0 = time.perf_counter()
@@ -152,6 +161,83 @@ def main() -> None:
     print("targets (issue 14): <= 0.08 wall/simulated at rtol 1e-8, <= 0.05 at rtol 1e-6 (capped)")
     if args.scaling:
         scaling(vehicle)
+
+
+# ------------------------------------------------------------------------------------------------ truncation
+#: outputs compared by truncation(): the bending moments and the axial load along the body
+LOAD_GROUPS = {"load.My": "load.My.", "load.Mz": "load.Mz.", "load.Mx": "load.Mx.", "load.N": "load.N."}
+
+
+def signal_differences(res, ref) -> dict[str, float]:
+    """Largest difference from the reference of each group (rates, quaternion, the retained eta, the loads),
+    relative to the group's largest value in the reference; signals matched by name (a residualised model has no
+    eta state of its residualised modes: those are compared as outputs, group "eta static")."""
+    n = min(len(res.times), len(ref.times))
+    out = {}
+    groups = {**GROUPS, **LOAD_GROUPS}
+    for name, prefix in groups.items():
+        names = [k for k in ref.state_names + ref.output_names if k.startswith(prefix)]
+        names = [k for k in dict.fromkeys(names) if k in res.state_names or k in res.output_names]
+        ref_v = np.column_stack([ref.signal(k)[:n] for k in names])
+        res_v = np.column_stack([res.signal(k)[:n] for k in names])
+        out[name] = float(np.max(np.abs(res_v - ref_v)) / np.max(np.abs(ref_v)))
+    static = [k for k in res.output_names if k.startswith("eta.") and k not in res.state_names]
+    if static:
+        ref_v = np.column_stack([ref.signal(k)[:n] for k in static])
+        res_v = np.column_stack([res.signal(k)[:n] for k in static])
+        out["eta static"] = float(np.max(np.abs(res_v - ref_v)) / np.max(np.abs(ref_v)))
+    return out
+
+
+def truncation(args) -> None:
+    """Modal truncation with static correction (``residualize_above_hz``, docs/structure.md) against the full
+    model: wall/simulated of the flight (compiled backend, min of ``--repeat`` interleaved runs), steps, step cap,
+    and the accuracy cost: each run's largest difference from the full model's rtol 1e-12 reference in body rates,
+    quaternion, retained eta, the loads along the body (load.*) and the residualised modes' static deflections
+    (against the reference's eta of those modes). The full model at the same tolerances is the speed baseline.
+    Target (issue 14): <= 0.01 wall/simulated with the modes above 15 Hz residualised."""
+    print(f"BLAS threads: {runtime.current_blas_threads()} (rocketflex.runtime), C compiler: {ct.c_compiler()}")
+    vehicle = load_vehicle()
+    full = build_model(vehicle, "rigid-elastic-slosh")
+    models = {"full": full}
+    for hz in args.cut:
+        t0 = time.perf_counter()
+        m = build_model(vehicle, "rigid-elastic-slosh", residualize_above_hz=hz)
+        print(f"cut {hz:g} Hz: residualised {', '.join(m.options.residual_modes) or 'none'} "
+              f"(build_model {time.perf_counter() - t0:.1f} s, residual {m.residual_p.n_instructions():,} "
+              f"instructions, full {full.residual_p.n_instructions():,})")
+        models[f"cut {hz:g} Hz"] = m
+    span = (args.t0, args.t0 + args.t_final)
+    holds = {k: attitude_hold(m) for k, m in models.items()}
+    for k, m in models.items():           # compile (once per structure) or load from the cache
+        simulate(m, args.t0 + 0.1, t0=args.t0, feedback=holds[k], dt=0.1, backend="compiled")
+        print(f"{k}: step cap over the flight {step_cap(m, span) * 1e3:.2f} ms", flush=True)
+    ref = simulate(full, span[1], t0=args.t0, feedback=holds["full"], dt=0.1, rtol=1e-12, atol=1e-12,
+                   backend="compiled", max_step=None)
+    print(f"reference: full model, rtol 1e-12, {ref.info['integrator_steps']} steps, {ref.status}")
+    settings = [(k, tol) for tol in (1e-8, 1e-6) for k in models] + [(k, 1e-4) for k in models if k != "full"]
+    best: dict = {}
+    results = {}
+    for _ in range(args.repeat):
+        for key, tol in settings:
+            times, results[key, tol] = flight(models[key], holds[key], args, backend="compiled", rtol=tol, atol=tol)
+            best[key, tol] = min(times["wall"], best.get((key, tol), np.inf))
+    sim = args.t_final
+    cols = list(GROUPS) + list(LOAD_GROUPS) + ["eta static"]
+    print(f"\n{sim:g} s of flight from t = {args.t0:g} s, dt 0.1 s, compiled, min of {args.repeat} interleaved runs; "
+          "speed against the full model at the same rtol (rtol 1e-4: at 1e-6); differences from the full model's "
+          "rtol 1e-12 reference relative to each group's largest value")
+    print(f"{'model':>14} {'rtol':>6} {'wall/sim':>9} {'speed':>6} {'steps':>6} {'max_step ms':>11} "
+          + " ".join(f"{c:>10}" for c in cols))
+    for key, tol in settings:
+        res = results[key, tol]
+        d = signal_differences(res, ref)
+        base = best["full", tol] if ("full", tol) in best else best["full", 1e-6]
+        print(f"{key:>14} {tol:6.0e} {best[key, tol] / sim:9.4f} {base / best[key, tol]:5.1f}x "
+              f"{res.info['integrator_steps']:6d} {res.info['max_step'] * 1e3:11.2f} "
+              + " ".join(f"{d[c]:10.1e}" if c in d else f"{'-':>10}" for c in cols)
+              + ("" if res.ok else f"  {res.status}"), flush=True)
+    print("target (issue 14): <= 0.01 wall/simulated with the modes above 15 Hz residualised")
 
 
 def scaling(vehicle) -> None:
