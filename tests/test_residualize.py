@@ -293,7 +293,7 @@ def test_simulation_of_a_residualised_model_reports_the_static_deflections(small
     (mode,) = red.options.residual_modes
     r = simulate(red, 0.5, dt=0.1)
     assert r.ok and eta_name(mode) not in r.state_names and np.all(np.isfinite(r.signal(eta_name(mode))))
-    assert r.info["max_step"] >= step_cap(full, (0.0, 0.5))
+    assert r.info["max_step"] >= step_cap(full, (0.0, 0.5)) and r.info["residual_modes"] == [mode]
     rc = main(["simulate", "uniform-beam", "--variant", "rigid-elastic", "--t-final", "0.2", "--json",
                "--residualize-above", "1e9"])
     assert rc == 0

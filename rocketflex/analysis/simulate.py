@@ -75,7 +75,7 @@ class SimulationResult:
         The model's variant.
     info : dict
         What ran (from :func:`simulate`): ``backend``, ``max_step``, ``build_seconds``, ``build_cpu_seconds``,
-        ``integrator_calls``, ``integrator_steps``.
+        ``integrator_calls``, ``integrator_steps``, ``residual_modes``.
     """
 
     times: np.ndarray
@@ -317,7 +317,9 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
         ``{output name: limit}``; the run stops when ``|signal| > limit`` at an output time.
     max_step : float, "auto" or None
         Largest IDAS step [s]. ``"auto"`` (default) caps it below the BDF5 instability band of the model's fastest
-        elastic mode over the flown time (:func:`step_cap`; it binds only at loose tolerances); None: no cap.
+        elastic mode over the flown time (:func:`step_cap`; it binds only at loose tolerances); None: no cap. The
+        modes a model residualises (``build_model(..., residualize_above_hz=HZ)``) are not states and do not
+        count: the cap follows the fastest retained mode (docs/structure.md, section 14).
     progress : bool
         Show a progress bar.
     chunk : int, optional
@@ -338,7 +340,7 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
         Named time histories to the end time or the first failure (``status`` says which); its ``info`` says
         what ran: ``backend``, ``max_step``, ``build_seconds`` and ``build_cpu_seconds`` (wall and CPU time before
         the first step: compiled Functions loaded, first integrator built, initial accelerations),
-        ``integrator_calls`` and ``integrator_steps``.
+        ``integrator_calls``, ``integrator_steps`` and ``residual_modes`` (the model's residualised modes).
     """
     t_final = t_final if t_final is not None else float(model.trajectory.times[-1])
     with limit_blas_threads():
@@ -359,7 +361,7 @@ def _simulate(model, t_final, t0, dt, x0, inputs, feedback, rtol, atol, stop, ma
         while run.k < len(run.grid) - 1 and status == "ok":
             status = run.next_call() or "ok"
     info = {"backend": run.fns.backend, "max_step": cap, **build, "integrator_calls": run.calls,
-            "integrator_steps": run.steps}
+            "integrator_steps": run.steps, "residual_modes": list(model.options.residual_modes)}
     return run.rec.result(status, run.nc, info)
 
 
