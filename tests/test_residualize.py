@@ -227,10 +227,11 @@ def second_order_blocks(model, op):
 def test_retained_eigenvalues_move_within_the_static_correction_bound(default_vehicle):
     """At max q, the retained elastic roots of the residualised model (cut 15 Hz: at 60-67 s bending 3 and 4,
     axial 2, torsion 2 and a booster mode are above it) move from the full model's by no more than the bound of
-    docs/structure.md: per residualised mode r, |d_kr d_rk / D_r - K_kr (K_rk + lam C_rk) / K_rr| /
-    |C_kk + 2 lam M_kk| at the full model's root lam (first-order perturbation of mode k by the difference between
-    exact condensation of r and the static one), summed over r; the first-order theory's remainder is of the second
-    order in the couplings, covered by a factor 2."""
+    docs/structure.md: the row of mode k of the first-order perturbation (the difference between exact condensation
+    of each residualised mode r and the static one, d_kr d_rk' / D_r - K_kr (K_rk' + lam C_rk') / K_rr at the full
+    model's root lam, summed over r, scaled by sqrt(|D_k'(lam)| |D_k''(lam)|) with D' = C + 2 lam M), summed over the
+    retained modes k' (Gershgorin: near-degenerate pairs such as the booster modes share their perturbation); the
+    first-order theory's remainder is of the second order in the couplings, covered by a factor 2."""
     times = [60.0, 67.0]
     full = build_model(default_vehicle, times=times)
     red = build_model(default_vehicle, times=times, residualize_above_hz=15.0)
@@ -244,16 +245,20 @@ def test_retained_eigenvalues_move_within_the_static_correction_bound(default_ve
     modes = full.layout.modes
     ir = [modes.index(m) for m in res]
     checked = 0
+    kept = [modes.index(m) for m in red.layout.modes]
+    print(f"\nresidualised: {', '.join(res)}")
     for k in (m for m in red.layout.modes if m in lam_full and m in lam_red):
         i = modes.index(k)
         lam = lam_full[k]
         bound = 0.0
-        for j in ir:
-            d_kr = K[i, j] + lam * C[i, j] + lam**2 * M[i, j]
-            d_rk = K[j, i] + lam * C[j, i] + lam**2 * M[j, i]
-            d_r = K[j, j] + lam * C[j, j] + lam**2 * M[j, j]
-            bound += abs(d_kr * d_rk / d_r - K[i, j] * (K[j, i] + lam * C[j, i]) / K[j, j])
-        bound /= abs(C[i, i] + 2 * lam * M[i, i])
+        for i2 in kept:           # the row of the perturbation in the retained modes (Gershgorin: degenerate pairs)
+            entry = 0.0
+            for j in ir:
+                d_kr = K[i, j] + lam * C[i, j] + lam**2 * M[i, j]
+                d_rk = K[j, i2] + lam * C[j, i2] + lam**2 * M[j, i2]
+                d_r = K[j, j] + lam * C[j, j] + lam**2 * M[j, j]
+                entry += abs(d_kr * d_rk / d_r - K[i, j] * (K[j, i2] + lam * C[j, i2]) / K[j, j])
+            bound += entry / np.sqrt(abs(C[i, i] + 2 * lam * M[i, i]) * abs(C[i2, i2] + 2 * lam * M[i2, i2]))
         shift = abs(lam_red[k] - lam)
         print(f"{k:>10}: {abs(lam) / (2 * np.pi):6.2f} Hz, shift {shift / abs(lam):.2e}, bound "
               f"{bound / abs(lam):.2e} (relative)")
@@ -275,7 +280,7 @@ def test_residualised_linearisation_matches_central_differences(default_vehicle)
     lm = linearize(model, op)
     rd = ReducedDynamics(model, op, [model.output_names.index(n) for n in lm.outputs])
     n = lm.A.shape[0]
-    assert n == 2 * (len(model.layout.coords) - 7 + 3)
+    assert not any(k.split(".", 1)[1] in model.options.residual_modes for k in lm.states if k.startswith("eta"))
     A, B, C, D = central_jacobians(rd, n)
     errors = {"A_col": col_relative_error(A, lm.A), "B_col": col_relative_error(B, lm.B)}
     for k, approx in zip("ABCD", (A, B, C, D), strict=True):
