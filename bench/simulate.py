@@ -217,24 +217,26 @@ def truncation(args) -> None:
     print(f"reference: full model, rtol 1e-12, {ref.info['integrator_steps']} steps, {ref.status}")
     settings = [(k, tol) for tol in (1e-8, 1e-6) for k in models] + [(k, 1e-4) for k in models if k != "full"]
     best: dict = {}
+    cpu: dict = {}
     results = {}
     for _ in range(args.repeat):
         for key, tol in settings:
             times, results[key, tol] = flight(models[key], holds[key], args, backend="compiled", rtol=tol, atol=tol)
             best[key, tol] = min(times["wall"], best.get((key, tol), np.inf))
+            cpu[key, tol] = min(times["cpu"], cpu.get((key, tol), np.inf))
     sim = args.t_final
     cols = list(GROUPS) + list(LOAD_GROUPS) + ["eta static"]
     print(f"\n{sim:g} s of flight from t = {args.t0:g} s, dt 0.1 s, compiled, min of {args.repeat} interleaved runs; "
           "speed against the full model at the same rtol (rtol 1e-4: at 1e-6); differences from the full model's "
           "rtol 1e-12 reference relative to each group's largest value")
-    print(f"{'model':>14} {'rtol':>6} {'wall/sim':>9} {'speed':>6} {'steps':>6} {'max_step ms':>11} "
+    print(f"{'model':>14} {'rtol':>6} {'wall/sim':>9} {'cpu/sim':>8} {'speed':>6} {'steps':>6} {'max_step ms':>11} "
           + " ".join(f"{c:>10}" for c in cols))
     for key, tol in settings:
         res = results[key, tol]
         d = signal_differences(res, ref)
         base = best["full", tol] if ("full", tol) in best else best["full", 1e-6]
-        print(f"{key:>14} {tol:6.0e} {best[key, tol] / sim:9.4f} {base / best[key, tol]:5.1f}x "
-              f"{res.info['integrator_steps']:6d} {res.info['max_step'] * 1e3:11.2f} "
+        print(f"{key:>14} {tol:6.0e} {best[key, tol] / sim:9.4f} {cpu[key, tol] / sim:8.4f} "
+              f"{base / best[key, tol]:5.1f}x {res.info['integrator_steps']:6d} {res.info['max_step'] * 1e3:11.2f} "
               + " ".join(f"{d[c]:10.1e}" if c in d else f"{'-':>10}" for c in cols)
               + ("" if res.ok else f"  {res.status}"), flush=True)
     print("target (issue 14): <= 0.01 wall/simulated with the modes above 15 Hz residualised")
