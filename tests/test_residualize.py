@@ -225,8 +225,8 @@ def second_order_blocks(model, op):
 
 
 def test_retained_eigenvalues_move_within_the_static_correction_bound(default_vehicle):
-    """At max q, the retained elastic roots of the residualised model (cut 15 Hz: at 60-67 s bending 3 and 4,
-    axial 2, torsion 2 and a booster mode are above it) move from the full model's by no more than the bound of
+    """At max q, the retained elastic roots of the residualised model (cut 15 Hz: at 60-67 s bending 4, axial 2
+    and torsion 2 are above it) move from the full model's by no more than the bound of
     docs/structure.md: the row of mode k of the first-order perturbation (the difference between exact condensation
     of each residualised mode r and the static one, d_kr d_rk' / D_r - K_kr (K_rk' + lam C_rk') / K_rr at the full
     model's root lam, summed over r, scaled by sqrt(|D_k'(lam)| |D_k''(lam)|) with D' = C + 2 lam M), summed over the
@@ -236,7 +236,7 @@ def test_retained_eigenvalues_move_within_the_static_correction_bound(default_ve
     full = build_model(default_vehicle, times=times)
     red = build_model(default_vehicle, times=times, residualize_above_hz=15.0)
     res = red.options.residual_modes
-    assert len(res) >= 4
+    assert set(res) == {"bend_y.4", "bend_z.4", "axial.2", "torsion.2"}
     op = operating_point(full, T_MAXQ)
     lam_full = {e.label: e.eigenvalue for e in eigenmodes(linearize(full, op)) if e.eigenvalue.imag > 0}
     lam_red = {e.label: e.eigenvalue for e in eigenmodes(linearize(red, operating_point(red, T_MAXQ)))
