@@ -283,9 +283,17 @@ def test_residualised_linearisation_matches_central_differences(default_vehicle)
     assert not any(k.split(".", 1)[1] in model.options.residual_modes for k in lm.states if k.startswith("eta"))
     A, B, C, D = central_jacobians(rd, n)
     errors = {"A_col": col_relative_error(A, lm.A), "B_col": col_relative_error(B, lm.B)}
-    for k, approx in zip("ABCD", (A, B, C, D), strict=True):
+    for k, approx in zip("ABC", (A, B, C), strict=True):
         errors[f"{k}_row"] = row_relative_error(approx, getattr(lm, k))
         errors[f"{k}_scaled"] = scaled_error(approx, getattr(lm, k))
+    # D: the outputs now depend on the inputs through the mode-acceleration term (-J^-1 M_rk a_k with the gimbal
+    # accelerations): entries of 1e-8..1e-6 N m/rad in the loads, below what central differences resolve, the
+    # rounding of two output evaluations over 2 h: 100 eps |y| / h (the loads sum O(100) strip and particle terms of
+    # the size of y). Each entry must agree to 1e-6 of its row or within that resolution.
+    y0 = np.abs(rd.output(np.zeros(n), op.u))
+    floor = 100 * np.finfo(float).eps * np.maximum(y0, 1.0) / 1e-4
+    d_err = np.abs(D - lm.D) / (1e-6 * np.abs(lm.D).max(axis=1, keepdims=True) + floor[:, None])
+    errors["D_row_or_resolution"] = float(np.max(d_err)) * 1e-6
     print(f"\ncentral differences, {n} states:", ", ".join(f"{k} {v:.2e}" for k, v in errors.items()))
     assert all(v < 1e-6 for v in errors.values()), errors
 
