@@ -96,6 +96,7 @@ def main() -> None:
                     help="only the modal truncation table (residualised modes against the full model, truncation())")
     ap.add_argument("--cut", type=float, nargs="+", default=[15.0], metavar="HZ",
                     help="--truncation: residualise the modes above these frequencies (default 15)")
+    ap.add_argument("--backend", default="compiled", help="--truncation: the backend (default compiled)")
     args = ap.parse_args()
     runtime.configure()
     if args.truncation:
@@ -210,10 +211,10 @@ def truncation(args) -> None:
     span = (args.t0, args.t0 + args.t_final)
     holds = {k: attitude_hold(m) for k, m in models.items()}
     for k, m in models.items():           # compile (once per structure) or load from the cache
-        simulate(m, args.t0 + 0.1, t0=args.t0, feedback=holds[k], dt=0.1, backend="compiled")
+        simulate(m, args.t0 + 0.1, t0=args.t0, feedback=holds[k], dt=0.1, backend=args.backend)
         print(f"{k}: step cap over the flight {step_cap(m, span) * 1e3:.2f} ms", flush=True)
     ref = simulate(full, span[1], t0=args.t0, feedback=holds["full"], dt=0.1, rtol=1e-12, atol=1e-12,
-                   backend="compiled", max_step=None)
+                   backend=args.backend, max_step=None)
     print(f"reference: full model, rtol 1e-12, {ref.info['integrator_steps']} steps, {ref.status}")
     settings = [(k, tol) for tol in (1e-8, 1e-6) for k in models] + [(k, 1e-4) for k in models if k != "full"]
     best: dict = {}
@@ -221,12 +222,14 @@ def truncation(args) -> None:
     results = {}
     for _ in range(args.repeat):
         for key, tol in settings:
-            times, results[key, tol] = flight(models[key], holds[key], args, backend="compiled", rtol=tol, atol=tol)
+            times, results[key, tol] = flight(models[key], holds[key], args, backend=args.backend, rtol=tol,
+                                                atol=tol)
             best[key, tol] = min(times["wall"], best.get((key, tol), np.inf))
             cpu[key, tol] = min(times["cpu"], cpu.get((key, tol), np.inf))
     sim = args.t_final
     cols = list(GROUPS) + list(LOAD_GROUPS) + ["eta static"]
-    print(f"\n{sim:g} s of flight from t = {args.t0:g} s, dt 0.1 s, compiled, min of {args.repeat} interleaved runs; "
+    print(f"\n{sim:g} s of flight from t = {args.t0:g} s, dt 0.1 s, {args.backend}, min of {args.repeat} interleaved "
+          "runs; "
           "speed against the full model at the same rtol (rtol 1e-4: at 1e-6); differences from the full model's "
           "rtol 1e-12 reference relative to each group's largest value")
     print(f"{'model':>14} {'rtol':>6} {'wall/sim':>9} {'cpu/sim':>8} {'speed':>6} {'steps':>6} {'max_step ms':>11} "
