@@ -171,6 +171,8 @@ LOAD_GROUPS = {"load.My": "load.My.", "load.Mz": "load.Mz.", "load.Mx": "load.Mx
 
 def signal_differences(res, ref) -> dict[str, float]:
     """Largest difference from the reference of each group (rates, quaternion, the retained eta, the loads),
+    over the flight and (key ``<group> after 2 s``) after the first 2 s (the ignition transient of the full model,
+    which starts undeflected under full thrust, is over),
     relative to the group's largest value in the reference; signals matched by name (a residualised model has no
     eta state of its residualised modes: those are compared as outputs, group "eta static")."""
     n = min(len(res.times), len(ref.times))
@@ -178,7 +180,8 @@ def signal_differences(res, ref) -> dict[str, float]:
     groups = {**GROUPS, **LOAD_GROUPS}
     for name, prefix in groups.items():
         names = [k for k in ref.state_names + ref.output_names if k.startswith(prefix)]
-        names = [k for k in dict.fromkeys(names) if k in res.state_names or k in res.output_names]
+        names = [k for k in dict.fromkeys(names)
+                 if k in res.state_names or (k in res.output_names and not k.startswith("eta."))]
         ref_v = np.column_stack([ref.signal(k)[:n] for k in names])
         res_v = np.column_stack([res.signal(k)[:n] for k in names])
         out[name] = float(np.max(np.abs(res_v - ref_v)) / np.max(np.abs(ref_v)))
@@ -187,6 +190,13 @@ def signal_differences(res, ref) -> dict[str, float]:
         ref_v = np.column_stack([ref.signal(k)[:n] for k in static])
         res_v = np.column_stack([res.signal(k)[:n] for k in static])
         out["eta static"] = float(np.max(np.abs(res_v - ref_v)) / np.max(np.abs(ref_v)))
+    late = ref.times[:n] > ref.times[0] + 2.0
+    for name, names in (("load.N >2s", [k for k in ref.output_names if k.startswith("load.N.")]),
+                        ("eta st. >2s", static)):
+        if names and late.any():
+            ref_v = np.column_stack([ref.signal(k)[:n] for k in names])
+            res_v = np.column_stack([res.signal(k)[:n] for k in names])
+            out[name] = float(np.max(np.abs(res_v - ref_v)[late]) / np.max(np.abs(ref_v)))
     return out
 
 
@@ -227,7 +237,7 @@ def truncation(args) -> None:
             best[key, tol] = min(times["wall"], best.get((key, tol), np.inf))
             cpu[key, tol] = min(times["cpu"], cpu.get((key, tol), np.inf))
     sim = args.t_final
-    cols = list(GROUPS) + list(LOAD_GROUPS) + ["eta static"]
+    cols = list(GROUPS) + list(LOAD_GROUPS) + ["eta static", "load.N >2s", "eta st. >2s"]
     print(f"\n{sim:g} s of flight from t = {args.t0:g} s, dt 0.1 s, {args.backend}, min of {args.repeat} interleaved "
           "runs; "
           "speed against the full model at the same rtol (rtol 1e-4: at 1e-6); differences from the full model's "
