@@ -91,7 +91,7 @@ class SimulationResult:
         The model's variant.
     info : dict
         What ran (from :func:`simulate`): ``backend``, ``max_step``, ``build_seconds``, ``build_cpu_seconds``,
-        ``integrator_calls``, ``integrator_steps``.
+        ``integrator_calls``, ``integrator_steps``, ``residual_modes``.
     metadata : dict
         What the files written carry (:mod:`rocketflex.metadata`, docs/file-formats.md): vehicle name and hash,
         variant, and the outputs' units and stations (set by :func:`simulate`).
@@ -479,7 +479,9 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
         ``{output name: limit}``; the run stops when ``|signal| > limit`` at an output time.
     max_step : float, "auto" or None
         Largest IDAS step [s]. ``"auto"`` (default) caps it below the BDF5 instability band of the model's fastest
-        elastic mode over the flown time (:func:`step_cap`; it binds only at loose tolerances); None: no cap.
+        elastic mode over the flown time (:func:`step_cap`; it binds only at loose tolerances); None: no cap. The
+        modes a model residualises (``build_model(..., residualize_above_hz=HZ)``) are not states and do not
+        count: the cap follows the fastest retained mode (docs/structure.md, section 14).
     progress : bool or None
         Show a progress bar on stderr; None (default): on a terminal (:func:`rocketflex.progress.active`).
     chunk : int, optional
@@ -500,7 +502,7 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
         Named time histories to the end time or the first failure (``status`` says which); its ``info`` says
         what ran: ``backend``, ``max_step``, ``build_seconds`` and ``build_cpu_seconds`` (wall and CPU time before
         the first step: compiled Functions loaded, first integrator built, initial accelerations),
-        ``integrator_calls`` and ``integrator_steps``.
+        ``integrator_calls``, ``integrator_steps`` and ``residual_modes`` (the model's residualised modes).
     """
     t_final = t_final if t_final is not None else float(model.trajectory.times[-1])
     law = _check_arguments(model, t_final, t0, dt, x0, inputs, feedback, rtol, atol, stop or {}, max_step, chunk)
@@ -587,7 +589,7 @@ def _simulate(model, t_final, t0, dt, x0, inputs, feedback, law, rtol, atol, sto
 
     def result(status: str) -> SimulationResult:
         info = {"backend": run.fns.backend, "max_step": cap, **build, "integrator_calls": run.calls,
-                "integrator_steps": run.steps}
+                "integrator_steps": run.steps, "residual_modes": list(model.options.residual_modes)}
         return run.rec.result(status, run.nc, info)
 
     try:
@@ -753,7 +755,8 @@ class _Run:
         zs_out = np.array(sol["zf"]).reshape(self.model.n_a, n_steps)
         n_rows = self.rec.size
         outcome, n_ok = self.rec.batch(self.grid[k + 1:k + 1 + n_steps], xs_out, zs_out, u_seq)
-        if outcome is not None and outcome.startswith((STOP_PREFIX, BELOW_PAD_PREFIX)) and n_ok < n_steps:
+        stopped = outcome is not None and (outcome.startswith(STOP_PREFIX) or outcome.startswith(BELOW_PAD_PREFIX))
+        if stopped and n_ok < n_steps:
             # stopped inside the call: integrate again up to the stop time alone, so that the history is the one
             # of a run that ends there (the last call of a run ends on its final time)
             self.rec.truncate(n_rows)
@@ -1018,14 +1021,11 @@ def validity_checks(result: SimulationResult, vehicle) -> dict:
     radius = {t.name: float(t.radius) for t in vehicle.tanks}
     names = result.output_names
     worst = None
-    for i, n in enumerate(names):
-        if not (n.startswith("slosh.") and n.endswith(".y")) or n[:-2] + ".z" not in names:
-            continue
-        mode = n[len("slosh."):-2]
-        tank = mode.rsplit(".", 1)[0]
+    for mode, i, j in lay.slosh_output_pairs(names):
+        tank = lay.slosh_tank(mode)
         if tank not in radius or not len(result.times):
             continue
-        disp = np.hypot(result.outputs[:, i], result.outputs[:, names.index(n[:-2] + ".z")])
+        disp = np.hypot(result.outputs[:, i], result.outputs[:, j])
         k = int(np.nanargmax(disp)) if np.isfinite(disp).any() else 0
         ratio = float(disp[k]) / radius[tank]
         if worst is None or ratio > worst[0]:
@@ -1108,20 +1108,23 @@ def modal_frequencies(model: CoupledModel) -> tuple[np.ndarray, np.ndarray, np.n
     time, from the generalized eigenproblem of the modal stiffness K and the elastic block of the model's own mass
     matrix M = dR/da (at the nominal state of that time, the other coordinates held), damping ratios from the
     modal damping Dm on those eigenvectors. In vacuo, without the geometric stiffness of the axial load. No modes
-    (zero columns) for the rigid variants. Computed once per model."""
+    (zero columns) for the rigid variants; residualised modes (``residualize_above_hz``) are not states and not
+    among them, so the step cap follows the fastest retained mode. Computed once per model."""
     hit = _MODAL_CACHE.get(model)
     if hit is not None:
         return hit
     rows = model.layout.sl("eta_dot")
     n = rows.stop - rows.start
     omegas, zetas = np.zeros((len(model.times), n)), np.zeros((len(model.times), n))
+    full = model.options.full_modes or model.layout.modes   # the retained modes only (docs/structure.md)
+    kept = [full.index(m) for m in model.layout.modes]
     for k, (t, sl) in enumerate(zip(model.times, model.slices, strict=True)):
         if not n:
             break
         x = model.initial_state(float(t))
         mass = np.array(model.mass_matrix(float(t), x, np.zeros(model.n_u), model.parameters_at(float(t)))[0])
         m_ee = mass[rows, rows]
-        stiff, damp = (np.diag(np.asarray(sl.arrays[key], dtype=float)) for key in ("K", "Dm"))
+        stiff, damp = (np.diag(np.asarray(sl.arrays[key], dtype=float).ravel()[kept]) for key in ("K", "Dm"))
         w2, phi = scipy.linalg.eigh(stiff, 0.5 * (m_ee + m_ee.T))        # phi^T M phi = I
         omegas[k] = np.sqrt(np.maximum(w2, 0.0))
         zetas[k] = np.einsum("ik,ij,jk->k", phi, damp, phi) / np.maximum(2.0 * omegas[k], 1e-300)

@@ -293,6 +293,23 @@ def pick(records: Iterable[Record], **fields) -> list[int]:
     return [i for i, r in enumerate(records) if all(getattr(r, k) == v for k, v in fields.items())]
 
 
+def slosh_output_pairs(names: Iterable[str]) -> list[tuple[str, int, int]]:
+    """The slosh displacement outputs in both lateral directions: ``(slosh mode, index of .y, index of .z)`` for
+    every mode whose ``slosh.<tank>.<k>.y`` and ``.z`` outputs are both in ``names`` (its tank:
+    :func:`slosh_tank`)."""
+    names = list(names)
+    index = {n: i for i, n in enumerate(names)}
+    out = []
+    for i, n in enumerate(names):
+        f = _fields(n)
+        if f[0] == "slosh" and len(f) >= 4 and f[-1] == "y":
+            mode = ".".join(f[1:-1])
+            j = index.get(slosh_name(mode, "z"))
+            if j is not None:
+                out.append((mode, i, j))
+    return out
+
+
 def slosh_parameter_name(slosh_mode: str, field: str) -> str:
     """A packed model parameter of a slosh analog mode: ``slosh.core_lox.1.zeta`` (``m``, ``c``, ``A``,
     ``k_per_a``, ``L``, ``zeta``)."""
