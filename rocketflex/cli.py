@@ -502,7 +502,7 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser() -> argparse.ArgumentParser:  # noqa: PLR0915 (one add_argument per option)
     p = _Parser(prog="rocketflex", description="Coupled rigid-elastic-slosh dynamics of liquid "
                 "rockets: vehicle data, modes, slosh, simulation, linearisation, stability, control margins, "
                 "studies and a report of the whole chain. Every command takes an optional VEHICLE (a TOML file or "
@@ -590,6 +590,9 @@ def build_parser() -> argparse.ArgumentParser:
     from rocketflex.studies import add_study_command
 
     add_study_command(sub)
+    from rocketflex.analysis.flights import add_dispersion_command
+
+    add_dispersion_command(sub)
     rp = add("report", cmd_report, "the whole chain on one vehicle: a Markdown and HTML report with figures")
     rp.add_argument("--out", default="report", metavar="DIR", help="output folder (default ./report)")
     rp.add_argument("--quick", action="store_true", help="the studies' quick modes (max q +- 3 s flights)")

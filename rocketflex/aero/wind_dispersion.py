@@ -42,7 +42,7 @@ WIND_DRAWS = ("wind_direction_deg", "gust_speed_mps", "gust_half_wavelength_m", 
 
 
 def sample_rng(seed: int, index: int) -> np.random.Generator:
-    """The generator of sample ``index`` of a run with ``seed``: ``default_rng(SeedSequence(seed, spawn_key=(index,)))``.
+    """The generator of sample ``index`` of seed ``seed``: ``default_rng(SeedSequence(seed, spawn_key=(index,)))``.
 
     Identical to ``SeedSequence(seed).spawn(n)[index]`` (the children of :func:`~rocketflex.analysis.dispersion.
     draw_samples`) for any ``n > index``, so a sample depends only on (seed, index), not on the run's size or

@@ -1,0 +1,180 @@
+"""Dispersed nonlinear flights (rocketflex/analysis/flights.py) and dispersed winds
+(rocketflex/aero/wind_dispersion.py): reproducibility, the nominal limit, gust scaling, resuming, wind files.
+
+Small problem: tests/problems.py's small vehicle without its side wind, 1 bending mode per plane, a 1.5 s window
+ending at the end of its burn (airspeed about 15 m/s, so the alpha gate is set to 0 here).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from rocketflex.aero.wind_dispersion import WindDispersion, read_wind_profile, sample_rng
+from rocketflex.analysis.dispersion import Dispersion, fixed
+from rocketflex.analysis.flights import (
+    FlightDispersion,
+    _law,
+    _prepared,
+    dispersed_flights,
+    envelope,
+    flight_metrics,
+    quantile_confidence,
+)
+from rocketflex.errors import VehicleError
+
+from problems import small_vehicle, windless
+
+MODES = {"bend_y": 1, "bend_z": 1, "torsion": 0, "axial": 0}
+WINDOW = {"t0": 8.5, "t_final": 10.0, "dt": 0.05, "alpha_gate_mps": 0.0, "n_modes": MODES}
+
+
+@pytest.fixture(scope="module")
+def vehicle():
+    return windless(small_vehicle())
+
+
+@pytest.fixture(scope="module")
+def serial(vehicle):
+    return dispersed_flights(vehicle, 3, seed=5, **WINDOW)
+
+
+def test_same_seed_bit_identical_in_process_and_on_two_processes(vehicle, serial):
+    from rocketflex.analysis.parallel import executor
+
+    again = dispersed_flights(vehicle, 3, seed=5, **WINDOW)
+    with executor(2) as ex:
+        two = dispersed_flights(vehicle, 3, seed=5, executor=ex, **WINDOW)
+    assert (serial.table["status"] == "ok").all()
+    pd.testing.assert_frame_equal(serial.table, again.table, check_exact=True)
+    pd.testing.assert_frame_equal(serial.table, two.table, check_exact=True)
+    # the samples differ from each other (the test could not pass with a constant row)
+    assert serial.table["max_bending_moment_nm"].nunique() == 3
+
+
+def test_interrupted_run_resumes_to_the_same_results(vehicle, serial, tmp_path):
+    part = dispersed_flights(vehicle, 3, seed=5, out=tmp_path, samples=[0, 2], **WINDOW)
+    assert len(part.table) == 2 and part.resumed == 0
+    assert sorted(p.name for p in (tmp_path / "rows").iterdir()) == ["sample_000000.json", "sample_000002.json"]
+    full = dispersed_flights(vehicle, 3, seed=5, out=tmp_path, **WINDOW)
+    assert full.resumed == 2
+    pd.testing.assert_frame_equal(full.table, serial.table, check_exact=True)
+    # another run's rows in the same folder are refused in one line
+    with pytest.raises(VehicleError, match="another run"):
+        dispersed_flights(vehicle, 3, seed=6, out=tmp_path, **WINDOW)
+
+
+def test_dispersions_off_every_sample_is_the_nominal_flight(vehicle):
+    from rocketflex.analysis.flights import FlightSetup
+    from rocketflex.analysis.simulate import simulate
+
+    r = dispersed_flights(vehicle, 2, seed=3, dispersion=FlightDispersion.none(), **WINDOW)
+    setup = FlightSetup(vehicle, n_modes=tuple(sorted(MODES.items())), t0=8.5, t_final=10.0, dt=0.05,
+                        alpha_gate_mps=0.0)
+    pr = _prepared(setup)
+    nom = simulate(pr.model, 10.0, t0=8.5, dt=0.05, feedback=pr.hold, progress=False)
+    expect = flight_metrics(nom, pr.model, 0.0)
+    for _, row in r.table.iterrows():
+        for k, v in expect.items():
+            assert row[k] == v, k
+
+
+def _gust_only(amplitude, band):
+    lo, hi = band
+    h = (hi - lo) / 3.0
+    wind = WindDispersion(fixed(amplitude), fixed(h), fixed(0.0), direction_deg=(180.0, 180.0),
+                          altitude_band_m=(lo + 0.1 * h, lo + 0.1 * h))
+    return FlightDispersion(Dispersion.none(), fixed(1.0), wind)
+
+
+def test_gust_only_q_alpha_increment_scales_with_the_amplitude(vehicle):
+    """Only a head-wind 1-cosine gust dispersed (pitch plane, no baseline alpha: the windless vehicle). The
+    increment of max q alpha over the no-wind flight is c1 A + O(A^2): the ratio of the increments at A and 2A is 2
+    to first order. The second-order terms relative to the first are of the order of the gust over the airspeed
+    (q = rho (V + w)^2 / 2 changes with w to first order; atan(w/V) departs from w/V at third order), so the
+    tolerance on ratio/2 - 1 is A_2 / V at the time of the maximum (6.8 % here; measured 0.2 %)."""
+    from rocketflex.analysis.flights import FlightSetup
+
+    pr = _prepared(FlightSetup(vehicle, n_modes=tuple(sorted(MODES.items())), t0=8.5, t_final=10.0, dt=0.05,
+                               alpha_gate_mps=0.0))
+    q = {}
+    for a in (0.0, 0.5, 1.0):
+        row = dispersed_flights(vehicle, 1, seed=0, dispersion=_gust_only(a, pr.band), **WINDOW).table.iloc[0]
+        assert row["status"] == "ok"
+        q[a] = row
+    d1 = q[0.5]["max_q_alpha_pa_rad"] - q[0.0]["max_q_alpha_pa_rad"]
+    d2 = q[1.0]["max_q_alpha_pa_rad"] - q[0.0]["max_q_alpha_pa_rad"]
+    assert d1 > 0 and d2 > 0
+    airspeed = pr.model.trajectory.at(float(q[1.0]["time_of_max_q_alpha_pa_rad"]))["speed"]
+    assert abs(d2 / d1 / 2.0 - 1.0) < 1.0 / airspeed
+
+
+def test_wind_increment_of_the_law_is_the_wind_model(vehicle):
+    """The law's wind_gust outputs are the sample's WindModel at the altitude output (no flight needed)."""
+    import casadi as ca
+
+    from rocketflex.analysis.flights import FlightSetup
+
+    pr = _prepared(FlightSetup(vehicle, n_modes=tuple(sorted(MODES.items())), t0=8.5, t_final=10.0, dt=0.05,
+                               alpha_gate_mps=0.0))
+    disp = FlightDispersion(wind=WindDispersion(altitude_band_m=(60.0, 80.0)))
+    s = disp.draw(7, 4, pr.band)
+    law = _law(pr.model, pr.hold, s, disp.wind)
+    inc = disp.wind.increment(s)
+    y = np.zeros(len(pr.model.output_names))
+    for h in (50.0, 70.0, 90.0, 200.0):
+        y[pr.model.output_names.index("altitude")] = h
+        u = np.array(law(9.0, ca.DM.zeros(3), y)[1]).ravel()
+        np.testing.assert_allclose(u[3:], inc.velocity(h), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(u[:2], np.radians([s["thrust_misalignment_pitch_deg"],
+                                                       s["thrust_misalignment_yaw_deg"]]), rtol=0, atol=1e-15)
+
+
+def test_sample_rng_depends_only_on_seed_and_index():
+    children = np.random.SeedSequence(11).spawn(5)
+    for i in (0, 4):
+        assert sample_rng(11, i).random() == np.random.default_rng(children[i]).random()
+
+
+def test_measured_profile_csv_and_one_line_errors(tmp_path):
+    good = tmp_path / "w.csv"
+    good.write_text("altitude_m,speed_mps,direction_deg\n0,2,90\n1000,10,100\n")
+    p = read_wind_profile(good)
+    assert p.altitudes == (0.0, 1000.0) and p.speeds == (2.0, 10.0)
+    np.testing.assert_allclose(p.model().velocity(0.0), [0.0, 2 * np.cos(np.pi / 2), 2.0], atol=1e-12)
+    cases = {"altitude,speed,direction\n0,1,0\n": "header",
+             "altitude_m,speed_mps,direction_deg\n": "no data row",
+             "altitude_m,speed_mps,direction_deg\n0,x,0\n": "row 2",
+             "altitude_m,speed_mps,direction_deg\n0,-1,0\n": "speed_mps",
+             "altitude_m,speed_mps,direction_deg\n0,1,0\n0,1,0\n": "strictly increasing"}
+    for text, word in cases.items():
+        bad = tmp_path / "bad.csv"
+        bad.write_text(text)
+        with pytest.raises(VehicleError, match=word) as err:
+            read_wind_profile(bad)
+        assert "\n" not in str(err.value)
+    with pytest.raises(VehicleError, match="readable"):
+        read_wind_profile(tmp_path / "missing.csv")
+
+
+def test_quantile_confidence_is_the_binomial_order_statistic_interval():
+    from scipy.stats import binom
+
+    for n, p in ((100, 0.5), (3000, 0.9973)):
+        r, s = quantile_confidence(n, p, 0.95)
+        assert binom.cdf(s - 1, n, p) - binom.cdf(r - 1, n, p) >= 0.95
+        # the ranks are the tightest: one step inward drops a tail below 2.5 %
+        assert binom.cdf(r, n, p) > 0.025 and binom.cdf(s - 2, n, p) < 0.975
+    assert quantile_confidence(100, 0.9973)[1] is None        # too few samples for an upper bound
+
+
+def test_envelope_counts_exceedances_and_failures():
+    rows = [{"sample": i, "status": "ok", **{k: float(i) for k in ("max_alpha_deg", "max_q_alpha_pa_rad",
+            "max_bending_moment_nm", "max_slosh_m", "max_gimbal_deg", "max_gimbal_rate_deg_s",
+            "max_attitude_error_deg")}} for i in range(10)]
+    rows[3] = {"sample": 3, "status": "failed: diverged", **{k: None for k in rows[0] if k.startswith("max")}}
+    env = envelope(pd.DataFrame(rows), {"max_alpha_deg": 7.5})
+    a = env["max_alpha_deg"]
+    assert env["n_failed"] == 1 and a["n"] == 9 and a["max"] == 9.0 and a["max_sample"] == 9
+    assert a["exceed_count"] == 3 and a["exceed_probability"] == 0.3      # samples 8, 9 and the failed 3
