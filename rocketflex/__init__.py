@@ -17,6 +17,7 @@ The pipeline's verbs and nouns (``import rocketflex as rf``)::
     rf.loop_margins(lm, rf.attitude_hold(model))    # attitude-loop margins with flex and slosh
     rf.classical_design(model, ...), rf.lqr_design(lm, Q, R), rf.pitch_manoeuvre(model, dtheta, T)
     rf.monte_carlo(vehicle, n, seed=..., executor=...)   # dispersions on any concurrent.futures Executor
+    rf.dispersed_flights(vehicle, n, seed=..., out=...)  # dispersed nonlinear flights through dispersed winds
     rf.run_study(name, vehicle, out), rf.build_report(vehicle, out)
 """
 
@@ -44,6 +45,8 @@ _LAZY = {
     "reference_design": "rocketflex.design.classical", "lqr_design": "rocketflex.design.lqr",
     "pitch_manoeuvre": "rocketflex.design.optimal", "duration_sweep": "rocketflex.design.optimal",
     "monte_carlo": "rocketflex.analysis.dispersion", "Dispersion": "rocketflex.analysis.dispersion",
+    "dispersed_flights": "rocketflex.analysis.flights", "FlightDispersion": "rocketflex.analysis.flights",
+    "WindDispersion": "rocketflex.aero.wind_dispersion", "read_wind_profile": "rocketflex.aero.wind_dispersion",
     "executor": "rocketflex.analysis.parallel", "run_study": "rocketflex.studies", "build_report": "rocketflex.report",
 }
 

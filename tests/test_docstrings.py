@@ -45,7 +45,8 @@ RESULT_OBJECTS = (
     # control design
     "AttitudeHold", "Margins", "ClassicalDesign", "Filter", "ManoeuvreSolution",
     # dispersions
-    "Dispersion", "Spread", "MonteCarloResult",
+    "Dispersion", "Spread", "MonteCarloResult", "FlightDispersion", "FlightSetup", "FlightsResult", "WindDispersion",
+    "MeasuredProfile", "WindModel",
 )
 
 _HEADER = re.compile(r"^(?P<title>[A-Z][A-Za-z ]*\S)\n(?P<dashes>-{3,})$", re.M)

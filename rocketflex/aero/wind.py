@@ -208,6 +208,16 @@ class WindModel:
         """Wind velocity (3-by-1, launch frame) as a CasADi expression of a scalar altitude (SX/MX/DM).
 
         C1 in altitude; contains no symbols other than ``altitude``.
+
+        Parameters
+        ----------
+        altitude : casadi.SX, casadi.MX, casadi.DM or float
+            Altitude [m] (a scalar).
+
+        Returns
+        -------
+        casadi.SX, casadi.MX or casadi.DM
+            The wind velocity [m/s], 3-by-1, launch frame.
         """
         if not isinstance(altitude, _CASADI_TYPES):
             altitude = ca.DM(float(altitude))

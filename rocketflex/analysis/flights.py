@@ -526,8 +526,18 @@ def dispersed_flights(vehicle, n: int, *, seed: int = 0, dispersion: FlightDispe
         Folder of the row files (``rows/sample_NNNNNN.json``); finished rows found there are not flown again.
     samples : iterable of int, optional
         Fly only these indices (e.g. part of a run); default all of ``range(n)``.
-    variant, n_modes, t0, t_final, dt, alpha_gate_mps, metrics_hook
-        See :class:`FlightSetup`.
+    variant : str
+        Model variant.
+    n_modes : dict of str to int, optional
+        Elastic modes per family.
+    t0, t_final : float, optional
+        Simulated window [s] (default the whole burn; see :class:`FlightSetup`).
+    dt : float
+        Output interval [s].
+    alpha_gate_mps : float, optional
+        Airspeed gate of alpha and q alpha [m/s] (default the simulation's gate).
+    metrics_hook : str, optional
+        ``"module:function"`` adding entries to every row (see :class:`FlightSetup`).
     progress : bool or None
         Progress bar on stderr (None: on a terminal).
 
