@@ -178,3 +178,25 @@ def test_envelope_counts_exceedances_and_failures():
     a = env["max_alpha_deg"]
     assert env["n_failed"] == 1 and a["n"] == 9 and a["max"] == 9.0 and a["max_sample"] == 9
     assert a["exceed_count"] == 3 and a["exceed_probability"] == 0.3      # samples 8, 9 and the failed 3
+
+
+def test_dispersion_command_writes_and_resumes(vehicle, tmp_path, capsys):
+    import json
+
+    from rocketflex.cli import main
+    from rocketflex.vehicle.io import save_vehicle
+
+    path = tmp_path / "small.toml"
+    save_vehicle(vehicle, path)
+    argv = ["dispersion", str(path), "--samples", "2", "--seed", "4", "--quick", "--out", str(tmp_path / "d"),
+            "--limit", "max_gimbal_deg=90", "--json"]
+    assert main(argv) == 0
+    first = json.loads(capsys.readouterr().out)
+    assert first["resumed"] == 0 and first["envelope"]["max_gimbal_deg"]["exceed_count"] == 0
+    for name in ("flights.csv", "envelope.json", "histograms.png"):
+        assert (tmp_path / "d" / name).stat().st_size > 0
+    assert main(argv) == 0
+    again = json.loads(capsys.readouterr().out)
+    assert again["resumed"] == 2 and again["envelope"] == first["envelope"]
+    assert main(["dispersion", "--samples", "0"]) == 2
+    assert "--samples" in capsys.readouterr().err

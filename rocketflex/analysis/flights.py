@@ -167,6 +167,12 @@ class _Prepared:
         h = [m.trajectory.at(float(t))["altitude"] for t in np.linspace(self.t0, self.t_final, 50)]
         self.band = (float(min(h)), float(max(h)))
         self.p_slices = np.array([m.parameters_at(float(t)) for t in m.times])
+        from rocketflex.analysis.simulate import step_cap
+
+        # the step cap of the nominal model over the window (what simulate's "auto" computes for it); a dispersed
+        # sample's is this / sqrt(stiffness_scale): K s and Dm sqrt(s) scale every elastic omega by sqrt(s) at the
+        # same zeta, and no knob changes the elastic block of the mass matrix (docs/dispersed-flights.md, "Cost")
+        self.cap = step_cap(m, (self.t0, self.t_final))
 
 
 def _prepared(setup: FlightSetup) -> _Prepared:
@@ -195,7 +201,10 @@ def _sample_model(pr: _Prepared, setup: FlightSetup, s: dict):
     structural = {k: s[k] for k in KNOBS[:5]}
     if any(structural[k] != (0.0 if k == "cg_shift_m" else 1.0) for k in structural):
         p = np.array([dispersed_parameters(model, row, structural) for row in p_slices])
+        nominal = model
         model = dataclasses.replace(model, params=time_interpolant("params", model.times, p))
+        # its mass-matrix Function takes p as an argument: the nominal model's is this model's (no rebuild)
+        model.__dict__["mass_matrix"] = nominal.mass_matrix
     return model, hold
 
 
@@ -326,8 +335,9 @@ def flight_row(job: tuple) -> dict:
     try:
         model, hold = _sample_model(pr, setup, s)
         law = _law(model, hold, s, disp.wind)
+        cap = "auto" if s["thrust_scale"] != 1.0 or pr.cap is None else pr.cap / math.sqrt(s["stiffness_scale"])
         res = simulate(model, pr.t_final, t0=pr.t0, dt=setup.dt, feedback=law, rtol=setup.rtol, atol=setup.atol,
-                       progress=False)
+                       max_step=cap, progress=False)
     except (RocketflexError, RuntimeError, ValueError, np.linalg.LinAlgError) as err:
         reason = str(err).splitlines()[0] if str(err) else type(err).__name__
         return row | {"status": f"failed: {reason}", "t_end_s": None} | _none_row()
@@ -617,12 +627,15 @@ def histograms(table, env: dict, path) -> None:
     for ax, k in zip(axes.ravel(), METRICS, strict=False):
         v = np.array([np.nan if x is None else x for x in table[k]], dtype=float)
         v = v[np.isfinite(v)]
+        ax.set_xlabel(f"{k} [{METRICS[k]}]")
+        if not v.size:              # e.g. alpha of flights that never pass the alpha gate airspeed
+            ax.text(0.5, 0.5, "no value", ha="center", va="center", transform=ax.transAxes)
+            continue
         ax.hist(v, bins=max(5, min(40, int(np.sqrt(v.size)) + 1)), color="tab:blue", alpha=0.75)
         e = env[k]
         for name, label, style in (("median", "median", "k--"), ("p9973", "99.73 %", "r-"), ("limit", "limit", "m:")):
             if e.get(name) is not None:
                 ax.axvline(e[name], color=style[0], linestyle=style[1:], label=f"{label} {e[name]:.3g}")
-        ax.set_xlabel(f"{k} [{METRICS[k]}]")
         ax.set_ylabel("flights")
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
