@@ -200,3 +200,18 @@ def test_dispersion_command_writes_and_resumes(vehicle, tmp_path, capsys):
     assert again["resumed"] == 2 and again["envelope"] == first["envelope"]
     assert main(["dispersion", "--samples", "0"]) == 2
     assert "--samples" in capsys.readouterr().err
+
+
+def test_a_failed_flight_is_a_row_not_an_error(vehicle, monkeypatch):
+    """An integrator error inside a flight (here: simulate raising, as IDAS does on a diverged flight) gives a row
+    with a failure status and empty maxima; the run goes on."""
+    import rocketflex.analysis.simulate as sim
+
+    def diverged(*args, **kwargs):
+        raise RuntimeError("IDAS: the corrector could not converge at t = 9.1 s")
+
+    monkeypatch.setattr(sim, "simulate", diverged)
+    r = dispersed_flights(vehicle, 2, seed=5, **WINDOW)
+    assert list(r.table["status"]) == ["failed: IDAS: the corrector could not converge at t = 9.1 s"] * 2
+    assert r.table["max_q_alpha_pa_rad"].isna().all()
+    assert envelope(r.table)["n_failed"] == 2
