@@ -215,3 +215,36 @@ def test_a_failed_flight_is_a_row_not_an_error(vehicle, monkeypatch):
     assert list(r.table["status"]) == ["failed: IDAS: the corrector could not converge at t = 9.1 s"] * 2
     assert r.table["max_q_alpha_pa_rad"].isna().all()
     assert envelope(r.table)["n_failed"] == 2
+
+
+def test_dask_cluster_gives_the_same_rows(vehicle, serial):
+    distributed = pytest.importorskip("distributed")
+    from rocketflex.analysis.parallel import executor
+
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
+        with executor(scheduler=cl.scheduler_address) as ex:
+            dask = dispersed_flights(vehicle, 3, seed=5, executor=ex, **WINDOW)
+    pd.testing.assert_frame_equal(serial.table, dask.table, check_exact=True)
+
+
+def test_measured_profile_replaces_the_own_profile_in_the_law(vehicle, tmp_path):
+    """With one measured profile every sample's wind input is measured(h) - own(h) + shear/gust increment (the
+    windless vehicle: own = 0)."""
+    import casadi as ca
+
+    from rocketflex.analysis.flights import FlightSetup
+
+    f = tmp_path / "m.csv"
+    f.write_text("altitude_m,speed_mps,direction_deg\n0,3,180\n100,8,200\n")
+    prof = read_wind_profile(f)
+    pr = _prepared(FlightSetup(vehicle, n_modes=tuple(sorted(MODES.items())), t0=8.5, t_final=10.0, dt=0.05,
+                               alpha_gate_mps=0.0))
+    disp = FlightDispersion(Dispersion.none(), wind=WindDispersion(profiles=(prof,)))
+    s = disp.draw(2, 0, pr.band)
+    assert s["wind_profile_index"] == 0.0
+    law = _law(pr.model, pr.hold, s, disp.wind)
+    y = np.zeros(len(pr.model.output_names))
+    for h in (20.0, 75.0):
+        y[pr.model.output_names.index("altitude")] = h
+        u = np.array(law(9.0, ca.DM.zeros(3), y)[1]).ravel()
+        np.testing.assert_allclose(u[3:], prof.model().velocity(h) + disp.wind.increment(s).velocity(h), atol=1e-12)
