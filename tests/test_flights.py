@@ -248,3 +248,22 @@ def test_measured_profile_replaces_the_own_profile_in_the_law(vehicle, tmp_path)
         y[pr.model.output_names.index("altitude")] = h
         u = np.array(law(9.0, ca.DM.zeros(3), y)[1]).ravel()
         np.testing.assert_allclose(u[3:], prof.model().velocity(h) + disp.wind.increment(s).velocity(h), atol=1e-12)
+
+
+def test_thrust_scale_flies_the_dispersed_vehicle_on_the_nominal_program(vehicle):
+    """A 5 % thrust excess: the model of the dispersed vehicle (every engine's vacuum thrust x 1.05) along the
+    nominal reference ascent (the same trajectory object: pitch program and initial state), flown by the nominal
+    hold; the flight runs to the end of the window."""
+    from rocketflex.analysis.dispersion import normal
+    from rocketflex.analysis.flights import FlightSetup, _sample_model
+
+    hot = FlightDispersion(Dispersion.none(), normal(1.05, 0.0), WindDispersion.none())
+    setup = FlightSetup(vehicle, n_modes=tuple(sorted(MODES.items())), t0=8.5, t_final=10.0, dt=0.05,
+                        alpha_gate_mps=0.0)
+    pr = _prepared(setup)
+    s = hot.draw(0, 0, pr.band)
+    model, hold = _sample_model(pr, setup, s)
+    assert model.trajectory is pr.model.trajectory and hold is pr.hold
+    assert [e.thrust_vac for e in model.vehicle.engines] == [1.05 * e.thrust_vac for e in vehicle.engines]
+    r1 = dispersed_flights(vehicle, 1, seed=0, dispersion=hot, **WINDOW).table.iloc[0]
+    assert r1["status"] == "ok" and r1["thrust_scale"] == 1.05 and r1["t_end_s"] == pytest.approx(10.0, abs=1e-9)

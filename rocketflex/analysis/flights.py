@@ -9,9 +9,10 @@ Each sample is one :func:`rocketflex.analysis.simulate.simulate` flight of the b
   in time as the model's own data): one model per process, its Functions reused;
 * the thrust misalignment (pitch, yaw) added to the gimbal commands: the applied engine angle is the command plus
   the misalignment;
-* the thrust level (``thrust_scale``, vacuum thrust of every engine times the scale at fixed Isp): the vehicle is
-  rebuilt (its nominal trajectory and gains re-derived for it), so this knob is fixed at 1 by default — a
-  dispersed thrust costs a model build per sample;
+* the thrust level (``thrust_scale``, vacuum thrust of every engine times the scale at fixed Isp): the model of the
+  dispersed vehicle is built along the nominal reference ascent and flown by the nominal hold (pitch program and
+  gains), so the flight departs from the nominal; this knob is fixed at 1 by default — a dispersed thrust costs a
+  model build per sample;
 * the wind of :mod:`rocketflex.aero.wind_dispersion`, fed to the model's ``wind_gust`` inputs as a function of the
   **flown** altitude (the ``altitude`` output), through the feedback law.
 
@@ -189,14 +190,14 @@ def _sample_model(pr: _Prepared, setup: FlightSetup, s: dict):
 
     model, hold, p_slices = pr.model, pr.hold, pr.p_slices
     if s["thrust_scale"] != 1.0:
-        from rocketflex.design.hold import attitude_hold
         from rocketflex.eom.model import build_model
 
         v = setup.vehicle
         v = dataclasses.replace(v, engines=tuple(dataclasses.replace(e, thrust_vac=e.thrust_vac * s["thrust_scale"])
                                                  for e in v.engines))
-        model = build_model(v, setup.variant, n_modes=dict(setup.n_modes) if setup.n_modes else None)
-        hold = attitude_hold(model)
+        # the dispersed vehicle along the nominal reference ascent, flown by the nominal hold (program and gains)
+        model = build_model(v, setup.variant, n_modes=dict(setup.n_modes) if setup.n_modes else None,
+                            trajectory=pr.model.trajectory)
         p_slices = np.array([model.parameters_at(float(t)) for t in model.times])
     structural = {k: s[k] for k in KNOBS[:5]}
     if any(structural[k] != (0.0 if k == "cg_shift_m" else 1.0) for k in structural):
