@@ -561,7 +561,7 @@ def _model_flags(sp, variant_help: str) -> None:
                     "(default: every mode a state; docs/structure.md)")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser() -> argparse.ArgumentParser:  # noqa: PLR0915 (one add_argument per option)
     p = _Parser(prog="rocketflex", description="Coupled rigid-elastic-slosh dynamics of liquid "
                 "rockets: vehicle data, modes, slosh, simulation, linearisation, stability, control margins, "
                 "studies and a report of the whole chain. Every command takes an optional VEHICLE (a TOML file or "
@@ -653,6 +653,9 @@ def build_parser() -> argparse.ArgumentParser:
     from rocketflex.studies import add_study_command
 
     add_study_command(sub)
+    from rocketflex.analysis.flights import add_dispersion_command
+
+    add_dispersion_command(sub)
     rp = add("report", cmd_report, "the whole chain on one vehicle: a Markdown and HTML report with figures")
     rp.add_argument("--out", default="report", metavar="DIR", help="output folder (default ./report)")
     rp.add_argument("--quick", action="store_true", help="the studies' quick modes (max q +- 3 s flights)")
