@@ -100,6 +100,12 @@ def cmd_modes(args) -> int:
     from rocketflex.structure.build import modes_summary
 
     v = _vehicle(args)
+    if args.export:
+        from rocketflex.structure.imported import export_modes
+
+        files = export_modes(v, args.export, _check_time(v, args.time))
+        print(f"{v.name}: wrote {len(files)} file(s): " + ", ".join(str(f) for f in files))
+        return 0
     summary = modes_summary(v, _check_time(v, args.time))
     out = summary.to_dict()
     if args.json:
@@ -525,7 +531,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="also write the vehicle's TOML to FILE.toml, a new file (a built-in vehicle: its commented "
                     "data file), to start your own vehicle from")
     add("mass", cmd_mass, "mass, CG and inertia against time of flight")
-    add("modes", cmd_modes, "free-free elastic modes per family at a time of flight", time_default=0.0)
+    add("modes", cmd_modes, "free-free elastic modes per family at a time of flight", time_default=0.0
+        ).add_argument("--export", metavar="FILE", default=None,
+                    help="write the vehicle's own beam modes as modal CSV instead of listing them: FILE.csv the "
+                    "modes at --time; FILE.toml the slices of both mass models over the flight (FILE-removed-NN.csv, "
+                    "FILE-frozen-NN.csv) and the vehicle file importing them (docs/modal-import.md)")
     add("slosh", cmd_slosh, "slosh analog of every tank at a time of flight", time_default=0.0)
     s = add("summary", cmd_summary, "mass, modes and slosh of a vehicle in one listing", json_=False)
     s.set_defaults(time=0.0, json=False)

@@ -229,6 +229,13 @@ def modes_at(vehicle: Vehicle, t: float = 0.0, n_per_family: dict[str, int] | No
     key = (vehicle, float(t), tuple(counts.items()), bool(slosh), float(axial_accel))
 
     def compute() -> ModalBasis:
+        if vehicle.modes is not None and sum(counts.values()):       # external modes (docs/modal-import.md)
+            from rocketflex.structure.imported import imported_slices
+
+            mm = mass_model or MassModel(vehicle)
+            return imported_slices(vehicle, [t], counts, slosh,
+                                   lambda tt: beam_model(vehicle, tt, axial_accel, slosh, mm),
+                                   merge_tolerance(vehicle)).at(float(t))
         return _basis(beam_model(vehicle, t, axial_accel, slosh, mass_model), counts, vehicle)
 
     return _MODES.get(key, compute, _shared_mass_model(vehicle, mass_model))
@@ -326,6 +333,12 @@ def _slices(vehicle: Vehicle, times: np.ndarray, counts: dict[str, int], slosh: 
             states[t] = (tanks, beam_model(vehicle, t, a, slosh, mm, tanks))
         return states[t]
 
+    if vehicle.modes is not None and sum(counts.values()):           # external modes (docs/modal-import.md)
+        from rocketflex.structure.imported import imported_slices
+
+        slices = imported_slices(vehicle, times, counts, slosh, lambda t: state_at(t)[1], merge_tolerance(vehicle))
+        done = [state_at(t) for t in slices.times]
+        return slices, tuple(b for _, b in done), tuple(tk for tk, _ in done)
     beams = [state_at(t)[1] for t in times]
     if sum(counts.values()) == 0:
         slices = ModalSlices(times, tuple(_basis(b, counts, vehicle) for b in beams), np.ones((len(times), 0)))

@@ -15,7 +15,7 @@ import numpy as np
 from .basis import DOF_NAMES, ModalBasis, Mode
 from .families import FAMILIES
 
-__all__ = ["CSV_COLUMNS", "read_modal_csv", "write_modal_csv"]
+__all__ = ["CSV_COLUMNS", "read_modal_csv", "read_modal_table", "write_modal_csv"]
 
 
 #: Required CSV columns (see :func:`read_modal_csv`).
@@ -85,6 +85,22 @@ def read_modal_csv(path, s_ref: float = 0.0) -> ModalBasis:
     ValueError
         On any malformed content; the message names the file, the (1-based) row and the column.
     """
+    return read_modal_table(path, s_ref)[0]
+
+
+def read_modal_table(path, s_ref: float = 0.0, require_family: bool = True) -> tuple[ModalBasis, tuple[bool, ...]]:
+    """Read a modal basis from CSV (:func:`read_modal_csv`), optionally with unlabelled modes.
+
+    With ``require_family=False`` an empty ``family`` field (or ``auto``) marks a mode as unlabelled: it is
+    returned with the placeholder family ``axial`` and ``False`` in the second result, for the caller to
+    classify (:mod:`rocketflex.structure.imported` does it by energy shares).
+
+    Returns
+    -------
+    basis : ModalBasis
+    labelled : tuple of bool
+        Per mode, whether the file gave its family.
+    """
     path = Path(path)
 
     def err(row: int, col: str, msg: str) -> ValueError:
@@ -97,7 +113,7 @@ def read_modal_csv(path, s_ref: float = 0.0) -> ModalBasis:
     for r, row in enumerate(rows[1:], start=2):
         if not row or all(not c.strip() for c in row):
             continue
-        _add_row(per_mode, r, row, col, err)
+        _add_row(per_mode, r, row, col, err, require_family)
     if not per_mode:
         raise err(2, "<data>", "no data rows")
     return _modal_basis(per_mode, err, s_ref)
@@ -122,7 +138,8 @@ def _header_columns(rows: list[list[str]], err) -> dict[str, int]:
     return col
 
 
-def _add_row(per_mode: dict[int, dict], r: int, row: list[str], col: dict[str, int], err) -> None:
+def _add_row(per_mode: dict[int, dict], r: int, row: list[str], col: dict[str, int], err,
+             require_family: bool = True) -> None:
     """Check data row ``r`` and add it to its mode's record in ``per_mode``."""
     if len(row) != len(col):
         raise err(r, "<row>", f"{len(row)} fields, header has {len(col)}")
@@ -142,7 +159,9 @@ def _add_row(per_mode: dict[int, dict], r: int, row: list[str], col: dict[str, i
         raise err(r, "mode_id", f"not a non-negative integer: {row[col['mode_id']]!r}")
     mid = int(mid_f)
     fam = row[col["family"]].strip()
-    if fam not in FAMILIES:
+    if not require_family and fam in ("", "auto"):
+        fam = ""
+    elif fam not in FAMILIES:
         raise err(r, "family", f"unknown family {fam!r}; expected one of {FAMILIES}")
     f_hz, gm, zeta = num("frequency_hz"), num("generalized_mass"), num("damping_ratio")
     if f_hz < 0:
@@ -181,7 +200,7 @@ def _add_row(per_mode: dict[int, dict], r: int, row: list[str], col: dict[str, i
         per_mode[mid]["boost"][body] = (station, vals, r)
 
 
-def _modal_basis(per_mode: dict[int, dict], err, s_ref: float) -> ModalBasis:
+def _modal_basis(per_mode: dict[int, dict], err, s_ref: float) -> tuple[ModalBasis, tuple[bool, ...]]:
     """The basis of the parsed modes, ordered by ``mode_id``; checks that all modes list the same stations."""
     mids = sorted(per_mode)
     first = per_mode[mids[0]]
@@ -193,6 +212,7 @@ def _modal_basis(per_mode: dict[int, dict], err, s_ref: float) -> ModalBasis:
     shapes = np.empty((len(mids), nodes.size, 6))
     bshapes = np.empty((len(mids), len(bnames), 6))
     modes = []
+    labelled: list[bool] = []
     counters: dict[str, int] = {}
     for j, mid in enumerate(mids):
         d = per_mode[mid]
@@ -212,8 +232,9 @@ def _modal_basis(per_mode: dict[int, dict], err, s_ref: float) -> ModalBasis:
         sc = d["scalars"]
         counters[sc["family"]] = counters.get(sc["family"], 0) + 1
         idx = sc["family_index"] if sc["family_index"] is not None else counters[sc["family"]]
-        modes.append(Mode(family=sc["family"], index=idx, omega=2.0 * math.pi * sc["frequency_hz"],
+        labelled.append(bool(sc["family"]))
+        modes.append(Mode(family=sc["family"] or "axial", index=idx, omega=2.0 * math.pi * sc["frequency_hz"],
                           damping_ratio=sc["damping_ratio"], generalized_mass=sc["generalized_mass"],
                           energy_shares={}))
-    return ModalBasis(modes=tuple(modes), nodes=nodes, shapes=shapes, booster_shapes=bshapes, s_ref=s_ref,
-                      booster_names=tuple(bnames), booster_stations=bstations)
+    return (ModalBasis(modes=tuple(modes), nodes=nodes, shapes=shapes, booster_shapes=bshapes, s_ref=s_ref,
+                       booster_names=tuple(bnames), booster_stations=bstations), tuple(labelled))

@@ -191,9 +191,21 @@ def load_vehicle(source: str | Path | None = None) -> Vehicle:
     except RecursionError:                         # pathologically nested arrays or inline tables
         raise VehicleError("(syntax)", "(nested too deep)", "valid TOML of sane depth", file=label) from None
     try:
-        return from_dict(Vehicle, data)
+        vehicle = from_dict(Vehicle, data)
     except VehicleError as err:
         raise err.in_file(label) from None
+    if vehicle.modes is not None and not (isinstance(source, str) and source in BUILTIN):
+        vehicle = _resolve_modal_files(vehicle, Path(source).resolve().parent)
+    return vehicle
+
+
+def _resolve_modal_files(vehicle: Vehicle, base: Path) -> Vehicle:
+    """The vehicle with the relative paths of its modal slices made absolute (relative to ``base``)."""
+    def absolute(p):
+        return None if p is None else str(base / p) if not Path(p).is_absolute() else p
+
+    slices = tuple(dataclasses.replace(s, file=absolute(s.file), bdf=absolute(s.bdf)) for s in vehicle.modes.slices)
+    return dataclasses.replace(vehicle, modes=dataclasses.replace(vehicle.modes, slices=slices))
 
 
 def dumps_vehicle(vehicle: Vehicle) -> str:

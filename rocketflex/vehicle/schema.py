@@ -544,6 +544,49 @@ class Flight(_Validated):
     wind: Wind = _f("wind profile, shear and gust", None, Wind())
 
 
+# ----------------------------------------------------------------------------------------------- imported modes
+@dataclass(frozen=True)
+class ModalSliceFile(_Validated):
+    """One slice of external modal data (docs/modal-import.md)."""
+
+    time: float = _f("time of flight the modes belong to [s]", "nonnegative")
+    file: str = _f("modal file; a relative path is relative to the vehicle file", None)
+    liquid: str = _f("mass model of the modes: 'frozen' (liquid with its slosh masses in the modes) or 'removed' "
+                     "(slosh masses taken out, each tank's fixed mass in)", ("frozen", "removed"))
+    format: str = _f("'csv' (docs/modal-import.md) or 'nastran' (an OP2 file, with grids from 'bdf')",
+                     ("csv", "nastran"), "csv")
+    bdf: str | None = _f("NASTRAN bulk-data file with the grid coordinates (format 'nastran')", None, None)
+
+    def _check(self):
+        if not self.file:
+            raise VehicleError("file", self.file, "a file path")
+        if self.format == "nastran" and not self.bdf:
+            raise VehicleError("bdf", self.bdf, "the bulk-data file of the grids for format = 'nastran'")
+
+
+@dataclass(frozen=True)
+class ImportedModes(_Validated):
+    """External modal data that replace the beam's modes (docs/modal-import.md)."""
+
+    slices: tuple[ModalSliceFile, ...] = _f("modal slices, per time of flight and mass model", None)
+    length_unit: float = _f("metres per length unit of the NASTRAN files", "positive", 1.0)
+    mass_unit: float = _f("kilograms per mass unit of the NASTRAN files", "positive", 1.0)
+    axis: str = _f("NASTRAN axis along the core (stations grow aft): '-x', 'x', '-y', 'y', '-z' or 'z'",
+                   ("-x", "x", "-y", "y", "-z", "z"), "x")
+    nose: float = _f("NASTRAN coordinate of the nose tip along 'axis' [length_unit]", "finite", 0.0)
+
+    def _check(self):
+        if not self.slices:
+            raise VehicleError("slices", (), "at least one [[modes.slices]] entry")
+        for liquid in ("frozen", "removed"):
+            idx = [i for i, s in enumerate(self.slices) if s.liquid == liquid]
+            for a, b in zip(idx[:-1], idx[1:], strict=True):
+                if not self.slices[b].time > self.slices[a].time:
+                    raise VehicleError(f"slices[{b}].time", self.slices[b].time,
+                                       f"a time after slices[{a}].time = {self.slices[a].time!r} (slices of one "
+                                       f"liquid model in increasing time)")
+
+
 # ----------------------------------------------------------------------------------------------- vehicle
 @dataclass(frozen=True)
 class Vehicle(_Validated):
@@ -581,6 +624,8 @@ class Vehicle(_Validated):
         Reference station of the body frame [m]; None: the lift-off CG.
     beam_elements : int
         Number of beam finite elements of the core (before refinement).
+    modes : ImportedModes or None
+        External modal data that replace the beam's modes (docs/modal-import.md); None: the beam's own.
     """
 
     name: str = _f("vehicle name", None)
@@ -596,6 +641,8 @@ class Vehicle(_Validated):
     description: str = _f("free text: sources of the numbers", None, "")
     s_ref: float | None = _f("reference station of the body frame [m]; default: lift-off CG", "nonnegative", None)
     beam_elements: int = _f("number of beam finite elements of the core (before refinement)", "positive", 120)
+    modes: ImportedModes | None = _f("external modal slices replacing the beam's modes (docs/modal-import.md)",
+                                     None, None)
 
     @property
     def length(self) -> float:
