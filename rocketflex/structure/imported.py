@@ -48,9 +48,10 @@ __all__ = ["ModalFileError", "LIQUID_OF_SLOSH", "ORTHOGONALITY_TOL", "GENERALIZE
 LIQUID_OF_SLOSH = {True: "removed", False: "frozen"}
 
 #: largest |phi_i^T M phi_j| / sqrt(m_i m_j) between two imported modes, or a mode and a rigid-body mode, with
-#: the vehicle's mass matrix M. Modes of the vehicle's own beam give 1e-12; a 31-station closed-form beam mapped
-#: onto a 100-element beam gives 2e-4 (tests/test_imported.py); a FEM with another mesh than the beam table
-#: differs by its discretisation; 0.05 leaves that room and still catches modes that are not modes of this mass.
+#: the vehicle's mass matrix M. Modes of the vehicle's own beam are orthogonal to 1e-10 (its solver's check);
+#: a 61-station closed-form beam mapped onto a 100-element beam gives 2e-9 (tests/test_imported.py); a FEM
+#: with another mesh than the beam table differs by its discretisation; 0.05 leaves that room and still
+#: catches modes that are not modes of this mass.
 ORTHOGONALITY_TOL = 0.05
 #: largest relative difference between a file's generalized mass and ``phi^T M phi`` of the vehicle: a unit
 #: error is a factor (1e3 for g/kg or mm/m, 1e-9 for a mass-normalised file read as kg) far beyond it; a FEM

@@ -1,0 +1,170 @@
+"""External modal data as the vehicle's modes (docs/modal-import.md, issue 13): the CSV path end to end.
+
+* round trip: the default vehicle's own beam modes exported (``export_modes``) and imported back give the same
+  coupled-model eigenvalues at max q for all four variants;
+* a uniform free-free beam whose modes come from the closed form (Euler-Bernoulli bending, axial and torsion
+  rods) gives the closed-form frequencies through ``rocketflex modes``, with unlabelled modes classified by
+  their energy shares;
+* bad files give one-line errors naming the file and what is wrong.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+
+from rocketflex import load_vehicle
+from rocketflex.analysis.linearize import linearize
+from rocketflex.cli import main
+from rocketflex.eom.model import VARIANTS, coupled_model
+from rocketflex.guidance.trajectory import nominal_trajectory
+from rocketflex.structure.imported import export_modes
+from rocketflex.structure.modal_csv import CSV_COLUMNS
+
+L, MPL, EI, EA, GJ, IP = 30.0, 1000.0, 2.0e9, 5.0e9, 1.0e9, 1000.0      # rocketflex/data/uniform_beam.toml
+BETA_L = (4.730040744862704, 7.853204624095838, 10.995607838001671)       # free-free roots of cos cosh = 1
+
+
+def _bending(n: int, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Free-free bending mode ``n`` (1-based): shape, slope d/ds, omega [rad/s]."""
+    b = BETA_L[n - 1] / L
+    bl = BETA_L[n - 1]
+    sig = (math.cosh(bl) - math.cos(bl)) / (math.sinh(bl) - math.sin(bl))
+    w = np.cosh(b * s) + np.cos(b * s) - sig * (np.sinh(b * s) + np.sin(b * s))
+    dw = b * (np.sinh(b * s) - np.sin(b * s) - sig * (np.cosh(b * s) + np.cos(b * s)))
+    return w, dw, b * b * math.sqrt(EI / MPL)
+
+
+def beam_modes(stations) -> list[dict]:
+    """Closed-form modes of the uniform beam: family label, frequency [Hz], generalized mass, rows."""
+    s = np.asarray(stations, float)
+    fine = np.linspace(0.0, L, 20001)
+    out = []
+    for n in (1, 2, 3):
+        w, dw, om = _bending(n, s)
+        wf = _bending(n, fine)[0]
+        c = 1.0 / float(np.abs(wf).max())
+        gm = float(MPL * np.trapezoid((c * wf) ** 2, fine))
+        for plane in ("y", "z"):
+            rows = np.zeros((s.size, 6))
+            if plane == "y":
+                rows[:, 1], rows[:, 5] = c * w, -c * dw         # th_z = -du_y/ds
+            else:
+                rows[:, 2], rows[:, 4] = c * w, c * dw          # th_y = +du_z/ds
+            out.append({"family": "", "hz": om / (2 * math.pi), "gm": gm, "rows": rows})
+    for n in (1, 2):
+        k = n * math.pi / L
+        rows = np.zeros((s.size, 6))
+        rows[:, 0] = np.cos(k * s)
+        out.append({"family": "axial", "hz": k * math.sqrt(EA / MPL) / (2 * math.pi), "gm": MPL * L / 2, "rows": rows})
+        rows = np.zeros((s.size, 6))
+        rows[:, 3] = np.cos(k * s)
+        out.append({"family": "torsion", "hz": k * math.sqrt(GJ / IP) / (2 * math.pi), "gm": IP * L / 2,
+                    "rows": rows})
+    return out
+
+
+def write_csv(path, modes, stations) -> None:
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(CSV_COLUMNS)
+        for j, m in enumerate(modes, 1):
+            for s, r in zip(stations, m["rows"], strict=True):
+                w.writerow([j, m["family"], repr(m["hz"]), repr(m["gm"]), 0.0, repr(float(s)),
+                            *(repr(float(x)) for x in r)])
+
+
+def beam_vehicle(tmp_path, slices: list[tuple[float, str]], liquid: str = "removed") -> str:
+    """The uniform-beam vehicle file with a [modes] table of the given (time, csv file) slices."""
+    from importlib import resources
+
+    text = resources.files("rocketflex.data").joinpath("uniform_beam.toml").read_text()
+    text += "\n[modes]\nslices = [\n" + "".join(
+        f'  {{ time = {t!r}, file = "{f}", liquid = "{liquid}" }},\n' for t, f in slices) + "]\n"
+    path = tmp_path / "beam.toml"
+    path.write_text(text)
+    return str(path)
+
+
+STATIONS = np.linspace(0.0, L, 61)
+
+
+# ----------------------------------------------------------------------------------------------- round trip
+def test_round_trip_default_vehicle_all_variants(tmp_path):
+    """Own modes exported to CSV and imported give the own coupled model's eigenvalues at max q: each
+    eigenvalue within 1e-8 max(|lambda|, 1 rad/s) of one of the other model (measured: 5e-15 of the spectral
+    radius), for the four variants. Three slices around max q keep the test short (the same code path as the
+    full export: `rocketflex modes --export FILE.toml`)."""
+    v = load_vehicle()
+    traj = nominal_trajectory(v)
+    t = float(traj.time_of_max_q)
+    times = [t - 10.0, t, t + 10.0]
+    export_modes(v, tmp_path / "own.toml", times=times)
+    w = load_vehicle(tmp_path / "own.toml")
+    assert w.modes is not None and {s.liquid for s in w.modes.slices} == {"frozen", "removed"}
+    for variant in VARIANTS:
+        ev = [np.linalg.eigvals(linearize(coupled_model(x, variant, traj, times=times), t).A) for x in (v, w)]
+        assert ev[0].size == ev[1].size
+        for a, b in (ev, ev[::-1]):
+            gap = np.array([np.min(np.abs(b - x)) / max(abs(x), 1.0) for x in a])
+            assert gap.max() <= 1e-8, (variant, gap.max())
+
+
+# ----------------------------------------------------------------------------------------------- closed form
+def test_closed_form_beam_through_modes_command(tmp_path, capsys):
+    """The closed-form uniform beam, bending modes unlabelled: `rocketflex modes` lists the closed-form frequencies
+    (passed through to 1e-12) with the families the energy shares give, and generalized masses of the vehicle's
+    mass matrix within 5e-3 of the closed form: 61 stations mapped onto 100 elements, the axial and torsion
+    shapes interpolated linearly between stations 0.5 m apart (measured 2.4e-3 for axial.2, bending 4e-6)."""
+    modes = beam_modes(STATIONS)
+    write_csv(tmp_path / "m.csv", modes, STATIONS)
+    assert main(["modes", beam_vehicle(tmp_path, [(0.0, "m.csv")]), "--json"]) == 0
+    fam = json.loads(capsys.readouterr().out)["families"]
+    expect = {"bend_y": [m for m in modes[:6:2]], "bend_z": [m for m in modes[1:6:2]],
+              "axial": modes[6::2], "torsion": modes[7::2]}
+    for name, ms in expect.items():
+        got = fam[name]
+        assert [g["index"] for g in got] == list(range(1, len(ms) + 1))
+        for g, m in zip(got, ms, strict=True):
+            assert g["frequency_hz"] == pytest.approx(m["hz"], rel=1e-12)
+            assert g["generalized_mass"] == pytest.approx(m["gm"], rel=5e-3)
+
+
+# ----------------------------------------------------------------------------------------------- bad files
+def _error(capsys, argv) -> str:
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "Traceback" not in err
+    return err
+
+
+def test_bad_modal_files_one_line_errors(tmp_path, capsys):
+    modes = beam_modes(STATIONS)
+    cases = {}
+    write_csv(tmp_path / "short.csv", [dict(m, rows=m["rows"][:21]) for m in modes], STATIONS[:21])
+    cases["short.csv"] = "stations missing"
+    mixed = [dict(m) for m in modes]
+    mixed[2] = dict(mixed[2], rows=mixed[2]["rows"] + mixed[0]["rows"])
+    write_csv(tmp_path / "mixed.csv", mixed, STATIONS)
+    cases["mixed.csv"] = "not orthogonal"
+    write_csv(tmp_path / "khz.csv", [dict(m, hz=m["hz"] * 2000 / modes[0]["hz"]) for m in modes], STATIONS)
+    cases["khz.csv"] = "frequency"
+    write_csv(tmp_path / "gm.csv", [dict(m, gm=1e-9) for m in modes], STATIONS)
+    cases["gm.csv"] = "generalized mass"
+    for name, what in cases.items():
+        err = _error(capsys, ["modes", beam_vehicle(tmp_path, [(0.0, name)])])
+        assert name in err and what in err, err
+    # a mode count that differs between slices
+    write_csv(tmp_path / "m.csv", modes, STATIONS)
+    write_csv(tmp_path / "fewer.csv", modes[:-1], STATIONS)
+    err = _error(capsys, ["modes", beam_vehicle(tmp_path, [(0.0, "m.csv"), (5.0, "fewer.csv")])])
+    assert "fewer.csv" in err and "9 modes" in err and "10" in err, err
+    # a missing file, and a vehicle without the mass model a variant needs
+    err = _error(capsys, ["modes", beam_vehicle(tmp_path, [(0.0, "absent.csv")])])
+    assert "absent.csv" in err and "no such modal file" in err, err
+    err = _error(capsys, ["modes", beam_vehicle(tmp_path, [(0.0, "m.csv")], liquid="frozen")])
+    assert "liquid = 'removed'" in err, err
