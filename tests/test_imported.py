@@ -48,7 +48,8 @@ def beam_modes(stations) -> list[dict]:
         w, dw, om = _bending(n, s)
         wf = _bending(n, fine)[0]
         c = 1.0 / float(np.abs(wf).max())
-        gm = float(MPL * np.trapezoid((c * wf) ** 2, fine))
+        y = (c * wf) ** 2
+        gm = float(MPL * np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(fine)))    # trapezoid (numpy 1 and 2)
         for plane in ("y", "z"):
             rows = np.zeros((s.size, 6))
             if plane == "y":

@@ -71,7 +71,7 @@ class ModalFileError(RocketflexError, ValueError):
 
 
 # ----------------------------------------------------------------------------------------------- reading
-def read_slice_file(spec, modes_table, s_ref: float = 0.0) -> tuple[ModalBasis, tuple[bool, ...]]:
+def read_slice_file(spec, modes_table, s_ref: float = 0.0, booster_names=()) -> tuple[ModalBasis, tuple[bool, ...]]:
     """The modes of one ``[[modes.slices]]`` entry at the file's stations, and which modes the file labels.
 
     Parameters
@@ -82,6 +82,8 @@ def read_slice_file(spec, modes_table, s_ref: float = 0.0) -> tuple[ModalBasis, 
         The vehicle's ``[modes]`` table (NASTRAN units and axis).
     s_ref : float
         Reference station of the returned basis.
+    booster_names : sequence of str
+        The vehicle's boosters (NASTRAN: the names of ``modes.booster_grids``, in order).
 
     Raises
     ------
@@ -91,7 +93,7 @@ def read_slice_file(spec, modes_table, s_ref: float = 0.0) -> tuple[ModalBasis, 
     if spec.format == "nastran":
         from .nastran import read_nastran_modes
 
-        return read_nastran_modes(spec, modes_table, s_ref)
+        return read_nastran_modes(spec, modes_table, s_ref, booster_names)
     path = Path(spec.file)
     if not path.is_file():
         raise ModalFileError(path, "no such modal file")
@@ -170,7 +172,7 @@ def check_modes(basis: ModalBasis, beam: BeamFE, labelled, damping: dict, file) 
                                    "model (liquid), the stations and the axes")
     for j, m in enumerate(basis.modes):
         ratio = m.generalized_mass / gm[j]
-        if abs(ratio - 1.0) > GENERALIZED_MASS_TOL:
+        if math.isfinite(ratio) and abs(ratio - 1.0) > GENERALIZED_MASS_TOL:     # NaN: not in the file
             raise ModalFileError(file, f"mode {j + 1}: generalized mass {m.generalized_mass:.6g} in the file, "
                                        f"{gm[j]:.6g} from the vehicle's mass for its shape (ratio {ratio:.3g}, "
                                        f"tolerance {GENERALIZED_MASS_TOL:g}): check the mass unit and the mass "
@@ -232,7 +234,7 @@ def imported_slices(vehicle, times, counts: dict[str, int], slosh: bool, beam_at
     bases, first = [], None
     for spec in specs:
         beam = beam_at(spec.time)
-        raw, labelled = read_slice_file(spec, vehicle.modes, beam.s_ref)
+        raw, labelled = read_slice_file(spec, vehicle.modes, beam.s_ref, tuple(b.name for b in beam.boosters))
         if first is not None and raw.n_modes != first[1].n_modes:
             raise ModalFileError(spec.file, f"{raw.n_modes} modes, {first[0]} has {first[1].n_modes} (every slice "
                                             "needs the same modes)")
@@ -263,7 +265,7 @@ def imported_slices(vehicle, times, counts: dict[str, int], slosh: bool, beam_at
 
 
 # ----------------------------------------------------------------------------------------------- export
-def export_modes(vehicle, path, t: float = 0.0, times=None) -> list[Path]:
+def export_modes(vehicle, path, t: float = 0.0, times=None, fmt: str = "csv") -> list[Path]:
     """Write the vehicle's own beam modes in the modal CSV layout (``rocketflex modes --export``).
 
     ``path`` ending in ``.csv``: the modes at time ``t`` with the slosh masses removed (the basis
@@ -273,6 +275,9 @@ def export_modes(vehicle, path, t: float = 0.0, times=None) -> list[Path]:
     them, so that loading ``path`` runs every analysis on the exported modes (docs/modal-import.md).
     ``times``: the requested slice times of the ``.toml`` export (default
     :func:`rocketflex.structure.build.slice_times`; slices the MAC tracking inserts are written too).
+    ``path`` ending in ``.op2`` (needs pyNastran): the modes at ``t`` as an OP2 and a bulk-data file
+    ``<stem>.bdf`` (:func:`rocketflex.structure.nastran.write_nastran_modes`); ``fmt = "nastran"`` writes the
+    slices of a ``.toml`` export that way (``<stem>-<liquid>-<k>.op2`` and ``.bdf``).
 
     Returns
     -------
@@ -283,6 +288,7 @@ def export_modes(vehicle, path, t: float = 0.0, times=None) -> list[Path]:
 
     from rocketflex.structure.build import modal_slices, modes_at
     from rocketflex.structure.modal_csv import write_modal_csv
+    from rocketflex.structure.nastran import BOOSTER_GRID0, write_nastran_modes
     from rocketflex.vehicle.io import save_vehicle
     from rocketflex.vehicle.schema import ImportedModes, ModalSliceFile
 
@@ -291,15 +297,26 @@ def export_modes(vehicle, path, t: float = 0.0, times=None) -> list[Path]:
     if path.suffix == ".csv":
         write_modal_csv(modes_at(own, t), path)
         return [path]
+    if path.suffix == ".op2":
+        write_nastran_modes(modes_at(own, t), path, path.with_suffix(".bdf"))
+        return [path, path.with_suffix(".bdf")]
     if path.suffix != ".toml":
-        raise ModalFileError(path, "an export file name ending in .csv (one slice) or .toml (vehicle and slices)")
+        raise ModalFileError(path, "an export file name ending in .csv or .op2 (one slice) or .toml (the vehicle "
+                                   "and its slices)")
     written, entries = [], []
     for liquid, slosh in (("removed", True), ("frozen", False)):
         sl = modal_slices(own, times, slosh=slosh)
         for k, (ts, basis) in enumerate(zip(sl.times, sl.bases, strict=True)):
-            name = f"{path.stem}-{liquid}-{k:02d}.csv"
-            write_modal_csv(basis, path.parent / name)
-            written.append(path.parent / name)
-            entries.append(ModalSliceFile(time=float(ts), file=name, liquid=liquid))
-    save_vehicle(replace(vehicle, modes=ImportedModes(slices=tuple(entries))), path)
+            stem = f"{path.stem}-{liquid}-{k:02d}"
+            if fmt == "nastran":
+                write_nastran_modes(basis, path.parent / f"{stem}.op2", path.parent / f"{stem}.bdf")
+                written += [path.parent / f"{stem}.op2", path.parent / f"{stem}.bdf"]
+                entries.append(ModalSliceFile(time=float(ts), file=f"{stem}.op2", liquid=liquid, format="nastran",
+                                              bdf=f"{stem}.bdf"))
+            else:
+                write_modal_csv(basis, path.parent / f"{stem}.csv")
+                written.append(path.parent / f"{stem}.csv")
+                entries.append(ModalSliceFile(time=float(ts), file=f"{stem}.csv", liquid=liquid))
+    grids = tuple(BOOSTER_GRID0 + b for b in range(len(vehicle.boosters))) if fmt == "nastran" else ()
+    save_vehicle(replace(vehicle, modes=ImportedModes(slices=tuple(entries), booster_grids=grids)), path)
     return [path, *written]

@@ -1,0 +1,183 @@
+r"""NASTRAN SOL 103 results as a modal slice (``format = "nastran"``, docs/modal-import.md, section 6).
+
+Needs pyNastran (the optional extra ``rocketflex[nastran]``, docs/decisions.md); without it a vehicle using
+this format gets a one-line error. Read:
+
+* grid coordinates from the bulk-data file (``bdf``; basic coordinate system, ``CP = 0``). The core grids are
+  every grid except the ``booster_grids``; they are projected onto the core axis: station
+  ``s = sign (c_axis - nose) length_unit`` with ``axis = "x"`` (stations grow along +x, ``sign = +1``) or
+  ``"-x"`` (along -x), and likewise ``y``, ``z``. Two core grids at one station are an error;
+* eigenvectors from the OP2 (``OUGV1``; its first subcase), one row per grid, every grid of the bdf present;
+* frequencies and generalized masses from the OP2's eigenvalue table (``LAMA``) when present; without one,
+  frequencies from the eigenvector table's eigenvalues and no generalized-mass check (pyNastran 1.4.1's
+  writer does not write ``LAMA``). Modes below :data:`RIGID_HZ` are rigid-body modes and are skipped.
+
+Axes: body ``x_b = -sign e_axis`` (forward), ``y_b`` the next NASTRAN axis (x -> y -> z -> x), ``z_b = x_b x
+y_b``; translations are scaled by ``length_unit``, rotations are in radians. Generalized masses are scaled by
+``mass_unit length_unit^2``. NASTRAN modes carry no family labels: they are classified by energy share.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .basis import ModalBasis, Mode
+from .imported import ModalFileError
+
+__all__ = ["RIGID_HZ", "read_nastran_modes", "write_nastran_modes", "body_axes"]
+
+#: modes below this frequency [Hz] are the rigid-body modes of a free-free SOL 103 run (numerically 1e-4 Hz
+#: and below; the first elastic mode of a launch vehicle is above 0.5 Hz)
+RIGID_HZ = 0.01
+#: grid ids of the core in :func:`write_nastran_modes` start here; booster grids at BOOSTER_GRID0 + index
+BOOSTER_GRID0 = 100001
+
+
+def _pynastran(file):
+    try:
+        from pyNastran.bdf.bdf import read_bdf
+        from pyNastran.op2.op2 import read_op2
+    except ImportError:
+        raise ModalFileError(file, "format = 'nastran' needs pyNastran, which is not installed: "
+                                   "pip install 'rocketflex[nastran]'") from None
+    return read_bdf, read_op2
+
+
+def body_axes(axis: str) -> tuple[np.ndarray, int, float]:
+    """Rows: the body axes in NASTRAN basic coordinates; the index of the station axis; its sign."""
+    sign = -1.0 if axis.startswith("-") else 1.0
+    a = "xyz".index(axis[-1])
+    e = np.eye(3)
+    xb, yb = -sign * e[a], e[(a + 1) % 3]
+    return np.array([xb, yb, np.cross(xb, yb)]), a, sign
+
+
+def read_nastran_modes(spec, table, s_ref: float = 0.0, booster_names=()) -> tuple[ModalBasis, tuple[bool, ...]]:
+    """The modes of a ``format = "nastran"`` slice at its core stations (module docstring).
+
+    ``booster_names``: the vehicle's boosters, one per entry of ``table.booster_grids``. Returns the basis
+    and, per mode, ``False`` (no family labels).
+    """
+    grids, op2 = _read_files(spec)
+    vec = _eigenvectors(op2, spec.file)
+    nids = [int(n) for n in vec.node_gridtype[:, 0]]
+    missing = sorted(set(grids) - set(nids))
+    if missing:
+        raise ModalFileError(spec.file, f"no eigenvector for grid {missing[0]} of {spec.bdf} "
+                                        f"({len(missing)} grid(s) missing)")
+    freq, gm = _frequencies(op2, vec, spec.file)
+    keep = np.flatnonzero(freq >= RIGID_HZ)
+    T, a, sign = body_axes(table.axis)
+    lu = table.length_unit
+    data = np.asarray(vec.data, dtype=float)[keep]
+    row = {n: i for i, n in enumerate(nids)}
+    bgrids = tuple(table.booster_grids)
+    if len(bgrids) != len(booster_names):
+        raise ModalFileError(spec.file, f"modes.booster_grids lists {len(bgrids)} grid(s), the vehicle has "
+                                        f"{len(booster_names)} booster(s)")
+    absent = [g for g in bgrids if g not in grids]
+    if absent:
+        raise ModalFileError(spec.bdf, f"no GRID {absent[0]} (modes.booster_grids)")
+    core = sorted((sign * (grids[n][a] - table.nose) * lu, n) for n in grids if n not in bgrids)
+    st = np.array([s for s, _ in core])
+    if st.size < 2 or np.any(np.diff(st) <= 0):
+        dup = next((core[i][1], core[i + 1][1]) for i in range(len(core) - 1) if core[i + 1][0] <= core[i][0]) \
+            if st.size >= 2 else None
+        raise ModalFileError(spec.bdf, "fewer than two core grids" if dup is None else
+                             f"core grids {dup[0]} and {dup[1]} are at the same station")
+
+    def body(n):
+        v = data[:, row[n], :]
+        return np.concatenate([v[:, :3] @ T.T * lu, v[:, 3:] @ T.T], axis=1)
+
+    shapes = np.stack([body(n) for _, n in core], axis=1)
+    bshapes = np.stack([body(n) for n in bgrids], axis=1) if bgrids else np.zeros((keep.size, 0, 6))
+    bst = np.array([sign * (grids[n][a] - table.nose) * lu for n in bgrids])
+    modes = tuple(Mode(family="axial", index=j + 1, omega=2 * math.pi * float(freq[k]), damping_ratio=0.0,
+                       generalized_mass=float(gm[k]) * table.mass_unit * lu * lu)
+                  for j, k in enumerate(keep))
+    basis = ModalBasis(modes=modes, nodes=st, shapes=shapes, booster_shapes=bshapes, s_ref=s_ref,
+                       booster_names=tuple(booster_names), booster_stations=bst if bgrids else None)
+    return basis, (False,) * len(modes)
+
+
+def _read_files(spec) -> tuple[dict[int, np.ndarray], object]:
+    """The grid coordinates of the bulk-data file and the OP2 results of a slice."""
+    read_bdf, read_op2 = _pynastran(spec.file)
+    for f in (spec.file, spec.bdf):
+        if not Path(f).is_file():
+            raise ModalFileError(f, "no such NASTRAN file")
+    try:
+        model = read_bdf(spec.bdf, xref=False, punch=True, debug=None)
+    except Exception as err:                                   # pyNastran raises many kinds
+        raise ModalFileError(spec.bdf, f"cannot read it as a bulk-data file ({type(err).__name__}: {err})") from None
+    try:
+        op2 = read_op2(spec.file, build_dataframe=False, debug=None)
+    except Exception as err:
+        raise ModalFileError(spec.file, f"cannot read it as an OP2 file ({type(err).__name__}: {err})") from None
+    grids = {}
+    for nid, node in model.nodes.items():
+        if node.cp not in (0, None):
+            raise ModalFileError(spec.bdf, f"grid {nid} is given in coordinate system {node.cp}: basic (CP = 0) only")
+        grids[int(nid)] = np.asarray(node.xyz, dtype=float)
+    if not grids:
+        raise ModalFileError(spec.bdf, "no GRID entries")
+    return grids, op2
+
+
+def _eigenvectors(op2, file):
+    """The eigenvector table: ``eigenvectors`` (NASTRAN), else modal ``displacements`` (pyNastran's writer)."""
+    for res in (op2.eigenvectors, op2.displacements):
+        for obj in res.values():
+            if getattr(obj, "modes", None) is not None and len(obj.modes):
+                return obj
+    raise ModalFileError(file, "no real eigenvectors (OUGV1 of a SOL 103 run) in the OP2 file")
+
+
+def _frequencies(op2, vec, file) -> tuple[np.ndarray, np.ndarray]:
+    """Frequency [Hz] and generalized mass (NaN without LAMA) of every mode of the eigenvector table."""
+    modes = [int(m) for m in vec.modes]
+    if op2.eigenvalues:
+        lama = next(iter(op2.eigenvalues.values()))
+        by_mode = {int(m): (float(c), float(g)) for m, c, g in zip(lama.mode, lama.cycles, lama.generalized_mass,
+                                                                     strict=True)}
+        if any(m not in by_mode for m in modes):
+            raise ModalFileError(file, "the eigenvalue table (LAMA) does not list every mode of the eigenvectors")
+        return np.array([by_mode[m][0] for m in modes]), np.array([by_mode[m][1] for m in modes])
+    eig = np.asarray(vec.eigns, dtype=float)
+    return np.sqrt(np.maximum(eig, 0.0)) / (2 * math.pi), np.full(len(modes), np.nan)
+
+
+def write_nastran_modes(basis: ModalBasis, op2_path, bdf_path) -> None:
+    """Write a modal basis as an OP2 (eigenvectors) and a bulk-data file (grids) with pyNastran.
+
+    Axes ``axis = "x"``, ``nose = 0``, metres and kilograms; core grid ``i`` (1-based) at station
+    ``nodes[i-1]``; booster ``b`` at grid :data:`BOOSTER_GRID0` + ``b`` on its centre of gravity's station.
+    pyNastran 1.4.1 writes single precision and no eigenvalue table (module docstring).
+    """
+    _pynastran(op2_path)
+    from pyNastran.bdf.bdf import BDF
+    from pyNastran.op2.op2 import OP2
+    from pyNastran.op2.tables.oug.oug_eigenvectors import RealEigenvectorArray
+
+    T, a, sign = body_axes("x")
+    nn, nb = basis.nodes.size, basis.n_boosters
+    bdf = BDF(debug=None)
+    ids = list(range(1, nn + 1)) + [BOOSTER_GRID0 + b for b in range(nb)]
+    stations = list(basis.nodes) + list(basis.booster_stations)
+    for nid, s in zip(ids, stations, strict=True):
+        bdf.add_grid(nid, [float(s), 0.0, 0.0])
+    bdf.write_bdf(str(bdf_path), enddata=True)
+    vec = np.concatenate([basis.shapes, basis.booster_shapes], axis=1)           # (nm, n, 6) body axes
+    data = np.concatenate([vec[:, :, :3] @ T, vec[:, :, 3:] @ T], axis=2)        # to NASTRAN basic
+    gt = np.zeros((len(ids), 2), dtype="int32")
+    gt[:, 0], gt[:, 1] = ids, 1
+    om = basis.omegas
+    op2 = OP2(debug=None)
+    op2.set_mode("msc")
+    op2.eigenvectors[1] = RealEigenvectorArray.add_modal_case(
+        "OUGV1", gt, data, 1, np.arange(1, basis.n_modes + 1), om ** 2, om / (2 * math.pi))
+    op2.write_op2(str(op2_path), nastran_format="msc")
