@@ -169,3 +169,16 @@ def test_bad_modal_files_one_line_errors(tmp_path, capsys):
     assert "absent.csv" in err and "no such modal file" in err, err
     err = _error(capsys, ["modes", beam_vehicle(tmp_path, [(0.0, "m.csv")], liquid="frozen")])
     assert "liquid = 'removed'" in err, err
+
+
+def test_nastran_without_pynastran_is_one_line_error(tmp_path, capsys):
+    """A `format = "nastran"` slice in an install without pyNastran (the default one: the extra needs numpy < 2)."""
+    import importlib.util
+
+    if importlib.util.find_spec("pyNastran") is not None:
+        pytest.skip("pyNastran is installed (tests/test_nastran.py covers the format)")
+    text = open(beam_vehicle(tmp_path, [(0.0, "m.op2")])).read()
+    path = tmp_path / "nastran.toml"
+    path.write_text(text.replace('file = "m.op2"', 'file = "m.op2", format = "nastran", bdf = "m.bdf"'))
+    err = _error(capsys, ["modes", str(path)])
+    assert "m.op2" in err and "needs pyNastran" in err and "rocketflex[nastran]" in err, err
