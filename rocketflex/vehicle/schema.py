@@ -574,8 +574,8 @@ class ImportedModes(_Validated):
     axis: str = _f("NASTRAN axis along the core (stations grow aft): '-x', 'x', '-y', 'y', '-z' or 'z'",
                    ("-x", "x", "-y", "y", "-z", "z"), "x")
     nose: float = _f("NASTRAN coordinate of the nose tip along 'axis' [length_unit]", "finite", 0.0)
-    booster_grids: tuple[int, ...] = _f("NASTRAN grid of each booster's centre of gravity, in the order of "
-                                        "[[boosters]]", None, ())
+    booster_grids: tuple[int, ...] = _f("NASTRAN grid of each booster's centre of gravity, in the order of the "
+                                        "boosters list", None, ())
 
     def _check(self):
         if not self.slices:
