@@ -451,8 +451,10 @@ def validate(args) -> None:
     max_speed = getattr(args, "max_speed", None)
     if max_speed is not None and not (math.isfinite(max_speed) and max_speed > 1.0):
         raise VehicleError("--max-speed", max_speed, "a finite speed above 1 m/s")
-    if getattr(args, "export", None):
-        _check_output("--export", args.export, "file", (".toml",), new=True)
+    if getattr(args, "export", None):              # modes --export overwrites its files (docs/cli.md)
+        modes = args.command == "modes"
+        _check_output("--export", args.export, "file", (".csv", ".op2", ".toml") if modes else (".toml",),
+                      new=not modes)
     out = getattr(args, "out", None)
     if args.command == "study" and out is None and args.name and not args.list:
         out = str(Path("out") / args.name)                    # the study's default folder (rocketflex.studies)

@@ -62,9 +62,9 @@ def test_closed_form_beam_from_op2(tmp_path, capsys):
 
 def test_default_vehicle_round_trip_through_op2(tmp_path):
     """The default vehicle's own modes exported as OP2/BDF slices (`export_modes(..., fmt="nastran")`) and imported
-    back: coupled-model eigenvalues at max q, rigid-elastic and rigid-elastic-slosh, within 1e-5 max(|lambda|,
-    1 rad/s) of the own model's: the float32 rounding of shapes and eigenvalues (6e-8) amplified by the
-    conditioning of the model (measured in this test's output)."""
+    back: coupled-model eigenvalues at max q, rigid-elastic and rigid-elastic-slosh, within 1e-6 max(|lambda|,
+    1 rad/s) of the own model's. The float32 rounding of shapes and eigenvalues (6e-8) is what differs; measured
+    1.9e-8 and 2.7e-8 (printed), so the bound leaves a factor 37 for other platforms' rounding."""
     from rocketflex.analysis.linearize import linearize
     from rocketflex.eom.model import coupled_model
     from rocketflex.guidance.trajectory import nominal_trajectory
@@ -81,7 +81,7 @@ def test_default_vehicle_round_trip_through_op2(tmp_path):
         ev = [np.linalg.eigvals(linearize(coupled_model(x, variant, traj, times=times), t).A) for x in (v, w)]
         gap = max(np.min(np.abs(b - x)) / max(abs(x), 1.0) for a, b in (ev, ev[::-1]) for x in a)
         print(variant, "largest relative eigenvalue change", gap)
-        assert gap <= 1e-5, (variant, gap)
+        assert gap <= 1e-6, (variant, gap)
 
 
 def test_missing_grid_is_one_line_error(tmp_path, capsys):
