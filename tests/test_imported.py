@@ -182,3 +182,37 @@ def test_nastran_without_pynastran_is_one_line_error(tmp_path, capsys):
     path.write_text(text.replace('file = "m.op2"', 'file = "m.op2", format = "nastran", bdf = "m.bdf"'))
     err = _error(capsys, ["modes", str(path)])
     assert "m.op2" in err and "needs pyNastran" in err and "rocketflex[nastran]" in err, err
+
+
+def test_modes_export_toml_lists_the_same_modes(tmp_path, capsys):
+    """`rocketflex modes VEHICLE --export FILE.toml` writes a vehicle that imports its own modes: `rocketflex modes`
+    on it prints the same modes (frequencies to 1e-12, generalized masses to 1e-12) at a time between slices."""
+    out = tmp_path / "ub.toml"
+    assert main(["modes", "uniform-beam", "--export", str(out)]) == 0
+    assert "wrote" in capsys.readouterr().out and (tmp_path / "ub-removed-00.csv").is_file()
+    lists = []
+    for vehicle in ("uniform-beam", str(out)):
+        assert main(["modes", vehicle, "--json", "--time", "3.3"]) == 0
+        lists.append(json.loads(capsys.readouterr().out)["families"])
+    for fam, own in lists[0].items():
+        assert len(lists[1][fam]) == len(own)
+        for a, b in zip(own, lists[1][fam], strict=True):
+            assert b["index"] == a["index"]
+            assert b["frequency_hz"] == pytest.approx(a["frequency_hz"], rel=1e-12)
+            assert b["generalized_mass"] == pytest.approx(a["generalized_mass"], rel=1e-12)
+
+
+def test_slices_tracked_by_mac(tmp_path):
+    """Two slices whose files list the modes in another order and with flipped signs: tracking by MAC gives every
+    slice the first slice's order, labels and signs (identical physics: identical shapes to 1e-12)."""
+    from rocketflex.structure.build import modes_at
+
+    modes = beam_modes(STATIONS)
+    write_csv(tmp_path / "a.csv", modes, STATIONS)
+    perm = [dict(m, rows=-m["rows"]) for m in reversed(modes)]
+    write_csv(tmp_path / "b.csv", perm, STATIONS)
+    v = load_vehicle(beam_vehicle(tmp_path, [(0.0, "a.csv"), (5.0, "b.csv")]))
+    a, b = modes_at(v, 0.0), modes_at(v, 5.0)
+    assert [m.label for m in a.modes] == [m.label for m in b.modes]
+    np.testing.assert_allclose(b.shapes, a.shapes, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(b.omegas, a.omegas, rtol=1e-12)
