@@ -216,3 +216,21 @@ def test_slices_tracked_by_mac(tmp_path):
     assert [m.label for m in a.modes] == [m.label for m in b.modes]
     np.testing.assert_allclose(b.shapes, a.shapes, rtol=0, atol=1e-12)
     np.testing.assert_allclose(b.omegas, a.omegas, rtol=1e-12)
+
+
+def test_closed_form_beam_rigid_elastic_eigenvalues(tmp_path):
+    """The imported closed-form beam in the rigid-elastic model (vacuum, no gravity, no engines: the modes do not
+    couple): every mode gives the eigenvalue -zeta omega + i omega sqrt(1 - zeta^2) of its closed-form omega and the
+    vehicle's damping ratio, within 1e-12 omega (measured 1e-15: the model's modal stiffness is omega^2 times the
+    generalized mass its inertia uses)."""
+    from rocketflex.eom.model import build_model
+
+    modes = beam_modes(STATIONS)
+    write_csv(tmp_path / "m.csv", modes, STATIONS)
+    v = load_vehicle(beam_vehicle(tmp_path, [(0.0, "m.csv")], liquid="frozen"))
+    model = build_model(v, "rigid-elastic", n_modes={"bend_y": 3, "bend_z": 3, "axial": 2, "torsion": 2})
+    ev = np.linalg.eigvals(linearize(model, 5.0).A)
+    for m in modes:
+        om, zeta = 2 * math.pi * m["hz"], v.damping.as_dict()[m["family"] or "bend_y"]
+        target = complex(-zeta * om, om * math.sqrt(1 - zeta * zeta))
+        assert np.min(np.abs(ev - target)) <= 1e-12 * om, m
