@@ -181,7 +181,7 @@ def test_nastran_without_pynastran_is_one_line_error(tmp_path, capsys):
     path = tmp_path / "nastran.toml"
     path.write_text(text.replace('file = "m.op2"', 'file = "m.op2", format = "nastran", bdf = "m.bdf"'))
     err = _error(capsys, ["modes", str(path)])
-    assert "m.op2" in err and "needs pyNastran" in err and "rocketflex[nastran]" in err, err
+    assert "m.op2" in err and "need pyNastran" in err and "rocketflex[nastran]" in err, err
 
 
 def test_modes_export_toml_lists_the_same_modes(tmp_path, capsys):

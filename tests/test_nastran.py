@@ -93,3 +93,33 @@ def test_missing_grid_is_one_line_error(tmp_path, capsys):
     assert main(["modes", _vehicle(tmp_path, "beam.op2", "more.bdf")]) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "beam.op2" in err and "grid 999999" in err, err
+
+
+def _write_punch(basis: ModalBasis, path) -> None:
+    """The punch layout of NASTRAN (rocketflex/structure/nastran.py, read_punch): E13.6 values, sequence numbers."""
+    T = np.array([[-1.0, 0, 0], [0, 1.0, 0], [0, 0, -1.0]])          # body axes in basic, axis = "x"
+    lines = ["$TITLE   = CLOSED-FORM BEAM", "$EIGENVECTOR", "$REAL OUTPUT", "$SUBCASE ID =           1"]
+    for j, om in enumerate(basis.omegas):
+        lines.append(f"$EIGENVALUE = {om * om:15.7E}  MODE = {j + 1:6d}")
+        for i in range(basis.nodes.size):
+            t, r = basis.shapes[j, i, :3] @ T, basis.shapes[j, i, 3:] @ T
+            lines.append(f"{i + 1:10d}{'G':>8s}" + "".join(f"{x:18.6E}" for x in t))         # I10, A8, 3E18.6
+            lines.append(f"{'-CONT-':<18s}" + "".join(f"{x:18.6E}" for x in r))
+    assert max(map(len, lines)) <= 72
+    path.write_text("".join(f"{ln:<72s}{k + 1:8d}\n" for k, ln in enumerate(lines)))
+
+
+def test_closed_form_beam_from_punch(tmp_path, capsys):
+    """The closed-form beam as a NASTRAN punch file (7 significant digits per value, eigenvalues 8): `rocketflex
+    modes` lists the closed-form frequencies to 1e-7 (the E15.7 eigenvalue: 5e-8 relative, half in frequency)."""
+    basis = _beam_basis()
+    write_nastran_modes(basis, tmp_path / "beam.op2", tmp_path / "beam.bdf")       # the grids
+    _write_punch(basis, tmp_path / "beam.pch")
+    text = open(_vehicle(tmp_path, "beam.pch", "beam.bdf")).read().replace('format = "nastran"', 'format = "punch"')
+    (tmp_path / "punch.toml").write_text(text)
+    assert main(["modes", str(tmp_path / "punch.toml"), "--json"]) == 0
+    fam = json.loads(capsys.readouterr().out)["families"]
+    modes = beam_modes(STATIONS)
+    expect = {"bend_y": modes[:6:2], "bend_z": modes[1:6:2], "axial": modes[6::2], "torsion": modes[7::2]}
+    for name, ms in expect.items():
+        assert [g["frequency_hz"] for g in fam[name]] == pytest.approx([m["hz"] for m in ms], rel=1e-7)

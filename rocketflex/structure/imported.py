@@ -90,7 +90,7 @@ def read_slice_file(spec, modes_table, s_ref: float = 0.0, booster_names=()) -> 
     ModalFileError
         On an unreadable or malformed file (one line naming it).
     """
-    if spec.format == "nastran":
+    if spec.format in ("nastran", "punch"):
         from .nastran import read_nastran_modes
 
         return read_nastran_modes(spec, modes_table, s_ref, booster_names)

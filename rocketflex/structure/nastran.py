@@ -20,6 +20,7 @@ y_b``; translations are scaled by ``length_unit``, rotations are in radians. Gen
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +28,7 @@ import numpy as np
 from .basis import ModalBasis, Mode
 from .imported import ModalFileError
 
-__all__ = ["RIGID_HZ", "read_nastran_modes", "write_nastran_modes", "body_axes"]
+__all__ = ["RIGID_HZ", "read_nastran_modes", "read_punch", "write_nastran_modes", "body_axes"]
 
 #: modes below this frequency [Hz] are the rigid-body modes of a free-free SOL 103 run (numerically 1e-4 Hz
 #: and below; the first elastic mode of a launch vehicle is above 0.5 Hz)
@@ -41,7 +42,7 @@ def _pynastran(file):
         from pyNastran.bdf.bdf import read_bdf
         from pyNastran.op2.op2 import read_op2
     except ImportError:
-        raise ModalFileError(file, "format = 'nastran' needs pyNastran, which is not installed: "
+        raise ModalFileError(file, "NASTRAN formats need pyNastran (for the bulk-data grids), which is not installed: "
                                    "pip install 'rocketflex[nastran]'") from None
     return read_bdf, read_op2
 
@@ -61,18 +62,15 @@ def read_nastran_modes(spec, table, s_ref: float = 0.0, booster_names=()) -> tup
     ``booster_names``: the vehicle's boosters, one per entry of ``table.booster_grids``. Returns the basis
     and, per mode, ``False`` (no family labels).
     """
-    grids, op2 = _read_files(spec)
-    vec = _eigenvectors(op2, spec.file)
-    nids = [int(n) for n in vec.node_gridtype[:, 0]]
+    grids, nids, data, freq, gm = _modal_data(spec)
     missing = sorted(set(grids) - set(nids))
     if missing:
         raise ModalFileError(spec.file, f"no eigenvector for grid {missing[0]} of {spec.bdf} "
                                         f"({len(missing)} grid(s) missing)")
-    freq, gm = _frequencies(op2, vec, spec.file)
     keep = np.flatnonzero(freq >= RIGID_HZ)
     T, a, sign = body_axes(table.axis)
     lu = table.length_unit
-    data = np.asarray(vec.data, dtype=float)[keep]
+    data = data[keep]
     row = {n: i for i, n in enumerate(nids)}
     bgrids = tuple(table.booster_grids)
     if len(bgrids) != len(booster_names):
@@ -104,8 +102,9 @@ def read_nastran_modes(spec, table, s_ref: float = 0.0, booster_names=()) -> tup
     return basis, (False,) * len(modes)
 
 
-def _read_files(spec) -> tuple[dict[int, np.ndarray], object]:
-    """The grid coordinates of the bulk-data file and the OP2 results of a slice."""
+def _modal_data(spec):
+    """Grids ``{id: xyz}``, eigenvector grid ids, eigenvectors ``(n_modes, n_grids, 6)``, frequencies [Hz] and
+    generalized masses (NaN when the file has none) of a ``nastran`` (OP2) or ``punch`` slice."""
     read_bdf, read_op2 = _pynastran(spec.file)
     for f in (spec.file, spec.bdf):
         if not Path(f).is_file():
@@ -114,10 +113,6 @@ def _read_files(spec) -> tuple[dict[int, np.ndarray], object]:
         model = read_bdf(spec.bdf, xref=False, punch=True, debug=None)
     except Exception as err:                                   # pyNastran raises many kinds
         raise ModalFileError(spec.bdf, f"cannot read it as a bulk-data file ({type(err).__name__}: {err})") from None
-    try:
-        op2 = read_op2(spec.file, build_dataframe=False, debug=None)
-    except Exception as err:
-        raise ModalFileError(spec.file, f"cannot read it as an OP2 file ({type(err).__name__}: {err})") from None
     grids = {}
     for nid, node in model.nodes.items():
         if node.cp not in (0, None):
@@ -125,7 +120,85 @@ def _read_files(spec) -> tuple[dict[int, np.ndarray], object]:
         grids[int(nid)] = np.asarray(node.xyz, dtype=float)
     if not grids:
         raise ModalFileError(spec.bdf, "no GRID entries")
-    return grids, op2
+    if spec.format == "punch":
+        return (grids, *read_punch(spec.file))
+    try:
+        op2 = read_op2(spec.file, build_dataframe=False, debug=None)
+    except Exception as err:
+        raise ModalFileError(spec.file, f"cannot read it as an OP2 file ({type(err).__name__}: {err})") from None
+    vec = _eigenvectors(op2, spec.file)
+    freq, gm = _frequencies(op2, vec, spec.file)
+    return grids, [int(n) for n in vec.node_gridtype[:, 0]], np.asarray(vec.data, dtype=float), freq, gm
+
+
+_EIGENVALUE = re.compile(r"\$EIGENVALUE\s*=\s*(\S+)\s+MODE\s*=\s*(\d+)", re.IGNORECASE)
+
+
+def read_punch(path) -> tuple[list[int], np.ndarray, np.ndarray, np.ndarray]:
+    """Real eigenvectors of a NASTRAN punch file (``DISPLACEMENT(PUNCH)`` of SOL 103); no pyNastran needed.
+
+    Layout: 72 columns of data per line (a sequence number in columns 73-80 is ignored); ``$`` lines are headers,
+    and each mode starts at ``$EIGENVALUE = <lambda> MODE = <k>`` (lambda in (rad/s)^2). Each grid then has a
+    line ``<id> G <T1> <T2> <T3>`` and a line ``-CONT- <R1> <R2> <R3>``. Every mode must list the same grids.
+
+    Returns
+    -------
+    grid ids, eigenvectors ``(n_modes, n_grids, 6)``, frequencies [Hz] (``sqrt(max(lambda, 0)) / 2 pi``) and
+    generalized masses (NaN: not in a punch file).
+    """
+    modes: list[tuple[float, dict[int, list[float]]]] = []
+    pending = None
+    try:
+        lines = Path(path).read_text(encoding="ascii", errors="replace").splitlines()
+    except OSError as err:
+        raise ModalFileError(path, f"cannot read it ({err})") from None
+    for ln, raw in enumerate(lines, 1):
+        line = raw[:72].strip()
+        if not line:
+            continue
+        if line.startswith("$"):
+            _punch_header(line, path, ln, modes)
+            continue
+        if not modes:
+            raise ModalFileError(path, f"line {ln}: data before the first $EIGENVALUE header")
+        parts = line.split()
+        if parts[0] == "-CONT-":
+            if pending is None or len(parts) != 4:
+                raise ModalFileError(path, f"line {ln}: a -CONT- line needs a grid line before it and 3 rotations")
+            pending.extend(_number(p, path, ln) for p in parts[1:])
+            pending = None
+            continue
+        if len(parts) != 5 or parts[1] != "G":
+            raise ModalFileError(path, f"line {ln}: expected '<grid id> G <T1> <T2> <T3>', got {line!r}")
+        pending = [_number(p, path, ln) for p in parts[2:]]
+        modes[-1][1][int(_number(parts[0], path, ln))] = pending
+    if not modes:
+        raise ModalFileError(path, "no $EIGENVALUE header: not the punch output of a SOL 103 run")
+    nids = sorted(modes[0][1])
+    for k, (_, g) in enumerate(modes):
+        if sorted(g) != nids or any(len(v) != 6 for v in g.values()):
+            raise ModalFileError(path, f"mode {k + 1} does not list the grids of mode 1, each with 6 components")
+    data = np.array([[g[n] for n in nids] for _, g in modes])
+    lam = np.array([lam for lam, _ in modes])
+    return nids, data, np.sqrt(np.maximum(lam, 0.0)) / (2 * math.pi), np.full(len(modes), np.nan)
+
+
+def _punch_header(line: str, path, ln: int, modes: list) -> None:
+    """A ``$`` line of a punch file: a new mode at ``$EIGENVALUE``, an error for complex output."""
+    if line.upper().startswith("$COMPLEX"):
+        raise ModalFileError(path, f"line {ln}: complex output; real eigenvectors (SOL 103) only")
+    if line.upper().startswith("$EIGENVALUE"):
+        m = _EIGENVALUE.match(line)
+        if m is None:
+            raise ModalFileError(path, f"line {ln}: cannot read the $EIGENVALUE header {line!r}")
+        modes.append((_number(m.group(1), path, ln), {}))
+
+
+def _number(text: str, path, ln: int) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise ModalFileError(path, f"line {ln}: cannot read {text!r} as a number") from None
 
 
 def _eigenvectors(op2, file):

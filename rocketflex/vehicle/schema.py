@@ -553,15 +553,15 @@ class ModalSliceFile(_Validated):
     file: str = _f("modal file; a relative path is relative to the vehicle file", None)
     liquid: str = _f("mass model of the modes: 'frozen' (liquid with its slosh masses in the modes) or 'removed' "
                      "(slosh masses taken out, each tank's fixed mass in)", ("frozen", "removed"))
-    format: str = _f("'csv' (docs/modal-import.md) or 'nastran' (an OP2 file, with grids from 'bdf')",
-                     ("csv", "nastran"), "csv")
+    format: str = _f("'csv' (docs/modal-import.md), 'nastran' (an OP2 file) or 'punch' (a NASTRAN punch file), "
+                     "the last two with grids from 'bdf'", ("csv", "nastran", "punch"), "csv")
     bdf: str | None = _f("NASTRAN bulk-data file with the grid coordinates (format 'nastran')", None, None)
 
     def _check(self):
         if not self.file:
             raise VehicleError("file", self.file, "a file path")
-        if self.format == "nastran" and not self.bdf:
-            raise VehicleError("bdf", self.bdf, "the bulk-data file of the grids for format = 'nastran'")
+        if self.format != "csv" and not self.bdf:
+            raise VehicleError("bdf", self.bdf, f"the bulk-data file of the grids for format = '{self.format}'")
 
 
 @dataclass(frozen=True)
