@@ -100,7 +100,7 @@ def cmd_modes(args) -> int:
     from rocketflex.structure.build import modes_summary
 
     v = _vehicle(args)
-    if args.export:
+    if getattr(args, "export", None):          # `summary` calls this without the flag
         from rocketflex.structure.imported import export_modes
 
         files = export_modes(v, args.export, _check_time(v, args.time))
