@@ -106,6 +106,12 @@ def cmd_modes(args) -> int:
     from rocketflex.structure.build import modes_summary
 
     v = _vehicle(args)
+    if getattr(args, "export", None):          # `summary` calls this without the flag
+        from rocketflex.structure.imported import export_modes
+
+        files = export_modes(v, args.export, _check_time(v, args.time))
+        print(f"{v.name}: wrote {len(files)} file(s): " + ", ".join(str(f) for f in files))
+        return 0
     summary = modes_summary(v, _check_time(v, args.time))
     out = summary.to_dict()
     if args.json:
@@ -504,8 +510,10 @@ def validate(args) -> None:
     max_speed = getattr(args, "max_speed", None)
     if max_speed is not None and not (math.isfinite(max_speed) and 1.0 < max_speed <= MAX_SPEED):
         raise VehicleError("--max-speed", max_speed, f"a finite speed above 1 m/s and at most {MAX_SPEED:g} m/s")
-    if getattr(args, "export", None):
-        _check_output("--export", args.export, "file", (".toml",), new=True)
+    if getattr(args, "export", None):              # modes --export overwrites its files (docs/cli.md)
+        modes = args.command == "modes"
+        _check_output("--export", args.export, "file", (".csv", ".op2", ".toml") if modes else (".toml",),
+                      new=not modes)
     out = getattr(args, "out", None)
     if args.command == "study" and out is None and args.name and not args.list:
         out = str(Path("out") / args.name)                    # the study's default folder (rocketflex.studies)
@@ -593,7 +601,12 @@ def build_parser() -> argparse.ArgumentParser:  # noqa: PLR0915 (one add_argumen
                     help="also write the vehicle's TOML to FILE.toml, a new file (a built-in vehicle: its commented "
                     "data file), to start your own vehicle from")
     add("mass", cmd_mass, "mass, CG and inertia against time of flight")
-    add("modes", cmd_modes, "free-free elastic modes per family at a time of flight", time_default=0.0)
+    add("modes", cmd_modes, "free-free elastic modes per family at a time of flight", time_default=0.0
+        ).add_argument("--export", metavar="FILE", default=None,
+                    help="write the vehicle's own beam modes instead of listing them: FILE.csv (modal CSV) or "
+                    "FILE.op2 (NASTRAN, with FILE.bdf; needs pyNastran) the modes at --time; FILE.toml the slices of "
+                    "both mass models over the flight (FILE-removed-NN.csv, "
+                    "FILE-frozen-NN.csv) and the vehicle file importing them (docs/modal-import.md)")
     add("slosh", cmd_slosh, "slosh analog of every tank at a time of flight", time_default=0.0)
     s = add("summary", cmd_summary, "mass, modes and slosh of a vehicle in one listing", json_=False)
     s.set_defaults(time=0.0, json=False)
