@@ -295,6 +295,18 @@ def compiled(f: ca.Function, *, jacobian: bool = False, frozen: Sequence[str] = 
     return ext
 
 
+def on_backend(f: ca.Function, backend: str | None = None) -> tuple[ca.Function, str]:
+    """``(f on the backend, the backend used)``: :func:`compiled` (without derivatives) on the compiled backend
+    (:func:`resolve_backend`), falling back to ``f`` itself in the VM with one warning (:func:`vm_fallback`) if
+    the compilation fails."""
+    if resolve_backend(backend) == "compiled":
+        try:
+            return compiled(f), "compiled"
+        except CompileError as err:
+            vm_fallback(str(err))
+    return f, "vm"
+
+
 def _build(f: ca.Function, lib: Path, cc: str, jacobian: bool, frozen: Sequence[str]) -> None:
     """Generate and compile ``f`` (and its frozen Jacobian) into ``lib``, under a lock on the entry."""
     try:

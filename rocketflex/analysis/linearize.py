@@ -30,7 +30,7 @@ import casadi as ca
 import numpy as np
 
 from rocketflex.analysis.labels import mode_labels_at
-from rocketflex.casadi_tools import quat_multiply
+from rocketflex.casadi_tools import on_backend, quat_multiply, resolve_backend
 from rocketflex.eom import layout as lay
 from rocketflex.eom.model import CoupledModel, _mixing
 from rocketflex.errors import AnalysisError, ArgumentError, VehicleError
@@ -384,7 +384,7 @@ def state_labels(model: CoupledModel) -> tuple[str, ...]:
 
 
 def linearize(model: CoupledModel, op: OperatingPoint | float | None = None, *, outputs=DEFAULT_OUTPUTS,
-              second_order: bool = False, p: np.ndarray | None = None) -> LinearModel:
+              second_order: bool = False, p: np.ndarray | None = None, backend: str | None = None) -> LinearModel:
     """Exact linear model at an operating point (or a time of flight, trimmed).
 
     Parameters
@@ -400,11 +400,16 @@ def linearize(model: CoupledModel, op: OperatingPoint | float | None = None, *, 
     p : ndarray, optional
         Vehicle data vector for the trim when ``op`` is a time (see :func:`operating_point`); an operating
         point carries its own data.
+    backend : str, optional
+        ``"compiled"`` or ``"vm"`` for the linearisation's Functions (:func:`lean_evaluators`); default
+        ``$ROCKETFLEX_BACKEND``, else compiled where a C compiler exists (compiled once per model structure and
+        output selection, cached; docs/performance.md).
 
     Returns
     -------
     LinearModel
-        ``(A, B, C, D)`` by CasADi AD with the accelerations eliminated numerically (SI units, angles in rad).
+        ``(A, B, C, D)`` by CasADi AD (one Jacobian Function, :func:`lean_function`) with the accelerations
+        eliminated numerically (SI units, angles in rad).
 
     Raises
     ------
@@ -417,14 +422,17 @@ def linearize(model: CoupledModel, op: OperatingPoint | float | None = None, *, 
         op = operating_point(model, op, p=p)
     elif p is not None:
         raise ArgumentError("p", "a data vector", "none with an operating point (it carries its own, op.p)")
-    f = linear_function(model, select_outputs(model, outputs))
-    blocks = [np.array(b) for b in f(op.time, op.x, op.a, op.u, op.p)]
-    A, B, C, D = assemble(blocks)
+    idx = select_outputs(model, outputs)
+    ev = lean_evaluators(model, idx, backend)
+    M = ev.mass(op.time, op.x, op.u, op.p)[0].full()
+    J = ev.jacobian(op.time, op.x, op.a, op.u, op.p).full()
+    A, B, C, D = (m[0] for m in eliminate(J[None], M[None], ev.n_z, model.n_a, ev.n_kin))
     so = None
-    if second_order:
-        so = {"M": blocks[0], "C": blocks[9], "K": blocks[10], "coordinates": state_labels(model)[:blocks[10].shape[1]],
+    if second_order:                            # R_z = [K, C]: the coordinate and speed columns of dR/dz
+        nq = ev.n_kin
+        so = {"M": M, "C": J[:model.n_a, nq:ev.n_z], "K": J[:model.n_a, :nq], "coordinates": state_labels(model)[:nq],
               "speeds": model.layout.speeds.names}
-    names = tuple(model.output_names[i] for i in select_outputs(model, outputs))
+    names = tuple(model.output_names[i] for i in idx)
     return LinearModel(A, B, C, D, state_labels(model), model.layout.inputs.names, names, op.time, op, so,
                        mode_labels_at(model, op.time))
 
@@ -508,3 +516,233 @@ def linear_function(model: CoupledModel, out_idx: list[int]) -> ca.Function:
                      ["t", "x_ref", "a_ref", "u_ref", "p"], names)
     cache[key] = fn
     return fn
+
+
+# ----------------------------------------------------------------------------------------------------
+# The lean linearisation (issue 14; docs/performance.md): one Jacobian Function, the mass matrix factorised once
+# where the points cannot change it, the points' shared inputs broadcast, compiled on the compiled backend
+# ----------------------------------------------------------------------------------------------------
+#: points per mapped evaluation of the lean linearisation (bounds the memory of the stacked Jacobians: 128 points
+#: of the default vehicle's sweep Jacobian, 103 x 150, are 16 MB)
+LEAN_CHUNK = 128
+
+
+def _perturbed(model: CoupledModel, name: str = ""):
+    """The symbols of the reference point, the perturbations and the perturbed state, rates, residual, outputs."""
+    L = model.layout
+    nc, nw = len(L.coords), len(L.speeds)
+    t = ca.SX.sym("t")
+    xr = ca.SX.sym("x_ref", model.n_x)
+    ar = ca.SX.sym("a_ref", model.n_a)
+    ur = ca.SX.sym("u_ref", model.n_u)
+    p = ca.SX.sym("p", model.packer.size)
+    zq = ca.SX.sym("zq", 3 + nc - 7)
+    zw = ca.SX.sym("zw", nw)
+    da = ca.SX.sym("da", nw)
+    du = ca.SX.sym("du", model.n_u)
+    phi = zq[0:3]
+    q_ref = xr[3:7]
+    q = quat_multiply(q_ref, ca.vertcat(ca.sqrt(1 - ca.dot(phi, phi) / 4), phi / 2))
+    x = ca.vertcat(xr[0:3], q, xr[7:nc] + zq[3:], xr[nc:] + zw)
+    a, u = ar + da, ur + du
+    xdot = model.xdot_p(t, x, a, u, p)
+    phidot = 2 * quat_multiply(ca.vertcat(q_ref[0], -q_ref[1:4]), xdot[3:7])[1:4]
+    return (t, xr, ar, ur, p), (zq, zw, da, du), x, ca.vertcat(phidot, xdot[7:nc]), model.residual_p(t, x, a, u, p)
+
+
+def lean_function(model: CoupledModel, out_idx: list[int]) -> ca.Function:
+    """CasADi Function (t, x_ref, a_ref, u_ref, p) -> J, the one Jacobian of the lean linearisation.
+
+    J (dense) is d(R, kin, y)/d(z, da, du) at the reference point: rows the residual R (n_a), the coordinate
+    rates kin of the perturbation state and the outputs y at ``out_idx``; columns the perturbation state z, the
+    accelerations and the inputs. The block dR/da, the mass matrix M, is left out (zero): it comes from
+    ``model.mass_matrix``, once for all points where they cannot change it (:func:`linearize_points`). Rows in
+    reverse mode (one adjoint sweep per row, fewer rows than columns) and common subexpressions eliminated: on
+    the default vehicle's sweep outputs 363,126 instructions, against 2,322,983 for the blocks of
+    :func:`linear_function` (docs/performance.md)."""
+    key = ("lean", tuple(out_idx))
+    cache = _LINEAR_CACHE.setdefault(model, {})
+    if key in cache:
+        return cache[key]
+    (t, xr, ar, ur, p), (zq, zw, da, du), x, kin, R = _perturbed(model)
+    y = model.output_subset(out_idx)(t, x, ar + da, ur + du, p)
+    z = ca.vertcat(zq, zw)
+
+    def rows(expr, wrt):                      # d expr / d wrt, one adjoint per row
+        return ca.jtimes(expr, wrt, ca.SX.eye(expr.shape[0]), True).T if expr.shape[0] else ca.SX(0, wrt.shape[0])
+
+    JR = rows(R, ca.vertcat(z, du))
+    nz = z.shape[0]
+    JR = ca.horzcat(JR[:, :nz], ca.SX(R.shape[0], da.shape[0]), JR[:, nz:])
+    J = ca.vertcat(JR, rows(ca.vertcat(kin, y), ca.vertcat(z, da, du)))
+    syms = [zq, zw, da, du]
+    J = ca.densify(ca.substitute([J], syms, [ca.DM.zeros(s_.shape[0]) for s_ in syms])[0])
+    fn = ca.Function("lean_jacobian", [t, xr, ar, ur, p], [J], ["t", "x_ref", "a_ref", "u_ref", "p"], ["J"],
+                     {"cse": True})
+    cache[key] = fn
+    return fn
+
+
+def forces_function(model: CoupledModel) -> ca.Function:
+    """CasADi Function (t, x, u, p) -> f = -R(t, x, 0, u, p), the right-hand side of M a = f (the residual alone:
+    the reference accelerations of points that share one factorised mass matrix)."""
+    cache = _LINEAR_CACHE.setdefault(model, {})
+    if "forces" not in cache:
+        t, x, u = ca.SX.sym("t"), ca.SX.sym("x", model.n_x), ca.SX.sym("u", model.n_u)
+        p = ca.SX.sym("p", model.packer.size)
+        f = -model.residual_p(t, x, ca.DM.zeros(model.n_a), u, p)
+        cache["forces"] = ca.Function("forces", [t, x, u, p], [f], ["t", "x", "u", "p"], ["f"], {"cse": True})
+    return cache["forces"]
+
+
+def mass_depends_on(model: CoupledModel, *, t: bool = False, x=(), u=(), p=()) -> bool:
+    """Whether the mass matrix M(t, x, u, p) depends structurally on the time (``t``) or on any of the given
+    entries of the state, inputs and data vector: from the sparsity of dM/d(t, x, u, p) of ``model.mass_matrix``,
+    not from values. False means that M is the same expression whatever those entries are, so one factorisation
+    serves every point that differs only there (a speed sweep: M does not depend on the body velocity)."""
+    cache = _LINEAR_CACHE.setdefault(model, {})
+    if "mass_deps" not in cache:
+        mm = model.mass_matrix
+        cache["mass_deps"] = {name: np.diff(np.asarray(mm.sparsity_jac(name, "M").colind())) > 0
+                              for name in ("t", "x", "u", "p")}
+    deps = cache["mass_deps"]
+    idx = {"x": np.asarray(x, dtype=int).ravel(), "u": np.asarray(u, dtype=int).ravel(),
+           "p": np.asarray(p, dtype=int).ravel()}
+    return bool((t and deps["t"][0]) or any(deps[k][v].any() for k, v in idx.items()))
+
+
+@dataclass(frozen=True)
+class LeanEvaluators:
+    """The Functions of the lean linearisation on one backend (:func:`lean_evaluators`)."""
+
+    backend: str
+    jacobian: ca.Function       # lean_function
+    mass: ca.Function           # model.mass_matrix
+    forces: ca.Function         # forces_function
+    n_z: int                    # perturbation states
+    n_kin: int                  # their coordinate rows (phi, eta, sigma, delta)
+    n_y: int                    # outputs
+
+
+def lean_evaluators(model: CoupledModel, out_idx: list[int], backend: str | None = None) -> LeanEvaluators:
+    """The lean linearisation's Functions, compiled on the compiled backend (:func:`rocketflex.casadi_tools.
+    on_backend`: once per model structure, cached on disk), else CasADi's VM; built once per model, outputs and
+    backend."""
+    key = ("lean-evaluators", tuple(out_idx), resolve_backend(backend))
+    cache = _LINEAR_CACHE.setdefault(model, {})
+    if key not in cache:
+        fns = [lean_function(model, out_idx), model.mass_matrix, forces_function(model)]
+        done = [on_backend(f, key[2]) for f in fns]
+        used = "compiled" if all(b == "compiled" for _, b in done) else "vm"
+        if used == "vm":
+            done = [(f, "vm") for f in fns]
+        nc = len(model.layout.coords)
+        n_kin = 3 + nc - 7
+        cache[key] = LeanEvaluators(used, *(f for f, _ in done), n_kin + model.n_a, n_kin, len(out_idx))
+    return cache[key]
+
+
+def _columns(v, n: int, size: int) -> tuple[np.ndarray, bool]:
+    """(v as a (size, n) or (size, 1) array, whether it is shared by the n points)."""
+    v = np.asarray(v, dtype=float)
+    if v.ndim <= 1 and v.size == size:
+        return v.reshape(size, 1), True
+    return v.reshape(size, n), False
+
+
+def _mapped(fn: ca.Function, args: list, n: int) -> ca.Function:
+    """``fn`` evaluated at n points; the arguments with one column are broadcast (CasADi ``map`` with them as
+    ``reduce_in``: passed once, not repeated n times)."""
+    shared = [i for i, a in enumerate(args) if a.shape[1] == 1 and n > 1]
+    f = fn if n == 1 else fn.map(fn.name() + "_map", "serial", n, shared, [])
+    return f(*args)
+
+
+def linearize_points(ev: LeanEvaluators, t, x, u, p, *, a=None, p_acc=None, mass=None, chunk: int = LEAN_CHUNK):
+    """(A, B, C, D) stacked over N points (leading axis), by the lean linearisation.
+
+    Parameters
+    ----------
+    ev : LeanEvaluators
+        The Functions (:func:`lean_evaluators`).
+    t, x, u, p : float or ndarray
+        Time, state, inputs and data of the points: one value shared by all points (a scalar, a 1-D array of
+        the vector's size) or one column per point ((size, N) arrays; ``t`` of shape (N,)).
+    a : ndarray, optional
+        The reference accelerations ((n_a, N)); default: solved from M a = f at the data ``p_acc``.
+    p_acc : ndarray, optional
+        Data of the reference accelerations (default ``p``).
+    mass : ndarray, optional
+        The mass matrix shared by all points (factorised once; the caller has made sure that the points cannot
+        change it, :func:`mass_depends_on`); default: each point's own.
+    chunk : int
+        Points per mapped evaluation.
+
+    Returns
+    -------
+    tuple of ndarray
+        ``A`` (N, n_z, n_z), ``B`` (N, n_z, n_u), ``C`` (N, n_y, n_z), ``D`` (N, n_y, n_u); with the
+        accelerations ``a`` (n_a, N) as a fifth entry and the mass matrices (N, n_a, n_a) or the shared one as
+        a sixth.
+    """
+    import scipy.linalg
+
+    n_a = ev.forces.size1_out(0)
+    sizes = (1, ev.mass.size1_in(1), ev.mass.size1_in(2), ev.mass.size1_in(3))
+    given = [(v, s) for v, s in zip((t, x, u, p, a), (*sizes, n_a), strict=True) if v is not None]
+    n = max(np.asarray(v).reshape(s, -1).shape[1] for v, s in given)
+    cols = [_columns(v, n, s)[0] for v, s in zip((t, x, u, p), sizes, strict=True)]
+    cols_acc = cols[:3] + [cols[3] if p_acc is None else _columns(p_acc, n, sizes[3])[0]]
+    lu = None if mass is None else scipy.linalg.lu_factor(np.asarray(mass, dtype=float))
+    out = ([], [], [], [], [], [])
+    for k0 in range(0, n, chunk):
+        k1 = min(n, k0 + chunk)
+        m = k1 - k0
+        part = [c if c.shape[1] == 1 else c[:, k0:k1] for c in cols]
+        part_acc = [c if c.shape[1] == 1 else c[:, k0:k1] for c in cols_acc]
+        if lu is None:
+            M, f = _mapped(ev.mass, part_acc, m)
+            M = M.full().reshape(n_a, m, n_a).transpose(1, 0, 2)
+        else:
+            M = None
+        if a is not None:
+            acc = np.asarray(a, dtype=float).reshape(n_a, n)[:, k0:k1]
+        elif lu is None:
+            acc = np.linalg.solve(M, f.full().T[:, :, None])[:, :, 0].T
+        else:
+            acc = scipy.linalg.lu_solve(lu, _mapped(ev.forces, part_acc, m).full())
+        if p_acc is not None and lu is None:            # the Jacobian's mass matrix is that of the data p
+            M = _mapped(ev.mass, part, m)[0].full().reshape(n_a, m, n_a).transpose(1, 0, 2)
+        J = _mapped(ev.jacobian, part[:2] + [ca.DM(acc)] + part[2:], m).full()
+        J = J.reshape(J.shape[0], m, -1).transpose(1, 0, 2)
+        res = eliminate(J, M if lu is None else lu, ev.n_z, n_a, ev.n_kin)
+        for lst, v in zip(out, (*res, acc, M), strict=True):
+            lst.append(v)
+    A, B, C, D = (np.concatenate(v, axis=0) for v in out[:4])
+    masses = np.asarray(mass, dtype=float) if lu is not None else np.concatenate(out[5], axis=0)
+    return A, B, C, D, np.concatenate(out[4], axis=1), masses
+
+
+def eliminate(J: np.ndarray, mass, n_z: int, n_a: int, n_kin: int):
+    """(A, B, C, D) from the stacked lean Jacobians J (N, rows, cols) and the mass matrices: (N, n_a, n_a) per
+    point, or ``scipy.linalg.lu_factor`` of one shared by all (one solve for every point's right-hand sides)."""
+    import scipy.linalg
+
+    N = J.shape[0]
+    rhs = np.concatenate([J[:, :n_a, :n_z], J[:, :n_a, n_z + n_a:]], axis=2)       # [R_z, R_u]
+    if isinstance(mass, tuple):
+        w = rhs.shape[2]
+        sol = scipy.linalg.lu_solve(mass, rhs.transpose(1, 0, 2).reshape(n_a, N * w))
+        sol = -sol.reshape(n_a, N, w).transpose(1, 0, 2)
+    else:
+        sol = -np.linalg.solve(mass, rhs)
+    dadz, dadu = sol[:, :, :n_z], sol[:, :, n_z:]
+    K, Y = J[:, n_a:n_a + n_kin], J[:, n_a + n_kin:]
+
+    def through(G, d, block):                 # G_block + G_a d (G_a skipped where it is structurally zero)
+        Ga = G[:, :, n_z:n_z + n_a]
+        return block + Ga @ d if Ga.any() else block.copy()
+
+    A = np.concatenate([through(K, dadz, K[:, :, :n_z]), dadz], axis=1)
+    B = np.concatenate([through(K, dadu, K[:, :, n_z + n_a:]), dadu], axis=1)
+    return A, B, through(Y, dadz, Y[:, :, :n_z]), through(Y, dadu, Y[:, :, n_z + n_a:])

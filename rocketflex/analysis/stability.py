@@ -56,9 +56,9 @@ from rocketflex.analysis.labels import (  # noqa: F401  (the labels, re-exported
 from rocketflex.analysis.linearize import (
     LinearModel,
     OperatingPoint,
-    accelerations,
-    assemble,
-    linear_function,
+    lean_evaluators,
+    linearize_points,
+    mass_depends_on,
     operating_point,
     reference_state,
     state_labels,
@@ -338,14 +338,21 @@ def _nominal_value(model: CoupledModel, parameter: str, op, time: float) -> floa
 
 
 class _SweepPoints:
-    """The linearisation points of a sweep: their state matrices (the grid in bulk, one CasADi map call for all
-    exact Jacobian blocks; the root finder's extra points one at a time) and their labels."""
+    """The linearisation points of a sweep: their state matrices and their labels.
+
+    The points are linearised by the lean linearisation (:func:`rocketflex.analysis.linearize.linearize_points`;
+    docs/performance.md): the grid in bulk (one mapped Jacobian evaluation per chunk of points, the inputs the
+    points share passed once), the root finder's extra points one at a time. Where the swept parameter cannot
+    change the mass matrix (detected from its structure, :func:`rocketflex.analysis.linearize.mass_depends_on`:
+    speed, dynamic pressure, stiffness and slosh damping scales on the default vehicle, not time or fill) it is
+    evaluated and factorised once and the reference accelerations need the residual only."""
 
     OUTPUTS = ("alpha", "beta", "att_err.", "omega_b.")
 
     def __init__(self, model: CoupledModel, parameter: str, op, time: float, gains):
         self.model, self.parameter, self.op, self.time, self.gains = model, parameter, op, time, gains
-        self.fn = linear_function(model, _indices(model, self.OUTPUTS))
+        self.out_idx = _indices(model, self.OUTPUTS)
+        self.ev = lean_evaluators(model, self.out_idx)
         self.names = state_labels(model)
         self.state_names = self.names + (_hold_states() if gains else ())
         self.rho = None
@@ -363,56 +370,95 @@ class _SweepPoints:
         # roots), so that v_b carries a share of eps of an eigenvector and names a mode only where every other
         # entry is round-off (a velocity drift)
         self.w = np.where([n.startswith("v_b.") for n in self.state_names], np.sqrt(np.finfo(float).eps), 1.0)
+        nc = len(model.layout.coords)
+        self.v_index = np.arange(nc, nc + 3)
+        if parameter in ("speed", "dynamic_pressure"):
+            wind = op.x[nc:nc + 3] - reference_state(model, time, op.conditions["airspeed"])[nc:nc + 3]
+            v_air = op.x[nc:nc + 3] - wind
+            self.wind, self.v_dir = wind, v_air / np.linalg.norm(v_air)
+        #: the mass matrix of the held condition, shared by every point, where the parameter cannot change it
+        self.mass = None
+        if self.holds_mass():
+            self.mass = np.asarray(self.ev.mass(time, op.x, op.u, op.p)[0].full())
+
+    def varied(self) -> dict:
+        """What the parameter changes between points: time (bool) and entries of x, u and p
+        (:func:`mass_depends_on`'s arguments); None where each point is another operating point (re-trimmed)."""
+        if self.parameter in ("speed", "dynamic_pressure"):
+            return {"x": self.v_index}
+        if self.parameter == "stiffness_scale":
+            return {"p": np.arange(self.K_index.start, self.K_index.stop)}
+        if self.parameter == "slosh_damping_scale":
+            return {"p": np.concatenate([np.arange(sl.start, sl.stop) for sl in self.zeta_idx] or [[]])}
+        return None
+
+    def holds_mass(self) -> bool:
+        """Whether the mass matrix is the same at every point (detected from its structure, never assumed)."""
+        varied = self.varied()
+        return varied is not None and not mass_depends_on(self.model, **varied)
 
     def point(self, value: float):
-        """(t, x, a, u, p) of the linearisation point of one parameter value."""
+        """(t, x, u, p, a) of the linearisation point of one parameter value; ``a`` None where the point's
+        accelerations are those of the held condition's data (solved in bulk by the lean linearisation)."""
         model, op, parameter = self.model, self.op, self.parameter
-        t, x, u, p = self.time, op.x, op.u, op.p.copy()
-        p_acc = op.p                                  # the data of the accelerations: the held condition's
+        t, x, u, p = self.time, op.x, op.u, op.p
         self.airspeed[value] = float(op.conditions["airspeed"])
         if parameter in ("speed", "dynamic_pressure"):
             speed = value if parameter == "speed" else np.sqrt(2 * max(value, 0.0) / self.rho)
             x = op.x.copy()
-            nc = len(model.layout.coords)
-            wind = x[nc:nc + 3] - reference_state(model, self.time, op.conditions["airspeed"])[nc:nc + 3]
-            v_air = op.x[nc:nc + 3] - wind
-            x[nc:nc + 3] = wind + max(speed, 1e-3) * v_air / np.linalg.norm(v_air)
+            x[self.v_index] = self.wind + max(speed, 1e-3) * self.v_dir
             self.airspeed[value] = float(max(speed, 1e-3))
         elif parameter in ("time", "fill"):
             o = operating_point(model, value if parameter == "time" else time_of_fill(model, value))
-            t, x, u, p = o.time, o.x, o.u, o.p
-            p_acc = p
             self.airspeed[value] = float(o.conditions["airspeed"])
+            return o.time, o.x, o.u, o.p, o.a
         elif parameter == "stiffness_scale":
+            p = p.copy()
             p[self.K_index] *= value
         else:
+            p = p.copy()
             for sl in self.zeta_idx:
                 p[sl] *= value
-        return t, x, accelerations(model, t, x, u, p_acc), u, p
+        return t, x, u, p, None
 
-    def to_A(self, t: float, blocks) -> np.ndarray:
-        A, B, C, D = assemble(blocks)
+    def linearise(self, values) -> list[np.ndarray]:
+        """The state matrices of the parameter values (one bulk lean linearisation)."""
+        pts = [self.point(float(v)) for v in values]
+        if not pts:
+            return []
+        n = len(pts)
+
+        def stacked(i, shared):                 # one value for all points, or one column per point
+            return shared if all(pt[i] is shared for pt in pts) else np.stack([pt[i] for pt in pts], axis=-1)
+
+        op = self.op
+        t = stacked(0, self.time) if all(pt[0] == self.time for pt in pts) else np.array([pt[0] for pt in pts])
+        x, u, p = stacked(1, op.x), stacked(2, op.u), stacked(3, op.p)
+        if pts[0][4] is not None:               # re-trimmed points: their own accelerations and mass matrices
+            a = np.stack([pt[4] for pt in pts], axis=1)
+            res = linearize_points(self.ev, t, x, u, p, a=a)
+        else:                                   # the accelerations at the held condition's data
+            res = linearize_points(self.ev, t, x, u, p, p_acc=op.p if p is not op.p else None, mass=self.mass)
+        A, B, C, D = res[:4]
+        return [self.to_A(pts[k][0], (A[k], B[k], C[k], D[k])) for k in range(n)]
+
+    def to_A(self, t: float, abcd) -> np.ndarray:
+        A, B, C, D = abcd
+        if self.gains is None:
+            return A
         lm = LinearModel(A, B, C, D, self.names, self.model.layout.inputs.names, self.OUTPUTS, t)
-        if self.gains is not None:
-            lm = closed_loop(_full_outputs(lm, self.model, self.fn), self.model, self.gains)
-        return lm.A
+        return closed_loop(_full_outputs(lm, self.model, None), self.model, self.gains).A
 
     def solve_grid(self, values) -> None:
-        """Every grid point's exact Jacobian blocks in one CasADi map call."""
-        fn = self.fn
-        pts = [self.point(float(v)) for v in values]
-        cols = [np.stack([np.atleast_1d(np.asarray(pt[i], dtype=float)) for pt in pts], axis=1) for i in range(5)]
-        out = fn.map(len(values))(*cols)
-        for k, v in enumerate(values):
-            blocks = [np.array(b)[:, k * fn.size2_out(i):(k + 1) * fn.size2_out(i)] for i, b in enumerate(out)]
-            self.grid_A[float(v)] = self.to_A(pts[k][0], blocks)
+        """Every grid point's state matrix, in bulk."""
+        for v, A in zip(values, self.linearise(values), strict=True):
+            self.grid_A[float(v)] = A
 
     def A_of(self, value: float) -> np.ndarray:
         if float(value) in self.grid_A:
             A = self.grid_A[float(value)]
         else:
-            pt = self.point(float(value))
-            A = self.to_A(pt[0], [np.array(b) for b in self.fn(*pt)])
+            A = self.linearise([float(value)])[0]
         return self.w[:, None] * A / self.w[None, :] if self.vacuum else A
 
     def labeller(self, value: float, lam: np.ndarray, vec: np.ndarray) -> list[str]:

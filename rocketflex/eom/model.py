@@ -180,13 +180,23 @@ class CoupledModel:
 
     @cached_property
     def mass_matrix(self) -> ca.Function:
-        """``mass_matrix(t, x, u, p) -> (M, f)`` with ``R = M a - f``, exactly (``R`` is linear in ``a``)."""
+        """``mass_matrix(t, x, u, p) -> (M, f)`` with ``R = M a - f``, exactly (``R`` is linear in ``a``).
+
+        M = dR/da in reverse mode (one adjoint sweep per row) and common subexpressions eliminated: 97,408
+        instructions on the default vehicle instead of 622,773 for ``casadi.jacobian`` (which differentiates
+        forward here), 2.3x faster in the VM, the same values to round-off (docs/performance.md). Reverse mode
+        also keeps M's structural dependencies to what M depends on: the coordinates and the data, not the
+        speeds, inputs or altitude (forward mode carries the speeds and the air data into M as multiplied-out
+        zeros), so that a sweep can see from M's sparsity that its parameter cannot change M
+        (:func:`rocketflex.analysis.linearize.mass_depends_on`).
+        """
         t, x, a, u = (ca.SX.sym(n, k) for n, k in (("t", 1), ("x", self.n_x), ("a", self.n_a), ("u", self.n_u)))
         p = ca.SX.sym("p", self.packer.size)
         r = self.residual_p(t, x, a, u, p)
         zero = ca.DM.zeros(self.n_a)          # R is linear in a: M = dR/da and f = -R(a = 0), exactly
+        dr_da = ca.jtimes(r, a, ca.SX.eye(self.n_a), True).T          # row i: the adjoint of R_i
         return function("mass_matrix", {"t": t, "x": x, "u": u, "p": p},
-                        {"M": ca.substitute(ca.jacobian(r, a), a, zero), "f": -ca.substitute(r, a, zero)})
+                        {"M": ca.substitute(dr_da, a, zero), "f": -ca.substitute(r, a, zero)}, cse=True)
 
     def accelerations(self, t: float, x: np.ndarray, u: np.ndarray | None = None) -> np.ndarray:
         """Solve M(x) a = f(x, u, t) numerically.
