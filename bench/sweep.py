@@ -113,11 +113,12 @@ def sweep_bench(model, op, n: int, repeat: int, with_previous: bool) -> None:
           f"({1e3 * t_bare / n:.2f} ms/point)")
     print(f"  (linearise + eig) / bare eig = {(t_lin + t_eig) / t_bare:.2f}   (target <= 1.5)")
     if with_previous:
+        linear_function(model, select_outputs(model, pts.OUTPUTS))          # built outside the clock
         t0 = time.perf_counter()
         old = previous_sweep(model, pts, speeds)
         t_old = time.perf_counter() - t0
         err = max(row_error(A[k], old[k]) for k in range(n))
-        print(f"  previous path (block Jacobians, per-point accelerations; one run, VM blocks) {t_old:.2f} s: "
+        print(f"  previous path (block Jacobians in the VM, per-point accelerations; one run, built) {t_old:.2f} s: "
               f"(linearise + eig) / bare eig = {(t_old + t_eig) / t_bare:.2f}; largest row-relative difference of "
               f"A from it {err:.1e}")
 
