@@ -424,9 +424,11 @@ def linearize(model: CoupledModel, op: OperatingPoint | float | None = None, *, 
         raise ArgumentError("p", "a data vector", "none with an operating point (it carries its own, op.p)")
     idx = select_outputs(model, outputs)
     ev = lean_evaluators(model, idx, backend)
-    M = ev.mass(op.time, op.x, op.u, op.p)[0].full()
-    J = ev.jacobian(op.time, op.x, op.a, op.u, op.p).full()
-    A, B, C, D = (m[0] for m in eliminate(J[None], M[None], ev.n_z, model.n_a, ev.n_kin))
+    t, x, a, u, p = (np.asarray(v, dtype=float).reshape(-1, 1) for v in (op.time, op.x, op.a, op.u, op.p))
+    M = _mapped(ev, ev.mass, [t, x, u, p], 1)[0]
+    J = _mapped(ev, ev.jacobian, [t, x, a, u, p], 1)[0]
+    A, B, C, D = (m_[0] for m_ in eliminate(J, M, ev.n_z, model.n_a, ev.n_kin))
+    M, J = M[0], J[0]
     so = None
     if second_order:                            # R_z = [K, C]: the coordinate and speed columns of dR/dz
         nq = ev.n_kin
@@ -622,6 +624,7 @@ class LeanEvaluators:
     n_z: int                    # perturbation states
     n_kin: int                  # their coordinate rows (phi, eta, sigma, delta)
     n_y: int                    # outputs
+    batches: dict = field(default_factory=dict, repr=False, compare=False)   # mapped evaluators (_Batch)
 
 
 def lean_evaluators(model: CoupledModel, out_idx: list[int], backend: str | None = None) -> LeanEvaluators:
@@ -650,12 +653,48 @@ def _columns(v, n: int, size: int) -> tuple[np.ndarray, bool]:
     return v.reshape(size, n), False
 
 
-def _mapped(fn: ca.Function, args: list, n: int) -> ca.Function:
-    """``fn`` evaluated at n points; the arguments with one column are broadcast (CasADi ``map`` with them as
-    ``reduce_in``: passed once, not repeated n times)."""
-    shared = [i for i, a in enumerate(args) if a.shape[1] == 1 and n > 1]
-    f = fn if n == 1 else fn.map(fn.name() + "_map", "serial", n, shared, [])
-    return f(*args)
+class _Batch:
+    """``fn`` mapped over n points, the inputs ``shared`` by them passed once (CasADi ``map`` with them as
+    ``reduce_in``), evaluated through CasADi's buffer interface: NumPy arrays in and out without the per-element
+    conversion of a DM (which cost more than the compiled evaluation itself: 1.0 s of 3.8 s for 128 points)."""
+
+    def __init__(self, fn: ca.Function, n: int, shared: tuple[int, ...]):
+        self.n = n
+        self.f = fn if n == 1 else fn.map(fn.name() + "_map", "serial", n, list(shared), [])
+        self.buf, self.run = self.f.buffer()
+        self.res = []
+        for i in range(self.f.n_out()):
+            sp = self.f.sparsity_out(i)
+            out = np.zeros(sp.nnz())
+            self.buf.set_res(i, memoryview(out))
+            self.res.append((out, sp))
+
+    def __call__(self, *args) -> list[np.ndarray]:
+        """The outputs per point: (n, rows, cols) for each output of ``fn``."""
+        keep = [np.asfortranarray(a, dtype=float).ravel(order="F") for a in args]    # column-major, as CasADi
+        for i, a in enumerate(keep):
+            self.buf.set_arg(i, memoryview(a))
+        self.run()
+        outs = []
+        for out, sp in self.res:
+            rows, cols = sp.size1(), sp.size2() // self.n
+            if sp.nnz() == sp.numel():               # dense: column-major (rows, n * cols)
+                outs.append(out.reshape(self.n, cols, rows).transpose(0, 2, 1).copy())
+            else:
+                dense = np.zeros((sp.size2(), rows))
+                r, c = sp.get_triplet()
+                dense[np.asarray(c), np.asarray(r)] = out
+                outs.append(dense.reshape(self.n, cols, rows).transpose(0, 2, 1).copy())
+        return outs
+
+
+def _mapped(ev: LeanEvaluators, fn: ca.Function, args: list, n: int) -> list[np.ndarray]:
+    """``fn`` at n points (:class:`_Batch`, kept per Function, n and shared inputs in ``ev``)."""
+    shared = tuple(i for i, a in enumerate(args) if a.shape[1] == 1 and n > 1)
+    key = (fn.name(), n, shared)
+    if key not in ev.batches:
+        ev.batches[key] = _Batch(fn, n, shared)
+    return ev.batches[key](*args)
 
 
 def linearize_points(ev: LeanEvaluators, t, x, u, p, *, a=None, p_acc=None, mass=None, chunk: int = LEAN_CHUNK):
@@ -700,21 +739,16 @@ def linearize_points(ev: LeanEvaluators, t, x, u, p, *, a=None, p_acc=None, mass
         m = k1 - k0
         part = [c if c.shape[1] == 1 else c[:, k0:k1] for c in cols]
         part_acc = [c if c.shape[1] == 1 else c[:, k0:k1] for c in cols_acc]
-        if lu is None:
-            M, f = _mapped(ev.mass, part_acc, m)
-            M = M.full().reshape(n_a, m, n_a).transpose(1, 0, 2)
-        else:
-            M = None
+        M, f = _mapped(ev, ev.mass, part_acc, m) if lu is None else (None, None)
         if a is not None:
             acc = np.asarray(a, dtype=float).reshape(n_a, n)[:, k0:k1]
         elif lu is None:
-            acc = np.linalg.solve(M, f.full().T[:, :, None])[:, :, 0].T
+            acc = np.linalg.solve(M, f)[:, :, 0].T
         else:
-            acc = scipy.linalg.lu_solve(lu, _mapped(ev.forces, part_acc, m).full())
+            acc = scipy.linalg.lu_solve(lu, _mapped(ev, ev.forces, part_acc, m)[0][:, :, 0].T)
         if p_acc is not None and lu is None:            # the Jacobian's mass matrix is that of the data p
-            M = _mapped(ev.mass, part, m)[0].full().reshape(n_a, m, n_a).transpose(1, 0, 2)
-        J = _mapped(ev.jacobian, part[:2] + [ca.DM(acc)] + part[2:], m).full()
-        J = J.reshape(J.shape[0], m, -1).transpose(1, 0, 2)
+            M = _mapped(ev, ev.mass, part, m)[0]
+        J = _mapped(ev, ev.jacobian, part[:2] + [acc] + part[2:], m)[0]
         res = eliminate(J, M if lu is None else lu, ev.n_z, n_a, ev.n_kin)
         for lst, v in zip(out, (*res, acc, M), strict=True):
             lst.append(v)
