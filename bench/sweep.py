@@ -175,6 +175,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--points", type=int, nargs="+", default=[400, 2000])
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--no-previous", action="store_true", help="skip the previous path (slow in the VM)")
+    ap.add_argument("--no-fd", action="store_true", help="skip exact against finite differences")
     ap.add_argument("--outputs", choices=("sweep", "default"), default="sweep",
                     help="outputs of the exact linearisation: the sweep's (alpha, beta, att_err., omega_b.) or "
                          "linearize's default list (another Function to compile)")
@@ -196,8 +198,9 @@ def main() -> None:
               f"{time.perf_counter() - t0:.1f} s; lean Jacobian {ev.jacobian.name()}, mass matrix "
               f"{model.mass_matrix.n_instructions():,} instructions (VM)")
         for k, n in enumerate(args.points):
-            sweep_bench(model, op, n, args.repeat, with_previous=k == 0)
-        exact_vs_fd(model, op, ev.backend, args.repeat, outputs)
+            sweep_bench(model, op, n, args.repeat, with_previous=k == 0 and not args.no_previous)
+        if not args.no_fd:
+            exact_vs_fd(model, op, ev.backend, args.repeat, outputs)
 
 
 if __name__ == "__main__":
