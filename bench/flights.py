@@ -22,7 +22,6 @@ import rocketflex as rf
 from rocketflex.analysis.flights import (
     QUICK_HALF_WINDOW,
     QUICK_MODES,
-    FlightDispersion,
     FlightSetup,
     _prepared,
     flight_row,
@@ -53,7 +52,7 @@ def main() -> None:
         kw = {"t0": t0, "t_final": min(t_end, t0 + 2 * QUICK_HALF_WINDOW),
               "n_modes": tuple(sorted(QUICK_MODES.items()))}
     setup = FlightSetup(vehicle, **kw)
-    disp = FlightDispersion()
+    disp = rf.FlightDispersion()
     r1, r2 = _rate(setup, disp, args.flights, 1), _rate(setup, disp, args.flights, 2)
     print(f"{vehicle.name}: {args.flights} dispersed flights ({'whole burn' if args.full else 'quick window'})")
     print(f"  1 worker process : {r1:.3f} flights/s ({1 / r1:.2f} s per flight)")

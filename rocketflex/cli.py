@@ -62,7 +62,8 @@ def _check_flight_time(vehicle, t: float | None) -> float | None:
     return t
 
 
-def _dump(obj) -> None:
+def dump_json(obj) -> None:
+    """Print ``obj`` as strict indented JSON on stdout (the ``--json`` documents)."""
     print(json.dumps(obj, indent=2, allow_nan=False))
 
 
@@ -92,7 +93,7 @@ def cmd_mass(args) -> int:
     v = _vehicle(args)
     table = mass_table(v).to_dict()
     if args.json:
-        _dump(table)
+        dump_json(table)
         return 0
     print(f"{v.name}: mass properties (frozen liquid), body axes about the CG")
     print(f"{'t [s]':>8} {'mass [kg]':>12} {'CG station [m]':>15} {'Ixx':>11} {'Iyy':>11} {'Izz [kg m^2]':>13}")
@@ -115,7 +116,7 @@ def cmd_modes(args) -> int:
     summary = modes_summary(v, _check_time(v, args.time))
     out = summary.to_dict()
     if args.json:
-        _dump(out)
+        dump_json(out)
         return 0
     print(f"{v.name}: free-free modes at t = {args.time:g} s, {summary.description}; generalized mass "
           "for a unit peak translation (torsion: unit peak twist)")
@@ -132,7 +133,7 @@ def cmd_slosh(args) -> int:
     v = _vehicle(args)
     out = slosh_summary(v, _check_time(v, args.time)).to_dict()
     if args.json:
-        _dump(out)
+        dump_json(out)
         return 0
     print(f"{v.name}: slosh analogs at t = {args.time:g} s")
     for tk in out["tanks"]:
@@ -171,7 +172,7 @@ def cmd_simulate(args) -> int:
         result.write(args.out, stations=model.output_stations)
     summary = result.summary()
     if args.json:
-        _dump(summary)
+        dump_json(summary)
     else:
         for k, val in summary.items():
             print(f"{k:>28}: {val}")
@@ -241,7 +242,7 @@ def cmd_linearize(args) -> int:
            "eigenvalues": [{"label": e.label, "real": e.eigenvalue.real, "imag": e.eigenvalue.imag,
                             "frequency_hz": e.frequency_hz, "damping_ratio": e.damping_ratio} for e in modes]}
     if args.json:
-        _dump(out)
+        dump_json(out)
         return 0
     c = lm.op.conditions
     mq = model.trajectory.max_q
@@ -288,7 +289,7 @@ def cmd_sweep(args) -> int:
     if args.out:
         _write_sweep(args.out, sw, bounds, out)
     if args.json:
-        _dump(out)
+        dump_json(out)
         return 0
     print(f"{v.name}: sweep of {args.param} from {lo:g} to {hi:g} ({args.points} points) at t = {t:.2f} s; "
           f"holds fixed: {sw.holds}")
@@ -348,7 +349,7 @@ def cmd_flutter(args) -> int:
 
     req = check_flutter(bounds, model.trajectory.max_q.dynamic_pressure, v.requirements)
     if args.json:
-        _dump({"time": t, "boundaries": bounds, "requirements": req})
+        dump_json({"time": t, "boundaries": bounds, "requirements": req})
         return 0
     print(f"{v.name}: flutter/divergence search at the frozen condition of t = {t:.2f} s, speed 1 to {vmax:.0f} m/s "
           f"({'closed loop' if args.closed_loop else 'open loop'})")
@@ -397,7 +398,7 @@ def cmd_margins(args) -> int:
 
     out["requirements"] = check_margins(out, v.requirements)
     if args.json:
-        _dump(out)
+        dump_json(out)
         return 0
     design = "shipped attitude hold" if args.design == "hold" else "classical reference design (docs/control-design.md)"
     print(f"{v.name} ({args.variant}): {args.channel} loop broken at the actuator command, {design}, t = {t:.2f} s")
@@ -512,16 +513,16 @@ def validate(args) -> None:
         raise VehicleError("--max-speed", max_speed, f"a finite speed above 1 m/s and at most {MAX_SPEED:g} m/s")
     if getattr(args, "export", None):              # modes --export overwrites its files (docs/cli.md)
         modes = args.command == "modes"
-        _check_output("--export", args.export, "file", (".csv", ".op2", ".toml") if modes else (".toml",),
+        check_output("--export", args.export, "file", (".csv", ".op2", ".toml") if modes else (".toml",),
                       new=not modes)
     out = getattr(args, "out", None)
     if args.command == "study" and out is None and args.name and not args.list:
         out = str(Path("out") / args.name)                    # the study's default folder (rocketflex.studies)
     if out is not None and args.command in OUTPUTS:
-        _check_output("--out", out, *OUTPUTS[args.command])
+        check_output("--out", out, *OUTPUTS[args.command])
 
 
-def _check_output(flag: str, value: str, kind: str, suffixes: tuple = (), new: bool = False) -> None:
+def check_output(flag: str, value: str, kind: str, suffixes: tuple = (), new: bool = False) -> None:
     """An output path can be written: a file name with one of ``suffixes`` (``new``: that does not exist yet) or a
     folder, whose missing parents can be created (the nearest existing one is a writable folder)."""
     path = Path(value)

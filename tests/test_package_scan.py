@@ -40,6 +40,14 @@ MAX_FUNCTION_LINES = 80
 #: ``nominal_flight`` and ``plots``, the closed loop of the attitude hold, and the internals a benchmark times)
 SCRIPTS = ("studies/*/*.py", "bench/*.py")
 SUBMODULE_IMPORTS = {
+    "bench/flights.py": (
+        "rocketflex.analysis.flights.FlightSetup", "rocketflex.analysis.flights.QUICK_HALF_WINDOW",
+        "rocketflex.analysis.flights.QUICK_MODES", "rocketflex.analysis.flights._prepared",
+        "rocketflex.analysis.flights.flight_row", "rocketflex.analysis.parallel.map_ordered",
+    ),
+    "bench/idas_vs_bdf.py": (
+        "rocketflex.casadi_tools.on_backend", "rocketflex.runtime",
+    ),
     "bench/modes.py": (
         "rocketflex.structure.assembly.assemble", "rocketflex.structure.build.beam_model",
     ),
@@ -54,10 +62,10 @@ SUBMODULE_IMPORTS = {
         "rocketflex.analysis.simulate.step_cap", "rocketflex.casadi_tools", "rocketflex.runtime",
     ),
     "bench/sweep.py": (
-        "rocketflex.analysis.eigen.normalize_eigenvectors", "rocketflex.analysis.eigen.track",
-        "rocketflex.analysis.linearize._select", "rocketflex.analysis.linearize.assemble",
-        "rocketflex.analysis.linearize.linear_function", "rocketflex.analysis.linearize.state_labels",
-        "rocketflex.analysis.stability.label_modes", "rocketflex.casadi_tools.quat_multiply",
+        "rocketflex.analysis.linearize.DEFAULT_OUTPUTS", "rocketflex.analysis.linearize.accelerations",
+        "rocketflex.analysis.linearize.assemble", "rocketflex.analysis.linearize.lean_evaluators",
+        "rocketflex.analysis.linearize.linear_function", "rocketflex.analysis.linearize.select_outputs",
+        "rocketflex.analysis.stability", "rocketflex.casadi_tools.quat_multiply", "rocketflex.runtime",
     ),
     "studies/aeroelasticity/study.py": (
         "rocketflex.plots.mode_shapes", "rocketflex.plots.time_histories", "rocketflex.studies.nominal_flight",

@@ -34,7 +34,6 @@ import dataclasses
 import hashlib
 import json
 import math
-import os
 from concurrent.futures import as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -282,7 +281,7 @@ def flight_metrics(result, model, alpha_gate_mps: float | None = None) -> dict:
         m = np.hypot(result.outputs[:, my], result.outputs[:, mz])           # (n_t, n_stations)
         kt, ks = np.unravel_index(int(np.argmax(m)), m.shape)
         row["max_bending_moment_nm"], row["time_of_max_bending_moment_nm"] = float(m[kt, ks]), float(tt[kt])
-        row["station_of_max_bending_moment_m"] = float(model.output_stations[int(names[my[ks]].rsplit(".", 1)[1])])
+        row["station_of_max_bending_moment_m"] = float(model.output_stations[recs[my[ks]].index])
     else:
         row["max_bending_moment_nm"] = row["time_of_max_bending_moment_nm"] = None
         row["station_of_max_bending_moment_m"] = None
@@ -493,12 +492,6 @@ def run_key(setup: FlightSetup, seed: int, dispersion: FlightDispersion) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
-
-
 def _read_rows(folder: Path, key: str, n: int) -> dict[int, dict]:
     rows = {}
     for f in sorted(folder.glob("sample_*.json")):
@@ -512,6 +505,31 @@ def _read_rows(folder: Path, key: str, n: int) -> dict[int, dict]:
         if 0 <= doc["row"]["sample"] < n:
             rows[int(doc["row"]["sample"])] = doc["row"]
     return rows
+
+
+def _collect(futures, rows: dict, folder, key: str, seed: int, progress) -> None:
+    """Gather the finished flights into ``rows``, each written to ``folder`` (atomically) as it finishes; the
+    pending ones are cancelled when the run is stopped."""
+    from rocketflex import files
+    from rocketflex import progress as progress_
+
+    bar = progress_.bar(total=len(futures), desc="dispersed flights", unit="flight", progress=progress)
+    try:
+        for f in as_completed(futures):
+            row = f.result()
+            rows[row["sample"]] = row
+            if folder is not None:
+                doc = {"format": ROW_FORMAT, "run": key, "seed": seed, "row": row}
+                files.write_text(folder / f"sample_{row['sample']:06d}.json", json.dumps(doc, allow_nan=True))
+            if bar is not None:
+                bar.update(1)
+    except BaseException:
+        for f in futures:
+            f.cancel()
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
 
 
 def dispersed_flights(vehicle, n: int, *, seed: int = 0, dispersion: FlightDispersion | None = None,
@@ -559,7 +577,6 @@ def dispersed_flights(vehicle, n: int, *, seed: int = 0, dispersion: FlightDispe
     """
     import pandas as pd
 
-    from rocketflex import progress as progress_
     from rocketflex.analysis.parallel import SerialExecutor
 
     if not isinstance(n, int) or isinstance(n, bool) or n < 1:
@@ -581,23 +598,7 @@ def dispersed_flights(vehicle, n: int, *, seed: int = 0, dispersion: FlightDispe
     todo = [i for i in wanted if i not in rows]
     ex = SerialExecutor() if executor is None else executor
     futures = {ex.submit(flight_row, (setup, seed, i, dispersion)): i for i in todo}
-    bar = progress_.bar(total=len(futures), desc="dispersed flights", unit="flight", progress=progress)
-    try:
-        for f in as_completed(futures):
-            row = f.result()
-            rows[row["sample"]] = row
-            if folder is not None:
-                doc = {"format": ROW_FORMAT, "run": key, "seed": seed, "row": row}
-                _write_atomic(folder / f"sample_{row['sample']:06d}.json", json.dumps(doc, allow_nan=True))
-            if bar is not None:
-                bar.update(1)
-    except BaseException:
-        for f in futures:
-            f.cancel()
-        raise
-    finally:
-        if bar is not None:
-            bar.close()
+    _collect(futures, rows, folder, key, seed, progress)
     table = pd.DataFrame([rows[i] for i in wanted])
     return FlightsResult(table, seed, setup, dispersion, resumed)
 
@@ -663,14 +664,14 @@ def _parse_limits(items) -> dict:
 def cmd_dispersion(args) -> int:
     """``rocketflex dispersion``: dispersed flights, rows in ``--out/rows``, the table, envelope and histograms."""
     from rocketflex.analysis.parallel import executor
-    from rocketflex.cli import _check_output, _dump
+    from rocketflex.cli import check_output, dump_json
     from rocketflex.vehicle.io import load_vehicle
 
     if args.samples < 1:
         raise VehicleError("--samples", args.samples, "a positive number of flights")
     if args.seed < 0:
         raise VehicleError("--seed", args.seed, "a non-negative integer")
-    _check_output("--out", args.out, "folder")
+    check_output("--out", args.out, "folder")
     limits = _parse_limits(args.limit)
     profiles = tuple(read_wind_profile(p) for p in args.wind_profile or ())
     vehicle = load_vehicle(args.vehicle)
@@ -695,7 +696,7 @@ def cmd_dispersion(args) -> int:
     (out / "envelope.json").write_text(json.dumps(doc, indent=2, allow_nan=False))
     histograms(res.table, env, out / "histograms.png")
     if args.json:
-        _dump(doc)
+        dump_json(doc)
     else:
         print(f"{env['n_flights']} flights ({env['n_failed']} failed, {res.resumed} read back from {out / 'rows'})")
         for k in METRICS:
