@@ -95,9 +95,12 @@ def time_interpolant(name: str, times: np.ndarray, values: np.ndarray) -> ca.Fun
 # ----------------------------------------------------------------------------------------------------
 # Compiled evaluation: C code generation, a persistent cache of shared libraries, the VM fallback
 # ----------------------------------------------------------------------------------------------------
-#: the evaluation backends: "compiled" (generated C, compiled once per Function structure and cached) or "vm"
-#: (CasADi's virtual machine)
-BACKENDS = ("compiled", "vm")
+#: the evaluation backends: "auto" (the compiled library where the cache already holds it, else the VM: never
+#: compiles), "compiled" (generated C, compiled once per Function structure and cached) or "vm" (CasADi's
+#: virtual machine). "auto" is the default: a first compile costs minutes per model structure (docs/performance.md,
+#: docs/decisions.md), more than one flight or one linearisation gains from it
+BACKENDS = ("auto", "compiled", "vm")
+DEFAULT_BACKEND = "auto"
 #: environment variables: the default backend, and the folder of the compiled-Function cache
 BACKEND_ENV = "ROCKETFLEX_BACKEND"
 CACHE_ENV = "ROCKETFLEX_CACHE"
@@ -166,17 +169,36 @@ def c_compiler() -> tuple[str, str] | None:
 
 
 def resolve_backend(backend: str | None = None) -> str:
-    """The backend to use: ``backend``, else ``$ROCKETFLEX_BACKEND``, else "compiled"; "compiled" falls back to
-    "vm" (with a one-line notice, once) where no C compiler is available."""
-    name = backend or os.environ.get(BACKEND_ENV) or "compiled"
+    """The backend to use: ``backend``, else ``$ROCKETFLEX_BACKEND``, else :data:`DEFAULT_BACKEND` ("auto"). Where
+    no C compiler is available "compiled" falls back to "vm" (with a one-line notice, once) and "auto" is "vm"."""
+    name = backend or os.environ.get(BACKEND_ENV) or DEFAULT_BACKEND
     if name not in BACKENDS:
         from rocketflex.errors import VehicleError
 
         raise VehicleError("backend", name, "one of " + ", ".join(BACKENDS))
-    if name == "compiled" and c_compiler() is None:
-        vm_fallback("no C compiler found ($CC, cc, gcc, clang)")
+    if name != "vm" and c_compiler() is None:
+        if name == "compiled":
+            vm_fallback("no C compiler found ($CC, cc, gcc, clang)")
         return "vm"
     return name
+
+
+def is_cached(f: ca.Function, *, jacobian: bool = False, frozen: Sequence[str] = ()) -> bool:
+    """Whether :func:`compiled` would load ``f`` (with these options) without compiling: its library is loaded in
+    this process or is in the cache folder."""
+    if c_compiler() is None:
+        return False
+    key = _prepared(f, jacobian, frozen)[1]
+    return key in _loaded or (cache_dir() / f"{f.name()}-{key}.so").exists()
+
+
+def use_compiled(backend: str | None, *functions: tuple[ca.Function, bool, Sequence[str]]) -> bool:
+    """Whether to evaluate ``functions`` (each ``(f, jacobian, frozen)``, as :func:`compiled` takes them) compiled:
+    always on the compiled backend, on "auto" only when every one is already compiled (:func:`is_cached`)."""
+    name = resolve_backend(backend)
+    if name == "auto":
+        return all(is_cached(f, jacobian=j, frozen=fr) for f, j, fr in functions)
+    return name == "compiled"
 
 
 def _with_cse(f: ca.Function) -> ca.Function:
@@ -297,9 +319,9 @@ def compiled(f: ca.Function, *, jacobian: bool = False, frozen: Sequence[str] = 
 
 def on_backend(f: ca.Function, backend: str | None = None) -> tuple[ca.Function, str]:
     """``(f on the backend, the backend used)``: :func:`compiled` (without derivatives) on the compiled backend
-    (:func:`resolve_backend`), falling back to ``f`` itself in the VM with one warning (:func:`vm_fallback`) if
-    the compilation fails."""
-    if resolve_backend(backend) == "compiled":
+    (:func:`resolve_backend`; on "auto" where its library is cached, :func:`use_compiled`), falling back to ``f``
+    itself in the VM with one warning (:func:`vm_fallback`) if the compilation fails."""
+    if use_compiled(backend, (f, False, ())):
         try:
             return compiled(f), "compiled"
         except CompileError as err:

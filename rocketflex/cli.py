@@ -368,7 +368,7 @@ def cmd_flutter(args) -> int:
 
 def _print_requirements(req: dict) -> None:
     """One line per requirement check (docs/requirements.md), then the verdict."""
-    print("requirements (vehicle [requirements], docs/requirements.md):")
+    print("\nrequirements (vehicle [requirements], docs/requirements.md):")
     for c in req["checks"]:
         value = "n/a (no crossing)" if c["value"] is None else f"{c['value']:.4g} {c['unit']}"
         print(f"  {'PASS' if c['passed'] else 'FAIL'}  {c['what']}: {value} (required {c['sense']} {c['limit']:.4g} "
@@ -462,7 +462,7 @@ SWEEP_PARAMETER_NAMES = ("speed", "dynamic_pressure", "time", "fill", "stiffness
 CHANNELS = ("pitch", "yaw")
 DESIGNS = ("hold", "classical")
 #: rocketflex.casadi_tools.BACKENDS, here for the same reason (tests/test_compiled.py checks that they agree)
-BACKENDS = ("compiled", "vm")
+BACKENDS = ("auto", "compiled", "vm")
 #: sweep parameters whose values cannot be negative (a speed, a pressure, a scale factor)
 NON_NEGATIVE_PARAMS = ("speed", "dynamic_pressure", "stiffness_scale", "slosh_damping_scale")
 
@@ -626,9 +626,10 @@ def build_parser() -> argparse.ArgumentParser:  # noqa: PLR0915 (one add_argumen
     for kind in ("relative", "absolute"):
         sim.add_argument(f"--{kind[0]}tol", type=float, default=1e-6, help=f"IDAS {kind} tolerance (default 1e-6)")
     sim.add_argument("--backend", default=None, metavar="B",
-                     help="evaluation of the model: compiled (generated C, compiled once per model structure and "
-                     "cached; the default where a C compiler exists) or vm (CasADi's virtual machine); default "
-                     "$ROCKETFLEX_BACKEND, see docs/performance.md")
+                     help="evaluation of the model: auto (the compiled C where this model structure was compiled "
+                     "before, else the VM; never compiles), compiled (generated C, compiled once per model structure "
+                     "- minutes - and cached) or vm (CasADi's virtual machine); default $ROCKETFLEX_BACKEND, else "
+                     "auto; see docs/performance.md")
     lin = add("linearize", cmd_linearize, "exact linear model and labelled eigenvalues at a frozen flight time")
     lin.add_argument("--time", type=float, default=None, metavar="T", help=time_help)
     lin.add_argument("--out", default=None, metavar="FILE",

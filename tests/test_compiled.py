@@ -145,6 +145,34 @@ def test_two_structures_with_one_name_in_one_process(rigid, cache):
         np.testing.assert_array_equal(np.array(f(5.0, x, a, u, p)), np.array(model.residual_p(5.0, x, a, u, p)))
 
 
+@needs_cc
+def test_auto_uses_a_cached_library_and_never_compiles(rigid, tmp_path, monkeypatch):
+    """"auto" (the default): with an empty cache the VM, and nothing compiled; once the structure is compiled
+    (backend "compiled"), the compiled library. The rigid model's outputs Function stands for any."""
+    monkeypatch.setenv(ct.CACHE_ENV, str(tmp_path / "cache"))
+    monkeypatch.setattr(ct, "_loaded", {})
+    monkeypatch.delenv(ct.BACKEND_ENV, raising=False)
+    f = rigid.outputs_p
+    assert ct.resolve_backend() == "auto"
+
+    def no_compile(*args, **kwargs):
+        raise AssertionError("auto compiled")
+
+    with monkeypatch.context() as m:
+        m.setattr(ct, "_build", no_compile)
+        g, used = ct.on_backend(f)
+        assert (g, used) == (f, "vm") and not ct.is_cached(f)
+    g, used = ct.on_backend(f, "compiled")
+    assert used == "compiled" and ct.is_cached(f)
+    monkeypatch.setattr(ct, "_loaded", {})                  # a new process: the library is only on disk
+    monkeypatch.setattr(ct, "_build", no_compile)
+    g, used = ct.on_backend(f)
+    assert used == "compiled"
+    x, a, u = _state(rigid, 30.0, 5)
+    p = rigid.parameters_at(30.0)
+    np.testing.assert_array_equal(np.array(g(30.0, x, a, u, p)), np.array(f(30.0, x, a, u, p)))
+
+
 def test_no_compiler_falls_back_to_the_vm_with_one_warning(monkeypatch):
     monkeypatch.setattr(ct, "c_compiler", lambda: None)
     monkeypatch.setattr(ct, "_notes", set())
@@ -154,6 +182,7 @@ def test_no_compiler_falls_back_to_the_vm_with_one_warning(monkeypatch):
         warnings.simplefilter("error")
         assert ct.resolve_backend("compiled") == "vm"       # once per process
     assert ct.resolve_backend("vm") == "vm"
+    assert ct.resolve_backend("auto") == "vm"                # without a compiler, silently
     with pytest.raises(ct.CompileError, match="no C compiler"):
         ct.compiled(ct.function("f", {"x": ct.ca.SX.sym("x")}, {"y": ct.ca.SX.sym("x") * 0}))
 
@@ -162,12 +191,12 @@ def test_unknown_backend_is_one_line_error(capsys):
     from rocketflex import cli
     from rocketflex.errors import VehicleError
 
-    with pytest.raises(VehicleError, match=r"backend = 'fast': expected one of compiled, vm"):
+    with pytest.raises(VehicleError, match=r"backend = 'fast': expected one of auto, compiled, vm"):
         ct.resolve_backend("fast")
     assert cli.BACKENDS == ct.BACKENDS
     assert cli.main(["simulate", "--backend", "fast"]) == 2
     assert capsys.readouterr().err.strip() == ("rocketflex simulate: error: --backend = 'fast': expected one of "
-                                               "compiled, vm")
+                                               "auto, compiled, vm")
 
 
 def test_cache_folder_follows_the_environment(monkeypatch, tmp_path):

@@ -61,7 +61,8 @@ class _Command:
     """A rocketflex command in a subprocess, its output lines collected as they come."""
 
     def __init__(self, *args: str):
-        env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1"}
+        # progress bars on (stderr is a pipe here): the tests wait for them to know the work has begun
+        env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1", "ROCKETFLEX_PROGRESS": "1"}
         self.proc = subprocess.Popen([sys.executable, "-m", "rocketflex.cli", *args], cwd=ROOT, env=env, text=True,
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, bufsize=0)
         self.out: list[str] = []

@@ -617,7 +617,7 @@ def test_linearize_default_outputs_without_sensors():
 # =============================================================== 6. command line
 LINEARIZE_KEYS = {"time", "states", "inputs", "outputs", "eigenvalues"}
 EIGEN_KEYS = {"label", "real", "imag", "frequency_hz", "damping_ratio"}
-FLUTTER_KEYS = {"time", "boundaries"}
+FLUTTER_KEYS = {"time", "boundaries", "requirements"}       # requirements: docs/requirements.md
 BOUNDARY_KEYS = {"label", "kind", "speed_mps", "dynamic_pressure_pa", "frequency_hz", "unstable_from_start",
                  "unstable_throughout"}
 KINDS = ("flutter", "divergence", "rigid-instability")

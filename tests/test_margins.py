@@ -281,7 +281,8 @@ def test_cli_margins_json_keys(capsys):
 
     assert main(["margins", "--json", "--variant", "rigid", "--time", "40"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert set(out) == {"time", "rigid", "modes"} and out["time"] == 40.0
+    # the contract's keys, extended by the vehicle's requirement checks (docs/requirements.md)
+    assert set(out) == {"time", "rigid", "modes", "requirements"} and out["time"] == 40.0
     assert set(out["rigid"]) == {"gain_margin_db", "phase_margin_deg", "aero_gain_margin_db"}
     assert out["rigid"]["phase_margin_deg"] > 0
     for m in out["modes"]:
@@ -302,7 +303,7 @@ def test_cli_margins_classical_design_same_contract(capsys):
 
     assert main(["margins", "--json", "--variant", "rigid-slosh", "--time", "60", "--design", "classical"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert set(out) == {"time", "rigid", "modes"}
+    assert set(out) == {"time", "rigid", "modes", "requirements"}
     assert all(set(m) == {"label", "gain_margin_db", "phase_margin_deg", "stabilisation"} for m in out["modes"])
     model = build_model(load_vehicle("default"), "rigid-slosh")
     t_end = float(model.trajectory.times[-1])

@@ -119,7 +119,9 @@ def test_vacuum_has_no_flutter_boundary(capsys, vehicle, time):
     of tanks) and no mode unstable throughout (the rigid roots are neutral, slosh and bending stable)."""
     code, out, err = cli(capsys, ["flutter", vehicle, "--time", str(time), "--json"])
     assert code == 0, err
-    assert json.loads(out) == {"time": time, "boundaries": []}
+    doc = json.loads(out)
+    assert doc.pop("requirements")["passed"] is True           # no boundary: the flutter requirement holds
+    assert doc == {"time": time, "boundaries": []}
     code, out, _ = cli(capsys, ["flutter", vehicle, "--time", str(time)])
     assert "no flutter or divergence boundary up to the maximum speed" in out
     model = build_model(load_vehicle(vehicle), "rigid-elastic-slosh")

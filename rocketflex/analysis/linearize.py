@@ -504,9 +504,9 @@ def linearize(model: CoupledModel, op: OperatingPoint | float | None = None, *, 
         Vehicle data vector for the trim when ``op`` is a time (see :func:`operating_point`); an operating
         point carries its own data.
     backend : str, optional
-        ``"compiled"`` or ``"vm"`` for the linearisation's Functions (:func:`lean_evaluators`); default
-        ``$ROCKETFLEX_BACKEND``, else compiled where a C compiler exists (compiled once per model structure and
-        output selection, cached; docs/performance.md).
+        ``"auto"``, ``"compiled"`` or ``"vm"`` for the linearisation's Functions (:func:`lean_evaluators`;
+        compiled once per model structure and output selection, cached; "auto" uses a cached library and never
+        compiles); default ``$ROCKETFLEX_BACKEND``, else ``"auto"`` (docs/performance.md).
 
     Returns
     -------

@@ -31,7 +31,7 @@ import scipy.linalg
 from rocketflex import files, signals
 from rocketflex import metadata as meta_
 from rocketflex import progress as progress_
-from rocketflex.casadi_tools import CompileError, compiled, resolve_backend, vm_fallback
+from rocketflex.casadi_tools import CompileError, compiled, resolve_backend, use_compiled, vm_fallback
 from rocketflex.eom import layout as lay
 from rocketflex.eom.model import CoupledModel
 from rocketflex.errors import ArgumentError
@@ -488,10 +488,11 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
         Output intervals per IDAS call; default :data:`CHUNK_TIME` s of flight. The integrator is not restarted
         inside a call; between calls the run checks the stop conditions, updates the progress bar and can be
         interrupted (Ctrl-C).
-    backend : {"compiled", "vm"}, optional
+    backend : {"auto", "compiled", "vm"}, optional
         ``"compiled"``: the model's residual and outputs as generated C, compiled once per model structure and
         cached (:func:`rocketflex.casadi_tools.compiled`); ``"vm"``: CasADi's virtual machine, the integrator's
-        functions expanded. Default ``$ROCKETFLEX_BACKEND``, else compiled where a C compiler exists.
+        functions expanded; ``"auto"``: compiled where the cache already holds this structure, else the VM (it
+        never compiles). Default ``$ROCKETFLEX_BACKEND``, else ``"auto"``.
     integrator_options : dict, optional
         IDAS options that replace the defaults (e.g. ``{"linear_solver": "qr"}``, ``{"expand": False}``); for
         measurements. docs/performance.md has the measured effect of every setting.
@@ -816,7 +817,7 @@ class _Evaluators:
 
     @staticmethod
     def of(model: CoupledModel, backend: str) -> _Evaluators:
-        if backend == "compiled":
+        if use_compiled(backend, (model.residual_p, True, ("p",)), (model.outputs_p, False, ())):
             try:
                 return _Evaluators("compiled", compiled(model.residual_p, jacobian=True, frozen=("p",)),
                                    compiled(model.outputs_p))
