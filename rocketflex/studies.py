@@ -90,24 +90,25 @@ def run_study(name: str, vehicle=None, out=".", quick: bool = False) -> dict:
     if vehicle is None or isinstance(vehicle, (str, Path)):
         vehicle = load_vehicle("default" if vehicle is None else str(vehicle))
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    from rocketflex import progress
+    from rocketflex import files, progress
 
-    with progress.step(f"study {name}{' (quick)' if quick else ''}"):
+    # the folder says INCOMPLETE until the study has written everything (docs/cli.md, "Output folders")
+    with files.ResultFolder(out, f"rocketflex study {name}", ("summary.json",)), \
+            progress.step(f"study {name}{' (quick)' if quick else ''}"):
         summary = module.run(vehicle, out, bool(quick))
-    return _stamp(out / "summary.json", summary, name, vehicle, bool(quick))
+        return _stamp(out / "summary.json", summary, name, vehicle, bool(quick))
 
 
 def _stamp(path: Path, summary: dict, name: str, vehicle, quick: bool) -> dict:
     """Add the ``metadata`` key (:mod:`rocketflex.metadata`: format version, rocketflex version, vehicle name and
     hash, study, quick) to the study's summary and to its ``summary.json`` (the file as the study wrote it, the key
     added); the study's own keys are unchanged."""
-    from rocketflex import metadata
+    from rocketflex import files, metadata
 
     info = metadata.build("study_summary", vehicle=vehicle, study=name, quick=quick)
     if path.is_file():
         written = json.loads(path.read_text())
-        path.write_text(json.dumps(metadata.with_metadata(written, info), indent=2))
+        files.write_json(path, metadata.with_metadata(written, info))
     return metadata.with_metadata(summary, info) if isinstance(summary, dict) else summary
 
 

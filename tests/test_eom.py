@@ -708,10 +708,14 @@ def test_linear_model_matches_nonlinear_model():
     print(f"\nA, B vs central differences {err_a:.1e} {err_b:.1e}; vs python-control {err_pc_a:.1e} {err_pc_b:.1e}")
     assert err_a < 1e-6 and err_b < 1e-6
     assert err_pc_a < 1e-5 and err_pc_b < 1e-5
-    # and linear_function's blocks assemble to the same model
+    # and linear_function's blocks assemble to the same model: bit for bit while linearize assembled them, and
+    # since the lean linearisation (one Jacobian, the mass matrix apart) within its round-off bound, 64 eps of each
+    # row's term scale (tests/test_lean_linearize.py)
+    from test_lean_linearize import _row_close, _term_scales
+
     blocks = [np.array(b) for b in linear_function(model, [model.output_names.index("alpha")])(
         op.time, op.x, op.a, op.u, op.p)]
-    np.testing.assert_array_equal(assemble(blocks)[0], lm.A)
+    _row_close(lm.A, assemble(blocks)[0], "A", _term_scales(blocks)[0])
 
 
 # ------------------------------------------------------------------------------------------------ closed forms

@@ -215,16 +215,18 @@ def test_frd_margins_equal_loop_margins_within_the_grid_bound(attitude_loop):
 
 
 def test_stability_margins_of_the_state_space_are_wrong_at_this_order(attitude_loop):
-    """python-control 0.10 converts the 68-state loop to a transfer function: the crossings it reports are not
-    crossings of the loop's own frequency response (the docs' reason for ``control.frd``). A true crossing has
-    |L| = 1 or arg L = -180 deg to rounding; measured: |L| = 0.40 at its gain crossover, arg L 56 deg away from
-    -180 deg at its phase crossover, so 10 % and 5 deg separate wrong from right with room either way."""
+    """python-control 0.10 converts the 68-state loop to a transfer function: the gain crossover it reports is not
+    a crossing of the loop's own frequency response (the docs' reason for ``control.frd``). A true crossing has
+    |L| = 1 to rounding; measured: |L| = 0.40 at its gain crossover with the former controller realisation, and
+    with the AttitudeHold's (its roll-off state is the filtered command) PM 3.6 deg at 5.22 rad/s where the loop's
+    |L| is far from 1, so 10 % separates wrong from right with room. Its phase crossover is now the true
+    aerodynamic one (0.227 rad/s, arg L = -180 deg to 4e-14; with the former realisation it was 56 deg away), so
+    only the gain crossover is asserted wrong."""
     *_, numbers, _, loops, _ = attitude_loop
     naive = numbers["margins"]["naive_polynomial"]
     assert "error" not in naive, naive                      # the 96-state loop of the full model raises instead
     L = Modal(loops["full"])
     assert abs(abs(L(naive["gain_crossover"])) - 1.0) > 0.1, "stability_margins(ss) now right: update the docs"
-    assert abs(np.angle(-L(naive["phase_crossover"]))) > np.radians(5.0), "stability_margins(ss) now right"
 
 
 # ---------------------------------------------------------------------------------------------- LQR

@@ -34,13 +34,12 @@ import dataclasses
 import hashlib
 import json
 import math
-from concurrent.futures import as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from rocketflex.aero.wind_dispersion import WindDispersion, read_wind_profile, sample_rng
+from rocketflex.aero.wind_dispersion import WindDispersion, sample_rng
 from rocketflex.analysis.dispersion import KNOBS, Dispersion, Spread, dispersed_parameters, fixed
 from rocketflex.errors import RocketflexError, VehicleError
 
@@ -507,31 +506,6 @@ def _read_rows(folder: Path, key: str, n: int) -> dict[int, dict]:
     return rows
 
 
-def _collect(futures, rows: dict, folder, key: str, seed: int, progress) -> None:
-    """Gather the finished flights into ``rows``, each written to ``folder`` (atomically) as it finishes; the
-    pending ones are cancelled when the run is stopped."""
-    from rocketflex import files
-    from rocketflex import progress as progress_
-
-    bar = progress_.bar(total=len(futures), desc="dispersed flights", unit="flight", progress=progress)
-    try:
-        for f in as_completed(futures):
-            row = f.result()
-            rows[row["sample"]] = row
-            if folder is not None:
-                doc = {"format": ROW_FORMAT, "run": key, "seed": seed, "row": row}
-                files.write_text(folder / f"sample_{row['sample']:06d}.json", json.dumps(doc, allow_nan=True))
-            if bar is not None:
-                bar.update(1)
-    except BaseException:
-        for f in futures:
-            f.cancel()
-        raise
-    finally:
-        if bar is not None:
-            bar.close()
-
-
 def dispersed_flights(vehicle, n: int, *, seed: int = 0, dispersion: FlightDispersion | None = None,
                       executor=None, out=None, samples=None, variant: str = "rigid-elastic-slosh",
                       n_modes: dict | None = None, t0: float | None = None, t_final: float | None = None,
@@ -577,7 +551,8 @@ def dispersed_flights(vehicle, n: int, *, seed: int = 0, dispersion: FlightDispe
     """
     import pandas as pd
 
-    from rocketflex.analysis.parallel import SerialExecutor
+    from rocketflex import files
+    from rocketflex.analysis.parallel import SerialExecutor, map_ordered
 
     if not isinstance(n, int) or isinstance(n, bool) or n < 1:
         raise VehicleError("samples", n, "a positive integer")
@@ -597,8 +572,15 @@ def dispersed_flights(vehicle, n: int, *, seed: int = 0, dispersion: FlightDispe
     resumed = len(rows)
     todo = [i for i in wanted if i not in rows]
     ex = SerialExecutor() if executor is None else executor
-    futures = {ex.submit(flight_row, (setup, seed, i, dispersion)): i for i in todo}
-    _collect(futures, rows, folder, key, seed, progress)
+
+    def finished(_k, row):                  # kept as it finishes, written atomically: a stopped run loses nothing
+        rows[row["sample"]] = row
+        if folder is not None:
+            doc = {"format": ROW_FORMAT, "run": key, "seed": seed, "row": row}
+            files.write_text(folder / f"sample_{row['sample']:06d}.json", json.dumps(doc, allow_nan=True))
+
+    map_ordered(flight_row, [(setup, seed, i, dispersion) for i in todo], ex, progress=progress,
+                description="dispersed flights", on_result=finished)
     table = pd.DataFrame([rows[i] for i in wanted])
     return FlightsResult(table, seed, setup, dispersion, resumed)
 
@@ -646,98 +628,3 @@ def histograms(table, env: dict, path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-
-def _parse_limits(items) -> dict:
-    out = {}
-    for item in items or ():
-        name, sep, value = item.partition("=")
-        if not sep or name not in METRICS:
-            raise VehicleError("--limit", item, "NAME=VALUE with NAME one of " + ", ".join(METRICS))
-        try:
-            out[name] = float(value)
-        except ValueError:
-            raise VehicleError("--limit", item, "NAME=VALUE with a number VALUE") from None
-    return out
-
-
-def cmd_dispersion(args) -> int:
-    """``rocketflex dispersion``: dispersed flights, rows in ``--out/rows``, the table, envelope and histograms."""
-    from rocketflex.analysis.parallel import executor
-    from rocketflex.cli import check_output, dump_json
-    from rocketflex.vehicle.io import load_vehicle
-
-    if args.samples < 1:
-        raise VehicleError("--samples", args.samples, "a positive number of flights")
-    if args.seed < 0:
-        raise VehicleError("--seed", args.seed, "a non-negative integer")
-    check_output("--out", args.out, "folder")
-    limits = _parse_limits(args.limit)
-    profiles = tuple(read_wind_profile(p) for p in args.wind_profile or ())
-    vehicle = load_vehicle(args.vehicle)
-    kw: dict = {}
-    if args.quick:
-        from rocketflex.eom.model import build_model
-
-        traj = build_model(vehicle, "rigid").trajectory
-        t_end, t_q = float(traj.times[-1]), float(traj.time_of_max_q)
-        t0 = max(0.0, min(t_q - QUICK_HALF_WINDOW, t_end - 2 * QUICK_HALF_WINDOW))
-        kw = {"t0": t0, "t_final": min(t_end, t0 + 2 * QUICK_HALF_WINDOW), "n_modes": QUICK_MODES}
-    disp = FlightDispersion(wind=WindDispersion(profiles=profiles))
-    with executor(args.workers, args.scheduler) as ex:
-        res = dispersed_flights(vehicle, args.samples, seed=args.seed, dispersion=disp, executor=ex, out=args.out,
-                                **kw)
-    out = Path(args.out)
-    env = res.envelope(limits)
-    res.to_csv(out / "flights.csv")
-    doc = {"samples": args.samples, "seed": args.seed, "quick": bool(args.quick), "resumed": res.resumed,
-           "t0_s": kw.get("t0", 0.0), "t_final_s": kw.get("t_final", float(vehicle.t_final)),
-           "envelope": env}
-    (out / "envelope.json").write_text(json.dumps(doc, indent=2, allow_nan=False))
-    histograms(res.table, env, out / "histograms.png")
-    if args.json:
-        dump_json(doc)
-    else:
-        print(f"{env['n_flights']} flights ({env['n_failed']} failed, {res.resumed} read back from {out / 'rows'})")
-        for k in METRICS:
-            e = env[k]
-            if e.get("n"):
-                print(f"{k:>24}: median {e['median']:.4g}  99.73% {e['p9973']:.4g}  max {e['max']:.4g} "
-                      f"(sample {e['max_sample']})" + (f"  P(> {e['limit']:g}) = {e['exceed_probability']:.3g}"
-                                                      if "limit" in e else ""))
-        print(f"wrote {out / 'flights.csv'}, envelope.json and histograms.png")
-    return 0 if env["n_failed"] == 0 else 1
-
-
-def add_dispersion_command(subparsers):
-    """Add ``dispersion [VEHICLE] --samples N --seed S [--scheduler ADDR] [--out DIR] [--json] [--quick]``.
-
-    Parameters
-    ----------
-    subparsers : argparse._SubParsersAction
-        The CLI's subcommands.
-
-    Returns
-    -------
-    argparse.ArgumentParser
-        The subcommand's parser.
-    """
-    help_ = "dispersed nonlinear flights (Monte Carlo of the coupled simulation through dispersed winds)"
-    sp = subparsers.add_parser("dispersion", help=help_, description=help_)
-    sp.add_argument("vehicle", nargs="?", default="default", metavar="VEHICLE",
-                    help="vehicle TOML file or built-in name (default: the built-in default vehicle)")
-    sp.add_argument("--samples", type=int, default=20, metavar="N", help="number of flights, >= 1 (default 20)")
-    sp.add_argument("--seed", type=int, default=0, metavar="S", help="seed, >= 0 (default 0)")
-    sp.add_argument("--workers", type=int, default=1, metavar="N", help="local processes (default 1)")
-    sp.add_argument("--scheduler", default=None, metavar="ADDR", help="Dask scheduler address (tcp://host:port)")
-    sp.add_argument("--out", default="dispersion", metavar="DIR",
-                    help="folder for rows/ (one file per finished flight: a rerun resumes), flights.csv, "
-                    "envelope.json and histograms.png (default ./dispersion)")
-    sp.add_argument("--quick", action="store_true", help="max q +- 1.5 s windows with one bending mode per plane")
-    sp.add_argument("--wind-profile", action="append", metavar="CSV",
-                    help="measured wind profile (altitude_m,speed_mps,direction_deg); repeat for a set to sample")
-    sp.add_argument("--limit", action="append", metavar="NAME=VALUE",
-                    help="a requirement on a per-flight maximum, e.g. max_alpha_deg=8 (repeatable)")
-    sp.add_argument("--json", action="store_true", help="print machine-readable JSON")
-    sp.set_defaults(func=cmd_dispersion)
-    return sp

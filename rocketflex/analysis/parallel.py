@@ -173,11 +173,12 @@ def terminate(pool: ProcessPoolExecutor) -> None:
 
 
 def map_ordered(fn: Callable, items: Iterable, executor: Executor | None = None, *, progress: bool | None = False,
-                description: str = "tasks") -> list:
+                description: str = "tasks", on_result: Callable | None = None) -> list:
     """``[fn(item) for item in items]`` on ``executor`` (default in-process), results in input order.
 
     Every item is submitted at once (the executor queues them); ``progress`` shows a tqdm bar as they finish
-    (when tqdm is installed). The first failed task's exception is raised after the others are cancelled.
+    (when tqdm is installed); ``on_result(i, result)`` is called in this process as each one finishes (e.g. to
+    save it). The first failed task's exception is raised after the others are cancelled.
     """
     items = list(items)
     ex = SerialExecutor() if executor is None else executor
@@ -191,7 +192,10 @@ def map_ordered(fn: Callable, items: Iterable, executor: Executor | None = None,
 
     try:
         for f in as_completed(futures):
-            results[index[id(f)]] = f.result()
+            i = index[id(f)]
+            results[i] = f.result()
+            if on_result is not None:
+                on_result(i, results[i])
             if bar is not None:
                 bar.update(1)
     except BaseException:
