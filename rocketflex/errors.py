@@ -114,9 +114,11 @@ class AnalysisError(RocketflexError, RuntimeError):
 
 
 def _short(value: object) -> str:
-    """The value as the message shows it: a file path whole (its end is what names the file), anything else
-    (escaped by repr) cut to 80 characters."""
+    """The value as the message shows it: a file path whole (its end is what names the file: a PathLike, or a
+    string with a path separator), anything else (escaped by repr) cut to 80 characters."""
     if isinstance(value, os.PathLike):
         return repr(os.fspath(value))
+    if isinstance(value, str) and os.sep in value and "\n" not in value and len(value) <= 4096:
+        return repr(value)
     text = repr(value)
     return text if len(text) <= 80 else text[:77] + "..."

@@ -22,7 +22,7 @@ from rocketflex.analysis.flights import (
     flight_metrics,
     quantile_confidence,
 )
-from rocketflex.errors import VehicleError
+from rocketflex.errors import ArgumentError, VehicleError
 
 from problems import small_vehicle, windless
 
@@ -61,7 +61,7 @@ def test_interrupted_run_resumes_to_the_same_results(vehicle, serial, tmp_path):
     assert full.resumed == 2
     pd.testing.assert_frame_equal(full.table, serial.table, check_exact=True)
     # another run's rows in the same folder are refused in one line
-    with pytest.raises(VehicleError, match="another run"):
+    with pytest.raises(ArgumentError, match="another run"):
         dispersed_flights(vehicle, 3, seed=6, out=tmp_path, **WINDOW)
 
 

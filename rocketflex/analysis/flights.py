@@ -41,7 +41,7 @@ import numpy as np
 
 from rocketflex.aero.wind_dispersion import WindDispersion, sample_rng
 from rocketflex.analysis.dispersion import KNOBS, Dispersion, Spread, dispersed_parameters, fixed
-from rocketflex.errors import RocketflexError, VehicleError
+from rocketflex.errors import ArgumentError, RocketflexError, VehicleError
 
 __all__ = ["FlightSetup", "FlightDispersion", "dispersed_flights", "FlightsResult", "envelope",
            "quantile_confidence", "METRICS"]
@@ -499,7 +499,7 @@ def _read_rows(folder: Path, key: str, n: int) -> dict[int, dict]:
         except (OSError, ValueError):
             continue                    # unreadable: flown again
         if doc.get("format") != ROW_FORMAT or doc.get("run") != key:
-            raise VehicleError("--out", folder.parent, f"a folder of this run only ({f.name} is from another run: "
+            raise ArgumentError("out", folder.parent, f"a folder of this run only ({f.name} is from another run: "
                                "use a new folder)")
         if 0 <= doc["row"]["sample"] < n:
             rows[int(doc["row"]["sample"])] = doc["row"]
