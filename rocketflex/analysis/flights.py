@@ -606,6 +606,7 @@ def histograms(table, env: dict, path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     fig, axes = plt.subplots(2, 4, figsize=(14, 6.5))
     for ax, k in zip(axes.ravel(), METRICS, strict=False):
@@ -616,6 +617,9 @@ def histograms(table, env: dict, path) -> None:
             ax.text(0.5, 0.5, "no value", ha="center", va="center", transform=ax.transAxes)
             continue
         ax.hist(v, bins=max(5, min(40, int(np.sqrt(v.size)) + 1)), color="tab:blue", alpha=0.75)
+        # plain numbers on four ticks: an offset ("1e6") would sit on the unit of the axis label
+        ax.xaxis.set_major_locator(MaxNLocator(4))
+        ax.ticklabel_format(axis="x", style="plain", useOffset=False)
         e = env[k]
         for name, label, style in (("median", "median", "k--"), ("p9973", "99.73 %", "r-"), ("limit", "limit", "m:")):
             if e.get(name) is not None:
