@@ -540,6 +540,69 @@ def _requirements_section(r: _Report, vehicle) -> None:
     r.numbers["requirements"] = {"passed": all(g["passed"] for g in groups.values()), **groups}
 
 
+def _slug(title: str) -> str:
+    """The anchor of a heading, as GitHub makes it for Markdown (lower case, spaces to hyphens, punctuation out)."""
+    return "-".join("".join(c for c in title.lower() if c.isalnum() or c in " -_").split())
+
+
+def _key_numbers(n: dict) -> list[list[str]]:
+    """Rows (quantity, value, where it comes from) of the report's front page, from the sections' numbers; a
+    section that was not computed leaves its rows out."""
+    rows = []
+    v = n.get("vehicle")
+    if v:
+        rows += [["lift-off mass", f"{v['lift_off_mass_kg'] / 1000:.1f} t", "Vehicle"],
+                 ["burn time", f"{v['burn_time_s']:.1f} s", "Vehicle"],
+                 ["max q (nominal no-wind ascent)",
+                  f"{v['max_q_pa'] / 1000:.2f} kPa at t = {v['time_of_max_q_s']:.1f} s, Mach {v['mach_at_max_q']:.2f}",
+                  "Vehicle"]]
+    loads = n.get("loads")
+    quick = " (quick: cold start)" if (n.get("flights") or {}).get("quick") else ""
+    if loads:
+        rows.append([f"largest bending moment ({loads['variant']} flight){quick}",
+                     f"{loads['max_moment_nm'] / 1000:.4g} kN m at {loads['station_of_max_moment_m']:.1f} m, "
+                     f"t = {loads['time_of_max_moment_s']:.1f} s", "Loads"])
+        if loads.get("max_q_alpha_pa_rad") is not None:
+            rows.append([f"largest q·α{quick}", f"{loads['max_q_alpha_pa_rad'] / 1000:.3g} kPa rad at "
+                         f"t = {loads['time_of_max_q_alpha_s']:.1f} s", "Loads"])
+    fb = n.get("flutter_boundary")
+    if fb:
+        speed = fb.get("elastic_flutter_speed_mps")
+        rows.append(["lowest elastic flutter or divergence speed (max-q density)",
+                     "none in the sweep" if speed is None else f"{speed:.4g} m/s "
+                     f"({speed / fb['nominal_speed_mps']:.2f} x the max-q airspeed)", "Flutter"])
+    margins = [m for m in n.get("margins") or () if m.get("rigid")]
+    for key, what, unit in (("gain_margin_db", "rigid gain margin", "dB"), ("phase_margin_deg", "rigid phase margin",
+                                                                            "deg")):
+        vals = [(m["rigid"][key], m["time"]) for m in margins if m["rigid"].get(key) is not None]
+        if vals:
+            low, t = min(vals)
+            rows.append([f"least {what} of the shipped hold", f"{low:.2f} {unit} at t = {t:.1f} s", "Margins"])
+    return rows
+
+
+def _front_page(r: _Report, at: int) -> None:
+    """The summary and the table of contents, inserted at block ``at`` once every section is written: the key
+    numbers, each requirement group's verdict (the failed checks named) and links to the sections."""
+    titles = [b[2] for b in r.blocks[at:] if b[0] == "h" and b[1] == 2]
+    front = _Report(r.out)
+    front.h(2, "Summary")
+    req = r.numbers.get("requirements")
+    if req is not None:
+        failed = [c["what"] for name, g in req.items() if isinstance(g, dict) for c in g.get("checks", ())
+                  if not c["passed"]]
+        verdict = "**all requirements met**" if req["passed"] else f"**requirements NOT met**: {'; '.join(failed[:8])}"
+        groups = ", ".join(f"{name} {'pass' if g['passed'] else '**FAIL**'}" for name, g in req.items()
+                           if isinstance(g, dict))
+        front.p(f"Requirements (vehicle `[requirements]`, section Requirements): {verdict} ({groups}).")
+    else:
+        front.p("Requirements: not checked (section Requirements not computed).")
+    front.table(["quantity", "value", "section"], _key_numbers(r.numbers))
+    front.h(2, "Contents")
+    front.blocks.append(("toc", ["Summary", *titles]))
+    r.blocks[at:at] = front.blocks
+
+
 def _inline_html(text: str) -> str:
     out, parts = [], html.escape(text).split("`")
     for i, part in enumerate(parts):
@@ -565,6 +628,8 @@ def to_markdown(blocks) -> str:
             lines.append("")
         elif b[0] == "img":
             lines += [f"![{b[2]}]({b[1]})", "", f"*{b[2]}*", ""]
+        elif b[0] == "toc":
+            lines += [f"- [{t}](#{_slug(t)})" for t in b[1]] + [""]
     return "\n".join(lines)
 
 
@@ -572,7 +637,10 @@ def to_html(blocks, title: str) -> str:
     body = []
     for b in blocks:
         if b[0] == "h":
-            body.append(f"<h{b[1]}>{_inline_html(b[2])}</h{b[1]}>")
+            body.append(f'<h{b[1]} id="{_slug(b[2])}">{_inline_html(b[2])}</h{b[1]}>')
+        elif b[0] == "toc":
+            items = "".join(f'<li><a href="#{_slug(t)}">{_inline_html(t)}</a></li>' for t in b[1])
+            body.append(f"<ul>{items}</ul>")
         elif b[0] == "p":
             body.append(f"<p>{_inline_html(b[1])}</p>")
         elif b[0] == "table":
@@ -649,6 +717,7 @@ def _build(vehicle, out: Path, source, quick, workers, log, __version__) -> dict
             "*quick*) are start-up transients, not flight values, and the flutter sweeps are coarse; the modes, "
             "slosh, eigenvalues and margins are computed as in the full report." if quick else ""))
     rigid = r.model(vehicle, "rigid")
+    first_section = len(r.blocks)
     sections = [("vehicle", lambda: _vehicle_section(r, vehicle, rigid)),
                 ("mass", lambda: _mass_section(r, vehicle)),
                 ("modes", lambda: _modes_section(r, vehicle, rigid)),
@@ -683,6 +752,7 @@ def _build(vehicle, out: Path, source, quick, workers, log, __version__) -> dict
     r.timings["total"] = total
     r.h(2, "Run time")
     r.table(["section", "wall time [s]"], [[k, f"{v:.1f}"] for k, v in r.timings.items()])
+    _front_page(r, first_section)
     files.write_text(out / "report.md", to_markdown(r.blocks))
     files.write_text(out / "report.html", to_html(r.blocks, f"rocketflex report: {vehicle.name}"))
     summary = {"vehicle": vehicle.name, "source": source, "quick": quick, "numbers": r.numbers,

@@ -25,6 +25,29 @@ def report(tmp_path_factory):
     return out
 
 
+def test_report_opens_with_the_summary_and_contents(report):
+    """Issue 12 part 3: the key numbers and the requirements' verdict come first, then a table of contents whose
+    links reach every section's heading (the Markdown anchors as GitHub makes them; ids in the HTML)."""
+    md = (report / "report.md").read_text()
+    page = (report / "report.html").read_text()
+    numbers = json.loads((report / "report.json").read_text())["numbers"]
+    headings = re.findall(r"^## (.+)$", md, flags=re.M)
+    assert headings[:2] == ["Summary", "Contents"] and set(SECTIONS) <= set(headings)
+    summary = md.split("## Summary", 1)[1].split("## Contents", 1)[0]
+    verdict = "all requirements met" if numbers["requirements"]["passed"] else "requirements NOT met"
+    assert verdict in summary
+    for failed in (c["what"] for g in numbers["requirements"].values() if isinstance(g, dict)
+                   for c in g.get("checks", ()) if not c["passed"]):
+        assert failed in summary or summary.count(";") >= 7         # the first eight failed checks are named
+    mass = f"{numbers['vehicle']['lift_off_mass_kg'] / 1000:.1f} t"
+    assert mass in summary and "(quick: cold start)" in summary
+    links = re.findall(r"^- \[([^\]]+)\]\(#([^)]+)\)$", md.split("## Contents", 1)[1], flags=re.M)
+    assert [t for t, _ in links] == [h for h in headings if h != "Contents"]
+    for title, anchor in links:
+        assert anchor == "-".join("".join(c for c in title.lower() if c.isalnum() or c in " -_").split())
+        assert f'id="{anchor}"' in page and f'href="#{anchor}"' in page
+
+
 def test_report_sections_figures_and_numbers(report):
     md = (report / "report.md").read_text()
     page = (report / "report.html").read_text()
