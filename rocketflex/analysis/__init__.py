@@ -1,0 +1,1 @@
+"""Analyses of a coupled model: simulation, linearisation, stability and flutter sweeps, loads, dispersions."""

@@ -1,0 +1,1 @@
+"""The built-in vehicles (TOML files, loaded by name: `default`, `uniform-beam`, ...)."""

@@ -1,0 +1,1 @@
+"""The coupled equations of motion: the signal layout, the contributions, the assembled model."""
