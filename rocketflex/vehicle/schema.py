@@ -901,8 +901,9 @@ def _check_sections(segments: tuple[Segment, ...]) -> None:
                                    "(a section, not a cut: the free-free modes lose their accuracy below)")
 
 
-def _max_diameter(segments: tuple[Segment, ...], lo: float, hi: float) -> float:
-    """Largest outer diameter of the core between stations lo and hi (the ends of a tapered segment count)."""
+def _diameters(segments: tuple[Segment, ...], lo: float, hi: float) -> list[float]:
+    """Outer diameters of the core at the segment ends between stations lo and hi (linear taper within a
+    segment; the ends of the range count)."""
     diameters = []
     for seg in segments:
         a, b = max(lo, seg.start), min(hi, seg.end)
@@ -910,16 +911,14 @@ def _max_diameter(segments: tuple[Segment, ...], lo: float, hi: float) -> float:
             for s in (a, b):
                 w = (s - seg.start) / seg.length
                 diameters.append((1 - w) * seg.diameter + w * seg.diameter_aft)
-    return max(diameters, default=segments[-1].diameter_aft)
+    return diameters
+
+
+def _max_diameter(segments: tuple[Segment, ...], lo: float, hi: float) -> float:
+    """Largest outer diameter of the core between stations lo and hi (the ends of a tapered segment count)."""
+    return max(_diameters(segments, lo, hi), default=segments[-1].diameter_aft)
 
 
 def _min_diameter(segments: tuple[Segment, ...], lo: float, hi: float) -> float:
     """Smallest outer diameter of the core between stations lo and hi (linear taper within a segment)."""
-    diameters = []
-    for seg in segments:
-        a, b = max(lo, seg.start), min(hi, seg.end)
-        if a <= b:
-            for s in (a, b):
-                w = (s - seg.start) / seg.length
-                diameters.append((1 - w) * seg.diameter + w * seg.diameter_aft)
-    return min(diameters, default=segments[-1].diameter_aft)
+    return min(_diameters(segments, lo, hi), default=segments[-1].diameter_aft)
