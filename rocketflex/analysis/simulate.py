@@ -27,6 +27,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import scipy.linalg
+import scipy.optimize
 
 from rocketflex import files, signals
 from rocketflex import metadata as meta_
@@ -1077,47 +1078,64 @@ BDF_ORDER = 5
 BAND_ZETA_FLOOR = 1e-3
 
 
-@functools.lru_cache(maxsize=256)
+def _bdf_coefficients(order: int) -> np.ndarray:
+    """sum_j (1/j) nabla^j y_{n+1} = h f_{n+1} of BDF ``order`` in powers of xi^-1: coefficient i of xi^(order - i)."""
+    coeffs = np.zeros(order + 1, dtype=complex)
+    for j in range(1, order + 1):
+        for i in range(j + 1):
+            coeffs[i] += (-1) ** i * math.comb(j, i) / j
+    return coeffs
+
+
+#: angles phi of the unit-circle roots xi = e^(i phi) scanned for the boundary locus: geometric towards 0 and 2 pi
+#: (for lightly damped modes the band's lower edge is where the locus leaves the imaginary axis, at small phi)
+_LOCUS_PHI = np.concatenate([np.geomspace(1e-9, 0.1, 4000, endpoint=False),
+                             np.linspace(0.1, 2.0 * np.pi - 0.1, 20000, endpoint=False),
+                             2.0 * np.pi - np.geomspace(0.1, 1e-9, 4000)])
+
+
+@functools.lru_cache(maxsize=1024)
 def bdf_instability_band(zeta: float, order: int = BDF_ORDER) -> tuple[float, float] | None:
     """The range (lo, hi) of h*omega where the fixed-step BDF of ``order`` is unstable for a mode of natural
     frequency omega and damping ratio ``zeta`` (eigenvalue lambda = omega (-zeta + i sqrt(1 - zeta^2))): some
     root xi of the characteristic polynomial rho(xi) - h lambda sigma(xi) has |xi| > 1. None if there is none.
 
-    BDF5 at zeta = 0.5 %: (0.752, 9.35), as quoted in issue 14 for the default vehicle's torsion.2 mode.
+    By the boundary locus: a root is on the unit circle, xi = e^(i phi), exactly when
+    h lambda = z(phi) = sum_j (1 - e^(-i phi))^j / j, so the edges of the band are where the ray h lambda = s d
+    (d = lambda / omega) crosses the curve z: the zeros of Im(z(phi) conj(d)) with Re(z conj(d)) = s > 0, each
+    refined to round-off; the stretches between consecutive crossings are classified by the roots at their middle.
+    BDF5 at zeta = 0.5 %: (0.752, 9.35), as quoted in issue 14 for the default vehicle's torsion.2 mode. A few ms a
+    call (a step cap over the whole burn takes hundreds of damping ratios; docs/performance.md).
     """
     zeta = max(float(zeta), BAND_ZETA_FLOOR)
     if zeta >= 1.0:
         return None
-    coeffs = np.zeros(order + 1, dtype=complex)   # sum_j (1/j) nabla^j y_{n+1} = h f_{n+1}, in powers of xi
-    for j in range(1, order + 1):
-        for i in range(j + 1):
-            coeffs[i] += (-1) ** i * math.comb(j, i) / j
-    direction = complex(-zeta, math.sqrt(1.0 - zeta * zeta))
+    d = complex(-zeta, math.sqrt(1.0 - zeta * zeta))
 
-    def growth(s: float) -> float:
+    def along(phi):                       # z(phi) conj(d): real part s along the ray, imaginary part off it
+        w = 1.0 - np.exp(-1j * phi)
+        return sum(w ** j / j for j in range(1, order + 1)) * d.conjugate()
+
+    v = along(_LOCUS_PHI).imag
+    s = []
+    for i in np.flatnonzero(np.sign(v[:-1]) * np.sign(v[1:]) < 0):
+        root = scipy.optimize.brentq(lambda phi: float(along(phi).imag), _LOCUS_PHI[i], _LOCUS_PHI[i + 1],
+                                     xtol=1e-16, rtol=4 * np.finfo(float).eps)
+        if (proj := float(along(root).real)) > 0:
+            s.append(proj)
+    coeffs = _bdf_coefficients(order)
+
+    def unstable(x: float) -> bool:
         c = coeffs.copy()
-        c[0] -= s * direction
-        return float(np.max(np.abs(np.roots(c)))) - 1.0
+        c[0] -= x * d
+        return bool(np.max(np.abs(np.roots(c))) > 1.0)
 
-    s = np.geomspace(1e-3, 1e3, 2001)
-    g = np.array([growth(v) for v in s])
-    bad = np.flatnonzero(g > 0)
-    if not len(bad):
+    edges = [0.0, *sorted(s), math.inf]
+    bad = [k for k in range(len(edges) - 1)
+           if unstable(0.5 * (edges[k] + edges[k + 1]) if k + 2 < len(edges) else 2.0 * edges[k] + 1.0)]
+    if not bad:
         return None
-
-    def edge(lo: float, hi: float, unstable_hi: bool) -> float:
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            if (growth(mid) > 0) == unstable_hi:
-                hi = mid
-            else:
-                lo = mid
-        return 0.5 * (lo + hi)
-
-    i0, i1 = bad[0], bad[-1]
-    lo = edge(s[i0 - 1], s[i0], True) if i0 > 0 else s[0]
-    hi = edge(s[i1], s[i1 + 1], False) if i1 + 1 < len(s) else s[-1]
-    return lo, hi
+    return edges[bad[0]], edges[bad[-1] + 1]
 
 
 def modal_frequencies(model: CoupledModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
