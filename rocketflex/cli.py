@@ -569,8 +569,21 @@ def _parse_limits(items) -> dict:
     return out
 
 
+#: the files ``dispersion --out`` writes at the top of its folder (``rows/`` is the resume store, kept across runs)
+DISPERSION_FILES = ("flights.csv", "flights.csv.json", "envelope.json", "histograms.png", "time_envelope.csv",
+                    "time_envelope.csv.json", "time_envelope.png", "station_envelope.csv",
+                    "station_envelope.csv.json", "station_envelope.png")
+
+
 def cmd_dispersion(args) -> int:
-    """``rocketflex dispersion``: dispersed flights, rows in ``--out/rows``, the table, envelope and histograms."""
+    """``rocketflex dispersion``: dispersed flights, rows in ``--out/rows``, the table, envelope and histograms.
+
+    The whole run, flights included, is one result folder (rocketflex/files.py, docs/cli.md "Output folders"):
+    ``INCOMPLETE`` from the first flight to the last file, a second run into the folder refused, the manifest
+    listing the final files. ``rows/`` is kept out of it (``keep``): the rows outlive every run, finished or not,
+    and the next run with the same arguments reads them back.
+    """
+    from rocketflex import files
     from rocketflex.aero.wind_dispersion import WindDispersion, read_wind_profile
     from rocketflex.analysis.flights import (
         METRICS,
@@ -582,7 +595,6 @@ def cmd_dispersion(args) -> int:
         write_envelopes,
     )
     from rocketflex.analysis.parallel import executor
-    from rocketflex.files import write_json
 
     if args.samples < 1:
         raise VehicleError("--samples", args.samples, "a positive number of flights")
@@ -603,25 +615,33 @@ def cmd_dispersion(args) -> int:
     if args.warm and not args.quick:
         raise VehicleError("--warm", "without --quick", "--quick (the whole burn starts at lift-off)")
     disp = FlightDispersion(wind=WindDispersion(profiles=profiles))
-    with executor(args.workers, args.scheduler) as ex:
-        res = dispersed_flights(vehicle, args.samples, seed=args.seed, dispersion=disp, executor=ex, out=args.out,
-                                controller=args.controller, warm=bool(args.warm), **kw)
+    run = {"seed": args.seed, "dispersion": disp, "out": args.out, "controller": args.controller,
+           "warm": bool(args.warm), **kw}
     out = Path(args.out)
-    env = res.envelope(limits)
-    res.to_csv(out / "flights.csv")
-    from rocketflex import metadata
+    if any((out / "rows").glob("sample_*.json")):
+        # rows of another run are refused before the folder is touched (its finished results stay as they are);
+        # no sample asked: this only reads the rows back (with --warm it flies the nominal flight to t0 once more)
+        dispersed_flights(vehicle, args.samples, samples=(), **run)
+    with files.ResultFolder(out, "rocketflex dispersion", DISPERSION_FILES, wait=False, keep=("rows",)):
+        with executor(args.workers, args.scheduler) as ex:
+            res = dispersed_flights(vehicle, args.samples, executor=ex, **run)
+        env = res.envelope(limits)
+        with files.atomic_path(out / "flights.csv") as tmp:
+            res.to_csv(tmp)
+        from rocketflex import metadata
 
-    meta = metadata.build("dispersed_flights", vehicle=vehicle, variant=res.setup.variant, seed=args.seed,
-                          controller=args.controller, warm=bool(args.warm))
-    n_col = len(res.table.columns)
-    metadata.write_sidecar(out / "flights.csv", meta, {"names": list(res.table.columns), "units": [None] * n_col,
-                                                       "stations_m": [None] * n_col})
-    doc = {"samples": args.samples, "seed": args.seed, "quick": bool(args.quick), "resumed": res.resumed,
-           "t0_s": kw.get("t0", 0.0), "t_final_s": kw.get("t_final", float(vehicle.t_final)),
-           "controller": args.controller, "warm": bool(args.warm), "envelope": env}
-    write_json(out / "envelope.json", metadata.with_metadata(doc, meta))
-    histograms(res.table, env, out / "histograms.png")
-    write_envelopes(res, out)
+        meta = metadata.build("dispersed_flights", vehicle=vehicle, variant=res.setup.variant, seed=args.seed,
+                              controller=args.controller, warm=bool(args.warm))
+        n_col = len(res.table.columns)
+        metadata.write_sidecar(out / "flights.csv", meta, {"names": list(res.table.columns),
+                                                           "units": [None] * n_col, "stations_m": [None] * n_col})
+        doc = {"samples": args.samples, "seed": args.seed, "quick": bool(args.quick), "resumed": res.resumed,
+               "t0_s": kw.get("t0", 0.0), "t_final_s": kw.get("t_final", float(vehicle.t_final)),
+               "controller": args.controller, "warm": bool(args.warm), "envelope": env}
+        files.write_json(out / "envelope.json", metadata.with_metadata(doc, meta))
+        with files.atomic_path(out / "histograms.png") as tmp:
+            histograms(res.table, env, tmp)
+        write_envelopes(res, out)
     if args.json:
         dump_json(doc)
     else:

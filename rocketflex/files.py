@@ -9,7 +9,8 @@ folders").
   ``INCOMPLETE`` (what is writing it, and, if the run ended early, why); the files of the older run that wrote
   the folder (its manifest ``.rocketflex-files``) are removed first; a lock on the folder keeps two runs from
   writing into it at once (the second waits, or, with ``wait=False``, is refused). A folder without ``INCOMPLETE``
-  is the complete output of one run.
+  is the complete output of one run. Sub-folders named in ``keep`` (``dispersion --out``'s ``rows/``, the store a
+  rerun resumes from) are not outputs: never listed in the manifest, never removed as an older run's.
 """
 
 from __future__ import annotations
@@ -102,6 +103,9 @@ class ResultFolder:
         ones.
     wait : bool
         Whether to wait for another run writing the folder (True), or refuse at once (a RocketflexError).
+    keep : sequence of str
+        Sub-folders (relative paths) whose files outlive the run: left out of the manifest and never removed as
+        stale, even when an older manifest lists them (only the hidden temporaries of a killed process are).
 
     Notes
     -----
@@ -109,18 +113,26 @@ class ResultFolder:
     started, and ``INCOMPLETE`` is removed. When it raises, ``INCOMPLETE`` stays and says why (:meth:`abandon`).
     """
 
-    def __init__(self, folder, what: str, outputs=(), *, wait: bool = True):
+    def __init__(self, folder, what: str, outputs=(), *, wait: bool = True, keep=()):
         self.folder, self.what, self.outputs, self.wait = Path(folder), what, tuple(outputs), wait
+        self.keep = tuple(Path(k).parts for k in keep)
         self._lock = None
         self._before: dict[str, float] = {}
 
     # ------------------------------------------------------------------ helpers
+    def _kept(self, rel) -> bool:
+        """Whether ``rel`` (relative to the folder) is in a kept sub-folder."""
+        parts = Path(rel).parts
+        return any(parts[:len(k)] == k for k in self.keep if k)
+
     def _files(self) -> dict[str, float]:
         out = {}
         for p in self.folder.rglob("*"):
             if p.is_file() and p.name not in (INCOMPLETE, MANIFEST, LOCK):
-                with contextlib.suppress(FileNotFoundError):
-                    out[p.relative_to(self.folder).as_posix()] = p.stat().st_mtime_ns
+                rel = p.relative_to(self.folder).as_posix()
+                if not self._kept(rel):
+                    with contextlib.suppress(FileNotFoundError):
+                        out[rel] = p.stat().st_mtime_ns
         return out
 
     def _acquire(self) -> None:
@@ -148,6 +160,8 @@ class ResultFolder:
         for rel in old:
             p = (self.folder / rel)
             if root not in p.resolve().parents:              # a manifest never reaches out of its folder
+                continue
+            if self._kept(p.resolve().relative_to(root).as_posix()):     # nor into a kept sub-folder
                 continue
             with contextlib.suppress(FileNotFoundError, IsADirectoryError, PermissionError):
                 p.unlink()

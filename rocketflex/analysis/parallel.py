@@ -345,33 +345,42 @@ class _Run:
         self.futures = futures
         broken = False
         restartable = isinstance(self.ex, ProcessPool)
+        serial = isinstance(self.ex, SerialExecutor)
         try:
             for i in todo:
                 try:
-                    futures[self.ex.submit(self.fn, self.items[i])] = i
+                    f = self.ex.submit(self.fn, self.items[i])
                 except BrokenProcessPool:
                     if not restartable:
                         raise
                     broken = True        # a worker died while the items were being submitted: the rest next round
                     break
-            for f in as_completed(futures):
-                i = futures[f]
-                err = f.exception()
-                if err is None:
-                    self.deliver(i, f.result())
-                elif restartable and isinstance(err, BrokenProcessPool):
-                    broken = True        # every other future ends at once (result or the same error): collect them
-                elif _is_killed_worker(err):
-                    first = str(err).splitlines()[0] if str(err) else ""
-                    self.lose(i, "its worker process died more than allowed-failures times while running it "
-                                 f"(Dask KilledWorker: {first})")
+                if serial:               # it ran at submission: delivered now, so that on_result has saved it
+                    broken |= self.collect(f, i, restartable)    # before the next item starts (Ctrl-C keeps it)
                 else:
-                    raise err
+                    futures[f] = i
+            for f in as_completed(futures):
+                broken |= self.collect(f, futures[f], restartable)
         except BaseException:
             for f in futures:
                 f.cancel()
             raise
         return broken
+
+    def collect(self, f, i: int, restartable: bool) -> bool:
+        """Deliver the finished future ``f`` of item ``i``; True when its worker's pool broke."""
+        err = f.exception()
+        if err is None:
+            self.deliver(i, f.result())
+        elif restartable and isinstance(err, BrokenProcessPool):
+            return True                  # every other future ends at once (result or the same error): collect them
+        elif _is_killed_worker(err):
+            first = str(err).splitlines()[0] if str(err) else ""
+            self.lose(i, "its worker process died more than allowed-failures times while running it "
+                         f"(Dask KilledWorker: {first})")
+        else:
+            raise err
+        return False
 
     def recover(self) -> None:
         """After a break: a new pool, a death counted for the item of each dead worker, one line on stderr."""
