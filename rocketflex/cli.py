@@ -681,7 +681,7 @@ def add_dispersion_command(subparsers):
     sp.add_argument("--out", default="dispersion", metavar="DIR",
                     help="folder for rows/ (one file per finished flight: a rerun resumes), flights.csv, "
                     "envelope.json, histograms.png, time_envelope.csv/.png and station_envelope.csv/.png "
-                    "(default ./dispersion)")
+                    "(default ./dispersion); DIR/INCOMPLETE while the run writes it (docs/cli.md, Output folders)")
     sp.add_argument("--quick", action="store_true", help="max q +- 1.5 s windows with one bending mode per plane")
     sp.add_argument("--warm", action="store_true",
                     help="with --quick: start every window from the nominal flight's state at its start (flown once) "

@@ -16,9 +16,14 @@ import pytest
 
 from rocketflex import files
 from rocketflex.analysis import flights
-from rocketflex.cli import DISPERSION_FILES, main
+from rocketflex.cli import main
 
 from problems import small_vehicle, windless
+
+#: the files a run writes at the top of DIR (docs/cli.md, docs/file-formats.md)
+DISPERSION_FILES = ("flights.csv", "flights.csv.json", "envelope.json", "histograms.png", "time_envelope.csv",
+                    "time_envelope.csv.json", "time_envelope.png", "station_envelope.csv",
+                    "station_envelope.csv.json", "station_envelope.png")
 
 
 @pytest.fixture(scope="module")
@@ -102,7 +107,10 @@ def test_ctrl_c_during_the_flights_marks_the_folder_and_the_rerun_flies_only_the
     assert main(_argv(vehicle_file, out)) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["resumed"] == 1 and doc["envelope"]["n_flights"] == 2
+    # the row flown by this run is not in the manifest: the next run keeps it and reads both back
     assert not (out / files.INCOMPLETE).exists() and sorted(_manifest(out)) == sorted(DISPERSION_FILES)
+    assert main(_argv(vehicle_file, out)) == 0
+    assert json.loads(capsys.readouterr().out)["resumed"] == 2
 
 
 def test_a_second_run_into_a_folder_being_written_is_refused(vehicle_file, tmp_path, capsys):

@@ -417,7 +417,8 @@ def map_ordered(fn: Callable, items: Iterable, executor: Executor | None = None,
 
     Every item is submitted at once (the executor queues them); ``progress`` shows a tqdm bar as they finish
     (when tqdm is installed); ``on_result(i, result)`` is called in this process once per item as it finishes
-    (e.g. to save it). The first failed task's exception is raised after the others are cancelled.
+    (e.g. to save it; in-process, before the next item starts, so that an interrupt loses no finished item).
+    The first failed task's exception is raised after the others are cancelled.
 
     A worker that dies loses no item. On a :class:`ProcessPool` (what :func:`executor` gives for N processes) a
     new pool is started and every item not yet returned is resubmitted (results already received are kept), with
