@@ -95,8 +95,9 @@ def run_study(name: str, vehicle=None, out=".", quick: bool = False) -> dict:
     out = Path(out)
     from rocketflex import files, progress
 
-    # the folder says INCOMPLETE until the study has written everything (docs/cli.md, "Output folders")
-    with files.ResultFolder(out, f"rocketflex study {name}", ("summary.json",)), \
+    # the folder says INCOMPLETE until the study has written everything (docs/cli.md, "Output folders"); rows/ is
+    # the resume store of the dispersed flights (rocketflex.analysis.flights), not an output: a rerun reads it back
+    with files.ResultFolder(out, f"rocketflex study {name}", ("summary.json",), keep=("rows",)), \
             progress.step(f"study {name}{' (quick)' if quick else ''}"):
         summary = module.run(vehicle, out, bool(quick))
         return _stamp(out / "summary.json", summary, name, vehicle, bool(quick))

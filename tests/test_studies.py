@@ -152,3 +152,27 @@ def test_control_design(vehicle, tmp_path):
     # the nonlinear flights through the gust complete and their bending oscillation decays
     for r in s["nonlinear_gust"]["runs"].values():
         assert r["status"] == "ok" and 0 < r["bending_decay_ratio"] < 1
+
+
+def test_a_rerun_keeps_the_resume_store_of_the_rows(tmp_path, monkeypatch, vehicle):
+    """rows/ (the per-flight store a dispersed-flights study resumes from) is not one of the study's outputs: a
+    second run into the same folder finds the first run's rows (they are not removed as an older run's files),
+    and the manifest lists the outputs only."""
+    import types
+
+    import rocketflex.studies as st
+
+    def run(vehicle, out, quick):
+        rows = out / "rows"
+        rows.mkdir(exist_ok=True)
+        found = sorted(p.name for p in rows.iterdir())
+        if not found:
+            (rows / "sample_000000.json").write_text("{}")
+        summary = {"found": found}
+        (out / "summary.json").write_text(json.dumps(summary))
+        return summary
+
+    monkeypatch.setattr(st, "_load", lambda name: types.SimpleNamespace(run=run))
+    assert run_study("dispersed_flights", vehicle, tmp_path, quick=True)["found"] == []
+    assert run_study("dispersed_flights", vehicle, tmp_path, quick=True)["found"] == ["sample_000000.json"]
+    assert "rows/" not in (tmp_path / ".rocketflex-files").read_text()
