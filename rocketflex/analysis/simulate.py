@@ -92,7 +92,7 @@ class SimulationResult:
         The model's variant.
     info : dict
         What ran (from :func:`simulate`): ``backend``, ``max_step``, ``build_seconds``, ``build_cpu_seconds``,
-        ``integrator_calls``, ``integrator_steps``, ``residual_modes``.
+        ``integrator_calls``, ``integrator_steps``, ``calc_ic_retries``, ``residual_modes``.
     metadata : dict
         What the files written carry (:mod:`rocketflex.metadata`, docs/file-formats.md): vehicle name and hash,
         variant, and the outputs' units and stations (set by :func:`simulate`).
@@ -506,7 +506,8 @@ def simulate(model: CoupledModel, t_final: float | None = None, *, t0: float = 0
         Named time histories to the end time or the first failure (``status`` says which); its ``info`` says
         what ran: ``backend``, ``max_step``, ``max_order``, ``build_seconds`` and ``build_cpu_seconds`` (wall and
         CPU time before the first step: compiled Functions loaded, first integrator built, initial accelerations),
-        ``integrator_calls``, ``integrator_steps`` and ``residual_modes`` (the model's residualised modes).
+        ``integrator_calls``, ``integrator_steps``, ``calc_ic_retries`` (calls repeated without IDACalcIC,
+        :meth:`_Run.advance`) and ``residual_modes`` (the model's residualised modes).
     """
     t_final = t_final if t_final is not None else float(model.trajectory.times[-1])
     law = _check_arguments(model, t_final, t0, dt, x0, inputs, feedback, rtol, atol, stop or {}, max_step, chunk)
@@ -595,7 +596,7 @@ def _simulate(model, t_final, t0, dt, x0, inputs, feedback, law, rtol, atol, sto
 
     def result(status: str) -> SimulationResult:
         info = {"backend": run.fns.backend, "max_step": cap, "max_order": order, **build,
-                "integrator_calls": run.calls,
+                "integrator_calls": run.calls, "calc_ic_retries": run.ic_retries,
                 "integrator_steps": run.steps, "residual_modes": list(model.options.residual_modes)}
         return run.rec.result(status, run.nc, info)
 
@@ -638,6 +639,7 @@ class _Run:
         self.integrators: dict[tuple, ca.Function] = {}
         self.opts: dict = {}
         self.k, self.calls, self.steps, self.bar = 0, 0, 0, None
+        self.ic_retries, self.last, self._ode0 = 0, None, None
 
     def held_inputs(self, tk: float) -> np.ndarray:
         """The Python inputs u(tk) (zeros for None or a Function); a user error becomes :class:`_UserError`."""
@@ -743,10 +745,21 @@ class _Run:
         failure = self.check_signals(tk, u_seq[:, 0])
         if failure:
             return failure
-        integ = self.integrator(n_steps)
+        integ = self.last = self.integrator(n_steps)
         self.calls += 1
         try:
-            sol = integ(x0=self.x, z0=self.a, p=tk, u=u_seq)
+            try:
+                sol = integ(x0=self.x, z0=self.a, p=tk, u=u_seq)
+            except RuntimeError as err:
+                signals.reraise_if_interrupted(err)
+                if CALC_IC_FAILURE not in str(err):
+                    raise
+                # IDACalcIC can fail on values that are consistent already (its line search, measured on a
+                # dispersed whole-burn flight; docs/performance.md): the same call again without it, from x'
+                # evaluated here
+                integ = self.last = self.without_calc_ic(n_steps, tk, u_seq[:, 0])
+                self.ic_retries += 1
+                sol = integ(x0=self.x, z0=self.a, p=tk, u=u_seq)
         except RuntimeError as err:
             signals.reraise_if_interrupted(err)     # CasADi turns Ctrl-C into a RuntimeError
             found = self.probe(n_steps, u_seq)
@@ -776,6 +789,18 @@ class _Run:
                 self.bar.update(n_ok)
         return outcome
 
+    def without_calc_ic(self, n_steps: int, tk: float, held: np.ndarray) -> ca.Function:
+        """The IDAS integrator of :meth:`integrator` without IDACalcIC, started from the state derivatives x'
+        of the current (consistent) state and accelerations at tk (built for this one call: x'(t0) is an option
+        of the integrator, not an input)."""
+        if self._ode0 is None:
+            d = self.dae
+            self._ode0 = ca.Function("ode0", [d["t"], d["p"], d["u"], d["x"], d["z"]], [d["ode"]])
+        xdot = np.array(self._ode0(0.0, tk, held, self.x, self.a), dtype=float).ravel()
+        step = (self.grid[self.k + n_steps] - self.grid[self.k]) / n_steps
+        return ca.integrator("sim", "idas", self.dae, 0.0, list(step * np.arange(1, n_steps + 1)),
+                             self.opts | {"calc_ic": False, "init_xdot": list(xdot)})
+
     def _inputs_ok(self, t: float) -> bool:
         try:
             self.held_inputs(t)
@@ -787,7 +812,7 @@ class _Run:
         """After a failed IDAS call: the signals at the current state at the time IDAS reached and at the output
         times of the call (a NaN or an exception of the inputs or the law there is the cause, not the integrator).
         (the failure, the last time probed without one) or None."""
-        reached = float(self.integrator(n_steps).stats().get("tcur", 0.0)) + self.grid[self.k]
+        reached = float(self.last.stats().get("tcur", 0.0)) + self.grid[self.k]
         times = sorted({*(float(t) for t in self.grid[self.k:self.k + n_steps + 1]), reached})
         t_ok = float(self.grid[self.k])
         for t in times:
@@ -800,7 +825,7 @@ class _Run:
 
     def reached(self, n_steps: int) -> int:
         """Output intervals the last (failed) IDAS call of n_steps passed (from the time IDAS had reached)."""
-        t_reached = float(self.integrator(n_steps).stats().get("tcur", 0.0)) + self.grid[self.k]
+        t_reached = float(self.last.stats().get("tcur", 0.0)) + self.grid[self.k]
         passed = self.grid[self.k + 1:self.k + n_steps]
         return int(np.searchsorted(passed, t_reached - 1e-9 * self.dt, side="right"))
 
@@ -810,6 +835,8 @@ class _Run:
 #: calls instead of 1 over 20 s, +28 %), so 20 s calls cost ~4 % on a whole burn and give the progress bar, the
 #: stop conditions and Ctrl-C a chance every ~1.3 s of wall time (docs/performance.md).
 CHUNK_TIME = 20.0
+#: how CasADi reports a failed IDACalcIC at the start of an integrator call
+CALC_IC_FAILURE = "IDACalcIC returned"
 STOP_PREFIX = "failed: stop condition "
 BELOW_PAD_PREFIX = "failed: below the pad: "
 
