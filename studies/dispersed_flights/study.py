@@ -6,8 +6,8 @@ actuator bandwidth 5 % 1-sigma, the NASA discrete gust of 9 m/s with a half-wave
 shear build-up of 4 m/s 1-sigma over 1 km, both in a uniform direction and placed uniformly in the window's
 altitudes: docs/dispersed-flights.md). Full: :data:`FULL_SAMPLES` flights counted over max q - :data:`BEFORE` s to
 max q + :data:`AFTER` s with the default modes, each started WARM from the nominal flight's state :data:`SETTLE` s
-before the window (the settling seconds are flown, not counted; a whole-burn flight costs too much for 200 samples
-on 2 cores: README.md), on 2 local worker processes, rows saved in ``out/rows`` (an interrupted run resumes).
+before the window (the settling seconds are flown, not counted; the whole burn is `rocketflex dispersion`'s:
+README.md), on 2 local worker processes, rows saved in ``out/rows`` (an interrupted run resumes).
 Quick: 3 flights of max q +- 1.5 s with one bending mode per plane, started cold, in this process (what the tests
 run).
 
