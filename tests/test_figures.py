@@ -252,3 +252,23 @@ def test_sweep_out_says_what_it_wrote(tmp_path, capsys):
                                                                        "vg_vf.png", "boundaries.json"]}
     assert set(doc) >= {"time", "parameter", "holds", "closed_loop", "values", "modes", "boundaries"}
     assert json.loads((tmp_path / "j" / "sweep.json").read_text())["written"] == doc["written"]
+
+
+def test_dispersion_histograms_are_in_the_envelopes_units(tmp_path, monkeypatch):
+    """The histograms of the per-flight maxima label each axis as the envelope figures do (the bending moment in
+    kN m, not the column name in N m) and draw the median and 99.73 % lines at the scaled values."""
+    import matplotlib.pyplot as plt
+
+    from rocketflex.analysis.flights import METRICS, envelope, histograms
+
+    rng = np.random.default_rng(1)
+    table = pd.DataFrame({k: rng.uniform(1.0, 2.0, 20) * (5e5 if k == "max_bending_moment_nm" else 1.0)
+                          for k in METRICS} | {"status": ["ok"] * 20, "sample": np.arange(20)})
+    env = envelope(table)
+    kept = []
+    monkeypatch.setattr(plt, "close", lambda fig=None: kept.append(fig))
+    histograms(table, env, tmp_path / "h.png")
+    ax = kept[0].axes[list(METRICS).index("max_bending_moment_nm")]
+    assert "[kN m]" in ax.get_xlabel() and "max_bending_moment_nm" not in ax.get_xlabel()
+    median = next(line for line in ax.get_lines() if line.get_label().startswith("median"))
+    assert median.get_xdata()[0] == pytest.approx(1e-3 * env["max_bending_moment_nm"]["median"], rel=1e-12)

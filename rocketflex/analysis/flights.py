@@ -1005,9 +1005,10 @@ def histograms(table, env: dict, path) -> None:
 
     fig, axes = plt.subplots(2, 4, figsize=(14, 6.5))
     for ax, k in zip(axes.ravel(), METRICS, strict=False):
-        v = np.array([np.nan if x is None else x for x in table[k]], dtype=float)
+        label, scale = _AXIS.get(k[len("max_"):], (f"{k} [{METRICS[k]}]", 1.0))   # the envelopes' units (kN m)
+        v = scale * np.array([np.nan if x is None else x for x in table[k]], dtype=float)
         v = v[np.isfinite(v)]
-        ax.set_xlabel(f"{k} [{METRICS[k]}]")
+        ax.set_xlabel(label)                                       # the title says "per-flight maxima"
         if not v.size:              # e.g. alpha of flights that never pass the alpha gate airspeed
             ax.text(0.5, 0.5, "no value", ha="center", va="center", transform=ax.transAxes)
             continue
@@ -1016,9 +1017,9 @@ def histograms(table, env: dict, path) -> None:
         ax.xaxis.set_major_locator(MaxNLocator(4))
         ax.ticklabel_format(axis="x", style="plain", useOffset=False)
         e = env[k]
-        for name, label, style in (("median", "median", "k--"), ("p9973", "99.73 %", "r-"), ("limit", "limit", "m:")):
+        for name, tag, style in (("median", "median", "k--"), ("p9973", "99.73 %", "r-"), ("limit", "limit", "m:")):
             if e.get(name) is not None:
-                ax.axvline(e[name], color=style[0], linestyle=style[1:], label=f"{label} {e[name]:.3g}")
+                ax.axvline(scale * e[name], color=style[0], linestyle=style[1:], label=f"{tag} {scale * e[name]:.4g}")
         ax.set_ylabel("flights")
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
