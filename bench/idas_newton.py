@@ -51,16 +51,16 @@ def oscillators(n: int = 10, zeta: float = 0.005) -> None:
 
 def model(backend: str) -> None:
     import rocketflex as rf
-    from rocketflex.analysis import simulate as sim
+    from rocketflex.analysis.simulate import _consistent_accelerations, _dae, _Evaluators, _integrator_options, step_cap
 
     m = rf.build_model(rf.load_vehicle(), "rigid-elastic-slosh")
     law = rf.attitude_hold(m).law
-    fns = sim._Evaluators.of(m, backend)
-    dae, u_fun, alg_fun, _ = sim._dae(m, fns, None, law)
+    fns = _Evaluators.of(m, backend)
+    dae, u_fun, alg_fun, _ = _dae(m, fns, None, law)
     x0 = np.concatenate([m.initial_state(0.0), np.zeros(law.size1_in(1))])
-    a0 = sim._consistent_accelerations(m, alg_fun, u_fun, 0.0, x0, np.zeros(m.n_u))
+    a0 = _consistent_accelerations(m, alg_fun, u_fun, 0.0, x0, np.zeros(m.n_u))
     grid = list(0.1 * np.arange(1, 201))
-    opts = sim._integrator_options(fns.backend, 1e-6, 1e-6, sim.step_cap(m, (0.0, 20.0)))
+    opts = _integrator_options(fns.backend, 1e-6, 1e-6, step_cap(m, (0.0, 20.0)))
     integ = ca.integrator("sim", "idas", dae, 0.0, grid, opts)
     integ(x0=x0, z0=a0, p=0.0, u=np.zeros((m.n_u, len(grid))))
     print(f"default vehicle, full model, attitude hold, 20 s, rtol 1e-6, {fns.backend}: {per_step(integ.stats())}")

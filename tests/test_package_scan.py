@@ -45,6 +45,11 @@ SUBMODULE_IMPORTS = {
         "rocketflex.analysis.flights.QUICK_MODES", "rocketflex.analysis.flights._prepared",
         "rocketflex.analysis.flights.flight_row", "rocketflex.analysis.parallel.map_ordered",
     ),
+    "bench/idas_newton.py": (
+        "rocketflex.analysis.simulate._Evaluators", "rocketflex.analysis.simulate._consistent_accelerations",
+        "rocketflex.analysis.simulate._dae", "rocketflex.analysis.simulate._integrator_options",
+        "rocketflex.analysis.simulate.step_cap",
+    ),
     "bench/idas_vs_bdf.py": (
         "rocketflex.casadi_tools.on_backend", "rocketflex.runtime",
     ),
