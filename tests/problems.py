@@ -16,6 +16,7 @@ import dataclasses
 import numpy as np
 from scipy.linalg import eig
 
+from rocketflex.eom.model import build_model
 from rocketflex.vehicle.io import load_vehicle
 from rocketflex.vehicle.schema import Damping, Engine, Tank, Wind
 
@@ -75,6 +76,32 @@ def small_vehicle():
     segs = tuple(rep(s, ei_y=2e9, ei_z=2e9, gj=2e9, ea=1e11) for s in v.segments)
     return rep(v, segments=segs, beam_elements=16, aero=rep(v.aero, cylinder_cn_alpha_per_length=0.05, strips=8),
                flight=rep(v.flight, atmosphere=True, gravity=True, wind=Wind(speed=(10.0, 10.0))))
+
+
+# ------------------------------------------------------------------------------------------------ shared models
+_SHARED_MODELS: dict = {}
+
+
+def shared_model(vehicle, variant: str = "rigid-elastic-slosh"):
+    """``build_model(vehicle, variant)`` with every option at its default, built once per process (per xdist
+    worker) and shared read-only: by tests/conftest.py's default-vehicle model fixtures and by the tests that hand
+    it to a command in place of the command's own build (tests/test_docs_commands.py). Keyed on the vehicle's data
+    (vehicles are frozen, hashable dataclasses: equal data, the same model). Models are frozen, and the
+    linearisation Functions rocketflex.analysis.linearize caches on them are the ones a fresh model builds, so
+    sharing saves the build (about 3 s for the full default model) and the lean-linearisation Function (about
+    26 s with the default outputs, docs/testing.md). A test that checks a cache, the pickling or freezing of a
+    model, or times a cold build calls ``build_model`` itself."""
+    key = (vehicle, variant)
+    if key not in _SHARED_MODELS:
+        _SHARED_MODELS[key] = build_model(vehicle, variant)
+    return _SHARED_MODELS[key]
+
+
+def shared_build(vehicle, variant: str = "rigid-elastic-slosh", **options):
+    """A stand-in for ``rocketflex.eom.model.build_model`` that the commands and studies a test runs call (the
+    ``shared_models`` fixture of tests/conftest.py puts it there): a build with every option at its default is
+    ``shared_model``'s, any other is built afresh by ``build_model``."""
+    return build_model(vehicle, variant, **options) if options else shared_model(vehicle, variant)
 
 
 # ------------------------------------------------------------------------------------------------ Beal

@@ -79,23 +79,8 @@ def _quick(argv: list[str]) -> list[str]:
     return argv
 
 
-_MODELS: dict = {}
-
-
-@pytest.fixture
-def shared_models(monkeypatch):
-    build = eom_model.build_model
-
-    def cached(vehicle, variant="rigid-elastic-slosh", **kwargs):
-        if kwargs:
-            return build(vehicle, variant, **kwargs)
-        key = (vehicle, variant)
-        if key not in _MODELS:
-            _MODELS[key] = build(vehicle, variant)
-        return _MODELS[key]
-
-    monkeypatch.setattr(eom_model, "build_model", cached)
-    return cached
+# shared_models (tests/conftest.py): the commands' default builds are tests/problems.py's shared_model, one model per
+# vehicle and variant in this process (also shared with the other files' default-vehicle fixtures)
 
 
 def _run(argv: list[str]) -> int:

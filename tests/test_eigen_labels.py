@@ -49,8 +49,9 @@ def vehicle():
 
 
 @pytest.fixture(scope="module")
-def model(vehicle):
-    return rf.build_model(vehicle)
+def model(default_full):
+    """``rf.build_model(vehicle)``, the default vehicle's full model (tests/conftest.py: shared read-only)."""
+    return default_full
 
 
 @pytest.fixture(scope="module")

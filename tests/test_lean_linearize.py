@@ -37,7 +37,7 @@ from rocketflex.analysis.linearize import (
     operating_point,
     select_outputs,
 )
-from rocketflex.eom.model import VARIANTS, build_model
+from rocketflex.eom.model import VARIANTS
 
 EPS = np.finfo(float).eps
 ROW_TOL = 64 * EPS
@@ -81,15 +81,16 @@ def _previous(model, op, outputs):
 
 
 @pytest.fixture(scope="module")
-def full(default_vehicle):
-    return build_model(default_vehicle, "rigid-elastic-slosh")
+def full(default_full):
+    """The default vehicle's full model (tests/conftest.py: shared read-only with the other files of the worker)."""
+    return default_full
 
 
 @pytest.mark.parametrize("variant", list(VARIANTS))
-def test_lean_linearisation_equals_the_previous_one(default_vehicle, full, variant):
+def test_lean_linearisation_equals_the_previous_one(default_model, variant):
     """A, B, C, D (default outputs) and M, C, K of every variant at lift-off, max q and burnout: the lean
     linearisation against the previous block Jacobians, row by row within 64 eps (module docstring)."""
-    model = full if variant == "rigid-elastic-slosh" else build_model(default_vehicle, variant)
+    model = default_model(variant)
     worst = 0.0
     for time in (0.0, model.trajectory.time_of_max_q, float(model.trajectory.times[-1])):
         op = operating_point(model, time)

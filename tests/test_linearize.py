@@ -545,14 +545,14 @@ def test_sweep_boundaries_report_instability_below_a_stiffness_scale(beam_sweep)
     assert any(abs(b["stiffness_scale"] - flutter[0].speed) <= 1e-9 * flutter[0].speed for b in reported)
 
 
-def test_every_reported_boundary_is_a_change_of_stability(default_rigid, beam_sweep):
+def test_every_reported_boundary_is_a_change_of_stability(default_rigid, default_model, beam_sweep):
     """Every boundary the root finder reports has its root on the imaginary axis (|Re| <= 1e-6 max(|lambda|,
     1/s)) and separates grid points (its bracket) with different numbers of unstable roots, counted without
     tracking. Cases: the default vehicle, rigid and rigid-elastic, speed 1 to 3 V_nominal in 10 points (the
     `rocketflex flutter` grid), and the follower-thrust beam's stiffness sweep (exactly neutral roll roots,
     +-1e-15 by round-off, must not make boundaries)."""
     bad, checked = [], 0
-    elastic = build_model(load_vehicle("default"), "rigid-elastic")
+    elastic = default_model("rigid-elastic")        # tests/conftest.py: shared read-only
     sweeps = [beam_sweep]
     for model in (default_rigid, elastic):
         t = model.trajectory.time_of_max_q
@@ -629,7 +629,7 @@ def run_cli(capsys, argv):
     return json.loads(capsys.readouterr().out)
 
 
-def test_cli_linearize_json_and_export(capsys, tmp_path):
+def test_cli_linearize_json_and_export(capsys, tmp_path, shared_models):
     out_file = tmp_path / "x.mat"
     out = run_cli(capsys, ["linearize", "--json", "--variant", "rigid-elastic", "--out", str(out_file)])
     assert set(out) == LINEARIZE_KEYS
@@ -660,7 +660,7 @@ def test_cli_linearize_json_and_export(capsys, tmp_path):
     assert np.allclose(lam_file, lam_json, rtol=1e-9, atol=1e-9)
 
 
-def test_cli_flutter_json(capsys, default_vehicle):
+def test_cli_flutter_json(capsys, default_vehicle, shared_models):
     out = run_cli(capsys, ["flutter", "--json", "--points", "10", "--variant", "rigid-elastic"])
     assert set(out) == FLUTTER_KEYS
     assert out["time"] == T_MAXQ
@@ -682,7 +682,7 @@ def test_cli_flutter_json(capsys, default_vehicle):
     print("\nflutter boundaries:", *out["boundaries"], sep="\n  ")
 
 
-def test_cli_sweep_json(capsys):
+def test_cli_sweep_json(capsys, shared_models):
     out = run_cli(capsys, ["sweep", "--param", "speed", "--range", "100", "800", "--points", "5", "--json",
                            "--variant", "rigid-elastic"])
     assert out["parameter"] == "speed" and out["values"] == [100.0, 275.0, 450.0, 625.0, 800.0]

@@ -198,13 +198,11 @@ def test_scalar_lqr_closed_form(a, b, q, r):
 
 # ---------------------------------------------------------------------------------------------- default vehicle
 @pytest.fixture(scope="module")
-def vehicle_lm():
-    from rocketflex import load_vehicle
+def vehicle_lm(default_full):
     from rocketflex.analysis.linearize import linearize
     from rocketflex.design.hold import attitude_hold
-    from rocketflex.eom.model import build_model
 
-    model = build_model(load_vehicle(), "rigid-elastic-slosh")
+    model = default_full                 # the default vehicle's full model (tests/conftest.py: shared read-only)
     lm = linearize(model, model.trajectory.time_of_max_q)
     return model, lm, attitude_hold(model)
 
@@ -273,7 +271,7 @@ def test_vehicle_lqr_pitch_plane(vehicle_lm):
     assert np.sum(ev.real > 1e-6) < n_open
 
 
-def test_cli_margins_json_keys(capsys):
+def test_cli_margins_json_keys(capsys, shared_models):
     """`rocketflex margins --json` prints exactly the issue's JSON contract (rigid variant: fast)."""
     import json
 
@@ -290,7 +288,7 @@ def test_cli_margins_json_keys(capsys):
         assert m["stabilisation"] in ("gain", "phase")
 
 
-def test_cli_margins_classical_design_same_contract(capsys):
+def test_cli_margins_classical_design_same_contract(capsys, default_model, shared_models):
     """`--design classical` keeps the JSON keys; its rigid margins are those of the reference design built directly
     (rigid-slosh variant: fast); an unknown design is a one-line error."""
     import json
@@ -298,14 +296,12 @@ def test_cli_margins_classical_design_same_contract(capsys):
     from rocketflex.analysis.linearize import linearize
     from rocketflex.cli import main
     from rocketflex.design.classical import reference_design
-    from rocketflex.eom.model import build_model
-    from rocketflex.vehicle.io import load_vehicle
 
     assert main(["margins", "--json", "--variant", "rigid-slosh", "--time", "60", "--design", "classical"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert set(out) == {"time", "rigid", "modes", "requirements"}
     assert all(set(m) == {"label", "gain_margin_db", "phase_margin_deg", "stabilisation"} for m in out["modes"])
-    model = build_model(load_vehicle("default"), "rigid-slosh")
+    model = default_model("rigid-slosh")           # tests/conftest.py: shared read-only
     t_end = float(model.trajectory.times[-1])
     lms = [linearize(model, x) for x in (10.0, 60.0, t_end - 10.0)]
     direct = reference_design(model, lms).margins(lms[1], channel="pitch").to_dict()

@@ -9,10 +9,13 @@ import json
 import numpy as np
 import pytest
 
+import rocketflex.eom.model as eom_model
 from rocketflex import __version__, metadata
 from rocketflex.cli import main
 from rocketflex.files import INCOMPLETE, MANIFEST
 from rocketflex.vehicle.io import load_vehicle
+
+from problems import shared_build
 
 
 @pytest.fixture(scope="module")
@@ -22,7 +25,8 @@ def margins_out(tmp_path_factory):
     import io
 
     buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
+    with contextlib.redirect_stdout(buf), pytest.MonkeyPatch.context() as mp:
+        mp.setattr(eom_model, "build_model", shared_build)     # default builds shared (tests/conftest.py)
         assert main(["margins", "--out", str(out), "--times", "2", "--json"]) == 0
     return out, json.loads(buf.getvalue())
 

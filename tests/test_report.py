@@ -7,10 +7,13 @@ import re
 import numpy as np
 import pytest
 
+import rocketflex.eom.model as eom_model
 from rocketflex.cli import main
 from rocketflex.report import _grouped, to_html, to_markdown
 from rocketflex.studies import nominal_flight
 from rocketflex.vehicle.io import load_vehicle
+
+from problems import shared_build
 
 SECTIONS = ("Vehicle and nominal ascent", "Mass properties over the flight", "Free-free structural modes",
             "Propellant slosh", "Nominal flight of the four model variants", "Loads along the vehicle",
@@ -21,7 +24,9 @@ SECTIONS = ("Vehicle and nominal ascent", "Mass properties over the flight", "Fr
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     out = tmp_path_factory.mktemp("report")
-    assert main(["report", "--quick", "--workers", "1", "--out", str(out)]) == 0
+    with pytest.MonkeyPatch.context() as mp:          # default builds shared (tests/conftest.py: shared_models)
+        mp.setattr(eom_model, "build_model", shared_build)
+        assert main(["report", "--quick", "--workers", "1", "--out", str(out)]) == 0
     return out
 
 

@@ -62,7 +62,7 @@ def test_generalized_mass_units_follow_the_normalisation(capsys, vehicle):
 
 
 # ------------------------------------------------------------------------------------------------ item 7
-def test_max_q_is_defined_once_and_the_windy_operating_point_says_so(capsys, default_rigid, vehicle):
+def test_max_q_is_defined_once_and_the_windy_operating_point_says_so(capsys, default_rigid, vehicle, shared_models):
     """`NominalTrajectory.max_q` is the no-wind ascent's sample of largest q. `linearize` (default time: that one)
     prints the operating point's conditions, which include the vehicle's wind: its airspeed is |v_nominal - w(h)|
     (the body velocity is the nominal one), so its q is the nominal q times (V_air / V_nominal)^2, and it names
@@ -123,7 +123,7 @@ def test_exports_and_summary_apply_the_alpha_gate(tmp_path, default_rigid):
     assert summary["max_q_alpha_pa_rad"] == pytest.approx(np.nanmax(q_alpha), rel=1e-12)
 
 
-def test_no_sample_above_the_gate_gives_no_alpha(capsys, tmp_path):
+def test_no_sample_above_the_gate_gives_no_alpha(capsys, tmp_path, shared_models):
     """A 2 s flight never reaches the gate: max alpha is null (not 0), and the JSON stays strict."""
     assert main(["simulate", "--variant", "rigid", "--t-final", "2", "--json", "--out", str(tmp_path)]) == 0
     out = json.loads(capsys.readouterr().out)

@@ -12,7 +12,9 @@ import pytest
 
 from rocketflex.studies import STUDIES, add_study_command, run_study
 
-# `vehicle` (the default vehicle) and the other shared fixtures: tests/conftest.py
+# `vehicle` (the default vehicle) and the other shared fixtures: tests/conftest.py; the studies' default-option model
+# builds are the worker's shared models (shared_models)
+pytestmark = pytest.mark.usefixtures("shared_models")
 
 
 def _run(name, vehicle, tmp_path, pngs):
