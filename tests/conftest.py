@@ -74,3 +74,21 @@ def shared_models(monkeypatch):
     (tests/test_report.py)."""
     monkeypatch.setattr(eom_model, "build_model", shared_build)
     return shared_build
+
+
+#: seconds per file on the 2-core CI machine (one worker each; docs/testing.md), for the files that take more than
+#: about 20 s: xdist's loadfile hands out whole files in collection order (pyproject.toml: --no-loadscope-reorder),
+#: and the longest starting first lets the short files fill the two workers' ends (longest processing time first)
+FILE_SECONDS = {
+    "test_residualize.py": 156, "test_studies.py": 149, "test_eom.py": 122, "test_report.py": 86,
+    "test_imported.py": 70, "test_linearize.py": 70, "test_one_flutter_routine.py": 62,
+    "test_lean_linearize.py": 60, "test_parallel.py": 51, "test_docs_commands.py": 51,
+    "test_sweep_boundaries.py": 50, "test_flights.py": 45, "test_margins.py": 30, "test_eigen_labels.py": 25,
+    "test_interrupts.py": 23, "test_margins_out.py": 23, "test_figures.py": 21,
+}
+
+
+def pytest_collection_modifyitems(items):
+    """The files of FILE_SECONDS first, the longest first; the others after them in their collection order, and the
+    tests of each file in theirs (a stable sort on the file)."""
+    items.sort(key=lambda item: -FILE_SECONDS.get(item.path.name, 0))

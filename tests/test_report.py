@@ -182,7 +182,7 @@ def test_rendering_escapes_and_groups_repeated_roots():
     assert [g[0] for g in _grouped(modes)] == ["actuator.* (×4)", "bend_y.1"]
 
 
-def test_report_on_a_vehicle_without_aerodynamics_or_gimbals(tmp_path, capsys):
+def test_report_on_a_vehicle_without_aerodynamics_or_gimbals(tmp_path, capsys, shared_models):
     """beam-with-tank (vacuum, no gimballed engine): the report is written; the flutter and margins sections say
     why they do not apply (one line each, also in report.json) instead of failing, and `rocketflex margins` on
     it is a one-line error."""
