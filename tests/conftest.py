@@ -80,11 +80,11 @@ def shared_models(monkeypatch):
 #: about 20 s: xdist's loadfile hands out whole files in collection order (pyproject.toml: --no-loadscope-reorder),
 #: and the longest starting first lets the short files fill the two workers' ends (longest processing time first)
 FILE_SECONDS = {
-    "test_residualize.py": 156, "test_studies.py": 149, "test_eom.py": 122, "test_report.py": 86,
-    "test_imported.py": 70, "test_linearize.py": 70, "test_one_flutter_routine.py": 62,
-    "test_lean_linearize.py": 60, "test_parallel.py": 51, "test_docs_commands.py": 51,
-    "test_sweep_boundaries.py": 50, "test_flights.py": 45, "test_margins.py": 30, "test_eigen_labels.py": 25,
-    "test_interrupts.py": 23, "test_margins_out.py": 23, "test_figures.py": 21,
+    "test_studies.py": 153, "test_eom.py": 146, "test_residualize.py": 125, "test_report.py": 95,
+    "test_imported.py": 81, "test_linearize.py": 75, "test_docs_commands.py": 71, "test_lean_linearize.py": 65,
+    "test_one_flutter_routine.py": 62, "test_parallel.py": 57, "test_flights.py": 42, "test_margins.py": 38,
+    "test_sweep_boundaries.py": 35, "test_eigen_labels.py": 32, "test_interrupts.py": 29,
+    "test_margins_out.py": 29, "test_studies_flight.py": 23, "test_figures.py": 21,
 }
 
 

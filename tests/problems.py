@@ -12,6 +12,7 @@ and so does running a test file as a script (tests/test_model_assembly.py's snap
 from __future__ import annotations
 
 import dataclasses
+import inspect
 
 import numpy as np
 from scipy.linalg import eig
@@ -97,11 +98,18 @@ def shared_model(vehicle, variant: str = "rigid-elastic-slosh"):
     return _SHARED_MODELS[key]
 
 
+_BUILD_DEFAULTS = {name: par.default for name, par in inspect.signature(build_model).parameters.items()
+                   if par.default is not inspect.Parameter.empty}
+
+
 def shared_build(vehicle, variant: str = "rigid-elastic-slosh", **options):
     """A stand-in for ``rocketflex.eom.model.build_model`` that the commands and studies a test runs call (the
-    ``shared_models`` fixture of tests/conftest.py puts it there): a build with every option at its default is
+    ``shared_models`` fixture of tests/conftest.py puts it there): a build with every option at its default
+    (omitted, or given as None where the default is None, e.g. ``residualize_above_hz=None`` of ``simulate``) is
     ``shared_model``'s, any other is built afresh by ``build_model``."""
-    return build_model(vehicle, variant, **options) if options else shared_model(vehicle, variant)
+    if all(value is None and _BUILD_DEFAULTS.get(name, 0) is None for name, value in options.items()):
+        return shared_model(vehicle, variant)
+    return build_model(vehicle, variant, **options)
 
 
 # ------------------------------------------------------------------------------------------------ Beal

@@ -17,11 +17,14 @@ import pandas as pd
 import pytest
 from matplotlib.figure import Figure
 
+import rocketflex.eom.model as eom_model
 from rocketflex import metadata
 from rocketflex.analysis.flutter import FlutterSweep
 from rocketflex.analysis.stability import StabilitySweep
 from rocketflex.cli import main
 from rocketflex.plots import eigenvalue_map, mode_style, sweep_title, vg_vf
+
+from problems import shared_build
 
 SPEEDS = np.linspace(1.0, 1500.0, 31)
 FLUTTER_AT = 1000.0
@@ -203,7 +206,9 @@ def test_eigenvalue_map_has_one_labelled_panel_per_group():
 @pytest.fixture(scope="module")
 def flutter_out(tmp_path_factory):
     out = tmp_path_factory.mktemp("flutter")
-    return out, main(["flutter", "beam-with-tank", "--points", "6", "--out", str(out / "run"), "--json"])
+    with pytest.MonkeyPatch.context() as mp:          # default builds shared (tests/conftest.py: shared_models)
+        mp.setattr(eom_model, "build_model", shared_build)
+        return out, main(["flutter", "beam-with-tank", "--points", "6", "--out", str(out / "run"), "--json"])
 
 
 def test_flutter_out_writes_csv_json_and_figures(flutter_out, capsys):
@@ -231,7 +236,7 @@ def test_flutter_out_writes_csv_json_and_figures(flutter_out, capsys):
         assert (run / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and (run / png).stat().st_size > 10_000
 
 
-def test_flutter_json_keeps_its_keys_and_adds_written(tmp_path, capsys):
+def test_flutter_json_keeps_its_keys_and_adds_written(tmp_path, capsys, shared_models):
     assert main(["flutter", "beam-with-tank", "--points", "3", "--json"]) == 0
     plain = json.loads(capsys.readouterr().out)
     assert set(plain) == {"time", "boundaries", "requirements"}          # no --out: the contract, unchanged
@@ -240,7 +245,7 @@ def test_flutter_json_keeps_its_keys_and_adds_written(tmp_path, capsys):
     assert f"wrote {tmp_path / 'f'}: flutter.csv, flutter.csv.json, flutter.json, vg_vf.png, vg_vf_rigid.png" in text
 
 
-def test_sweep_out_says_what_it_wrote(tmp_path, capsys):
+def test_sweep_out_says_what_it_wrote(tmp_path, capsys, shared_models):
     args = ["sweep", "beam-with-tank", "--param", "stiffness_scale", "--range", "0.5", "1.5", "--points", "3"]
     assert main([*args, "--out", str(tmp_path / "s")]) == 0
     text = capsys.readouterr().out

@@ -64,7 +64,7 @@ def tolerance(v_max: float, speed: float) -> float:
 
 
 @pytest.mark.slow
-def test_study_and_report_boundaries_equal_the_command(capsys, tmp_path):
+def test_study_and_report_boundaries_equal_the_command(capsys, tmp_path, shared_models):
     """EI / 100, open loop (`rigid-elastic`, the study's variant), max q, 1 m/s to 3 times the nominal speed: the
     study's speed-sweep elastic boundaries (12 points, quick) and the report's elastic flutter speed (the lowest
     of them) and table are the command's (40 points), to the root finder's tolerance."""
@@ -93,7 +93,7 @@ def test_study_and_report_boundaries_equal_the_command(capsys, tmp_path):
 
 
 @pytest.mark.slow
-def test_monte_carlo_flutter_speed_equals_the_command(capsys, tmp_path):
+def test_monte_carlo_flutter_speed_equals_the_command(capsys, tmp_path, shared_models):
     """EI / 10, closed loop (the shipped attitude hold, `rigid-elastic-slosh`), max q: the Monte Carlo's
     flutter_speed_mps of an undispersed sample (8 air speeds from the nominal to 3 times it) is the command's lowest
     elastic onset above the nominal air speed (`flutter --closed-loop`, 40 points from 1 m/s to the same top), to the

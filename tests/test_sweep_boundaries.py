@@ -25,7 +25,7 @@ from rocketflex.eom.model import build_model
 from rocketflex.errors import ArgumentError
 from rocketflex.vehicle.io import load_vehicle
 
-from problems import beal_vehicle, conservative
+from problems import beal_vehicle, conservative, shared_model
 
 # the name tests/test_one_flutter_routine.py imports (it can import problems.beal_vehicle instead)
 follower_beam = beal_vehicle
@@ -88,7 +88,7 @@ def test_sweeps_of_a_vehicle_without_tanks():
     assert err.value.argument == "parameter" and "--" not in str(err.value)
 
 
-def test_cli_sweeps_and_flutter_without_tanks(capsys):
+def test_cli_sweeps_and_flutter_without_tanks(capsys, shared_models):
     """The commands on uniform-beam: sweeps of speed, dynamic_pressure and stiffness_scale and `flutter` succeed
     (vacuum: no boundary); the flags are named in the command's errors (--param for a fill sweep without tanks,
     --range for a fill the tank never has)."""
@@ -111,7 +111,7 @@ def test_cli_sweeps_and_flutter_without_tanks(capsys):
 # ------------------------------------------------------------------------------------------ 2. vacuum
 @pytest.mark.parametrize("vehicle, time", [("rigid-with-tank", 0.0), ("rigid-with-tank", 1.0), ("beam-with-tank", 0.0),
                                            ("uniform-beam", 0.0)])
-def test_vacuum_has_no_flutter_boundary(capsys, vehicle, time):
+def test_vacuum_has_no_flutter_boundary(capsys, vehicle, time, shared_models):
     """Without air no force depends on the body velocity, so the roots do not depend on the speed: the same at 1
     and 150 m/s (to 1e-9 of the spectral radius; the free rigid body's zero roots to their resolution).
     `rocketflex flutter` reports no boundary (it reported 15 to 19, mostly `rigid-instability` at q = 0 Pa, 0 Hz:
@@ -124,7 +124,7 @@ def test_vacuum_has_no_flutter_boundary(capsys, vehicle, time):
     assert doc == {"time": time, "boundaries": []}
     code, out, _ = cli(capsys, ["flutter", vehicle, "--time", str(time)])
     assert "no flutter or divergence boundary up to the maximum speed" in out
-    model = build_model(load_vehicle(vehicle), "rigid-elastic-slosh")
+    model = shared_model(load_vehicle(vehicle), "rigid-elastic-slosh")      # the command's (shared_models)
     sw = rf.sweep(model, "speed", [1.0, 150.0], time=time)
     fs = sw.flutter
     lam, res = fs.eigenvalues, fs.resolution
