@@ -76,19 +76,22 @@ def shared_models(monkeypatch):
     return shared_build
 
 
-#: seconds per file on the 2-core CI machine (one worker each; docs/testing.md), for the files that take more than
-#: about 20 s: xdist's loadfile hands out whole files in collection order (pyproject.toml: --no-loadscope-reorder),
-#: and the longest starting first lets the short files fill the two workers' ends (longest processing time first)
-FILE_SECONDS = {
-    "test_studies.py": 153, "test_eom.py": 146, "test_residualize.py": 125, "test_report.py": 95,
-    "test_imported.py": 81, "test_linearize.py": 75, "test_docs_commands.py": 71, "test_lean_linearize.py": 65,
-    "test_one_flutter_routine.py": 62, "test_parallel.py": 57, "test_flights.py": 42, "test_margins.py": 38,
-    "test_sweep_boundaries.py": 35, "test_eigen_labels.py": 32, "test_interrupts.py": 29,
-    "test_margins_out.py": 29, "test_studies_flight.py": 23, "test_figures.py": 21,
-}
+#: the files that take longest (about 20 s and more in a 2-worker run, docs/testing.md), in the order the workers get
+#: them. xdist's loadfile hands out whole files in collection order (pyproject.toml: --no-loadscope-reorder; its
+#: default is the most tests first), two to each worker at the start (the 1st and 3rd to one, the 2nd and 4th to the
+#: other) and then one to whichever finishes a file. The longest start first so that the short files fill both
+#: workers' ends (longest processing time first), and test_report.py goes with test_studies.py to one worker, where
+#: the quick report reuses the studies' shared models and flights (rocketflex.studies.nominal_flight's cache).
+LONG_FILES = (
+    "test_studies.py", "test_eom.py", "test_report.py", "test_residualize.py", "test_imported.py",
+    "test_lean_linearize.py", "test_docs_commands.py", "test_one_flutter_routine.py", "test_parallel.py",
+    "test_flights.py", "test_linearize.py", "test_margins.py", "test_interrupts.py", "test_sweep_boundaries.py",
+    "test_eigen_labels.py", "test_studies_flight.py", "test_requirements.py",
+)
 
 
 def pytest_collection_modifyitems(items):
-    """The files of FILE_SECONDS first, the longest first; the others after them in their collection order, and the
-    tests of each file in theirs (a stable sort on the file)."""
-    items.sort(key=lambda item: -FILE_SECONDS.get(item.path.name, 0))
+    """The files of LONG_FILES first, in its order; the others after them in their collection order, and the tests
+    of each file in theirs (a stable sort on the file)."""
+    rank = {name: i for i, name in enumerate(LONG_FILES)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(LONG_FILES)))
