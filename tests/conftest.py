@@ -8,7 +8,8 @@ mass-matrix Function and the linearisation Functions of rocketflex.analysis.line
 fresh model builds). A test that checks a cache, the pickling or freezing of a model, or times a cold build
 builds its own model. The shared models come from tests/problems.py's ``shared_model`` (one per process, that
 is per xdist worker, and per vehicle and variant, built on first use), so that the files a worker runs build
-each default-vehicle model, and its lean-linearisation Function, once (docs/testing.md).
+each default-vehicle model, and its lean-linearisation Function, once (docs/testing.md); with ``shared_models``
+the commands a test runs get them too (and a vehicle's model that several of its commands build is built once).
 
 The suite evaluates CasADi Functions in the virtual machine: compiling the full model to C takes minutes
 (docs/performance.md); tests/test_compiled.py compares the two backends on a small model.
