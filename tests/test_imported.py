@@ -13,6 +13,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
 
 import numpy as np
 import pytest
@@ -306,3 +307,20 @@ def test_degenerate_pair_rotated_into_the_body_planes(tmp_path):
     for a, b in (ev, ev[::-1]):
         gap = np.array([np.min(np.abs(b - x)) / max(abs(x), 1.0) for x in a])
         assert gap.max() <= 1e-8, gap.max()
+
+
+def test_a_rewritten_modal_file_is_read_again(tmp_path):
+    """The shared modal caches key an imported-modes vehicle on its files' size and modification time as well as
+    on the vehicle (which holds only their paths): the same vehicle built again after its modal file was rewritten
+    with other frequencies (here every one scaled by 1.1) has the new modes, not the cached ones."""
+    from rocketflex.structure.build import modes_at
+
+    modes = beam_modes(STATIONS)
+    write_csv(tmp_path / "m.csv", modes, STATIONS)
+    v = load_vehicle(beam_vehicle(tmp_path, [(0.0, "m.csv")]))
+    first = np.array(modes_at(v, 0.0).omegas)
+    st = (tmp_path / "m.csv").stat()
+    write_csv(tmp_path / "m.csv", [m | {"hz": 1.1 * m["hz"]} for m in modes], STATIONS)
+    os.utime(tmp_path / "m.csv", ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))   # a later write, whatever the clock
+    again = np.array(modes_at(v, 0.0).omegas)
+    assert again == pytest.approx(1.1 * first, rel=1e-12)

@@ -18,8 +18,10 @@ family, the slosh flag and the apparent axial acceleration (the mass model is th
 :class:`~rocketflex.vehicle.mass.MassModel`). :func:`modes_at` and :func:`tracked_slices` (so also
 :func:`modal_slices` and every model built by :func:`rocketflex.eom.model.build_model`) therefore keep their
 results in a small per-process cache keyed on exactly these inputs (the vehicle is a frozen, hashable dataclass
-compared by value), and a report, a study or a command that asks for the same modes again gets the same objects
-without a new eigen solve. The results are shared, so they are read-only: the arrays of
+compared by value; of a vehicle with imported modes, which holds only the paths of its modal files, also the size
+and modification time of each file, so that a file rewritten in the same process is read again), and a report, a
+study or a command that asks for the same modes again gets the same objects without a new eigen solve. The
+results are shared, so they are read-only: the arrays of
 :class:`~rocketflex.structure.basis.ModalBasis`, :class:`~rocketflex.structure.tracking.ModalSlices`,
 :class:`~rocketflex.structure.model.BeamFE` and the slosh models are not writeable, and the few Python containers
 inside (a mode's ``energy_shares``) must not be changed either. A call with a mass model of another kind or
@@ -30,6 +32,7 @@ issued again when its result is reused.
 
 from __future__ import annotations
 
+import os
 import threading
 import warnings
 from collections import OrderedDict
@@ -259,7 +262,7 @@ def modes_at(vehicle: Vehicle, t: float = 0.0, n_per_family: dict[str, int] | No
         Free-free elastic modes (circular frequencies [rad/s], shapes per unit modal coordinate [m, rad]).
     """
     counts = mode_counts(vehicle, n_per_family)
-    key = (vehicle, float(t), tuple(counts.items()), bool(slosh), float(axial_accel))
+    key = (vehicle, float(t), tuple(counts.items()), bool(slosh), float(axial_accel), modal_files_signature(vehicle))
 
     def compute() -> ModalBasis:
         if vehicle.modes is not None and sum(counts.values()):       # external modes (docs/modal-import.md)
@@ -334,7 +337,7 @@ def tracked_slices(vehicle: Vehicle, times=None, n_per_family: dict[str, int] | 
     times = slice_times(vehicle) if times is None else np.atleast_1d(np.asarray(times, dtype=float))
     accel = axial_accel or _no_accel
     counts = mode_counts(vehicle, n_per_family)
-    key = (vehicle, tuple(float(t) for t in times), tuple(counts.items()), bool(slosh))
+    key = (vehicle, tuple(float(t) for t in times), tuple(counts.items()), bool(slosh), modal_files_signature(vehicle))
     probes: dict[float, float] = {}
 
     def probed(t: float) -> float:
@@ -458,6 +461,24 @@ SLICES_CACHE_SIZE = 8
 MAX_VARIANTS_PER_KEY = 2
 _MODES = _Memo(MODES_CACHE_SIZE)
 _SLICES = _Memo(SLICES_CACHE_SIZE)
+
+
+def modal_files_signature(vehicle) -> tuple:
+    """(path, size, modification time [ns]) of every file the vehicle's ``[modes]`` table reads (modal files, NASTRAN
+    bulk data, eigenvalue CSVs; None for a missing one), () without one: part of the shared caches' keys (module
+    docstring), since the vehicle itself holds only the paths."""
+    if vehicle.modes is None:
+        return ()
+    out = []
+    for spec in vehicle.modes.slices:
+        for name in (spec.file, spec.bdf, spec.eigenvalues):
+            if name:
+                try:
+                    st = os.stat(name)
+                    out.append((str(name), st.st_size, st.st_mtime_ns))
+                except OSError:
+                    out.append((str(name), None, None))
+    return tuple(out)
 
 
 def clear_modal_cache() -> None:
