@@ -78,6 +78,11 @@ def test_dispersions_off_every_sample_is_the_nominal_flight(vehicle):
     for _, row in r.table.iterrows():
         for k, v in expect.items():
             assert row[k] == v, k
+    # a failed or lost flight's empty maxima come in the same column order (a table's columns must not depend on
+    # whether its first row failed)
+    from rocketflex.analysis.flights import _none_row
+
+    assert list(_none_row()) == list(expect)
 
 
 def _gust_only(amplitude, band):

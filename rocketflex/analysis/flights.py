@@ -513,10 +513,13 @@ def flight_history(result, model, points: int = 300, alpha_gate_mps: float | Non
 
 
 def _none_row() -> dict:
+    """The maxima of a flight without any (failed or lost), as None, in the column order of
+    :func:`flight_metrics`: a table's columns do not depend on whether its first flight failed."""
     row = {}
     for k in METRICS:
         row[k] = row["time_of_" + k] = None
-    row["station_of_max_bending_moment_m"] = None
+        if k == "max_bending_moment_nm":
+            row["station_of_max_bending_moment_m"] = None
     return row
 
 
