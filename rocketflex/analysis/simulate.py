@@ -688,13 +688,17 @@ class _Run:
                     f"t = {t:.3f} s")
         return None
 
+    def _call_times(self, n_steps: int) -> tuple[float, list]:
+        """(the output interval, the output times from 0) of an IDAS call over n_steps intervals from index k."""
+        step = (self.grid[self.k + n_steps] - self.grid[self.k]) / n_steps
+        return step, list(step * np.arange(1, n_steps + 1))
+
     def integrator(self, n_steps: int) -> ca.Function:
         """The IDAS integrator over the n_steps output intervals from the current index (built once per length)."""
-        step = (self.grid[self.k + n_steps] - self.grid[self.k]) / n_steps
+        step, times = self._call_times(n_steps)
         key = (n_steps, round(step, 12))
         if key not in self.integrators:
-            self.integrators[key] = ca.integrator("sim", "idas", self.dae, 0.0,
-                                                  list(step * np.arange(1, n_steps + 1)), self.opts)
+            self.integrators[key] = ca.integrator("sim", "idas", self.dae, 0.0, times, self.opts)
         return self.integrators[key]
 
     def start(self) -> str:
@@ -797,8 +801,7 @@ class _Run:
             d = self.dae
             self._ode0 = ca.Function("ode0", [d["t"], d["p"], d["u"], d["x"], d["z"]], [d["ode"]])
         xdot = np.array(self._ode0(0.0, tk, held, self.x, self.a), dtype=float).ravel()
-        step = (self.grid[self.k + n_steps] - self.grid[self.k]) / n_steps
-        return ca.integrator("sim", "idas", self.dae, 0.0, list(step * np.arange(1, n_steps + 1)),
+        return ca.integrator("sim", "idas", self.dae, 0.0, self._call_times(n_steps)[1],
                              self.opts | {"calc_ic": False, "init_xdot": list(xdot)})
 
     def _inputs_ok(self, t: float) -> bool:
